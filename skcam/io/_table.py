@@ -121,10 +121,9 @@ def _read_frame(path, format):
     if format == "parquet":
         _import_optional("pyarrow")
         return pd.read_parquet(path)
-    kwargs = {}
-    if int(pd.__version__.split(".")[0]) < 3:
-        kwargs["float_precision"] = "round_trip"  # pandas 3's default
-    return pd.read_csv(path, **kwargs)
+    # Exact float round trip; not the C parser's default in every pandas release (3.0.6's
+    # default differs by up to 1 ulp).
+    return pd.read_csv(path, float_precision="round_trip")
 
 
 def _layout(mapped, source):
