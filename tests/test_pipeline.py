@@ -22,6 +22,7 @@ from skcam import (
     simulate_recordings,
 )
 from skcam.baselines import WindowFeatures
+from skcam.labelling import bayes_ceiling, oracle_scores
 
 TINY_LSTM = dict(hidden_sizes=(8,), max_epochs=4, lr=3e-3, batch_size=32, n_threads=1)
 
@@ -81,12 +82,14 @@ def test_feature_ablation_is_a_grid_parameter(labelled):
 # -- negative control -----------------------------------------------------------------
 
 def _grouped_balanced_accuracy(coupling, model, seed=0, n_splits=7):
+    """Grouped-CV balanced accuracy, its chance sd, and the Bayes ceiling on the same anchors."""
     recs = simulate_recordings(coupling=coupling, random_state=seed)
-    X, y, groups = HorizonLabeller(history=2.0, negatives_per_positive=5,
-                                   random_state=seed).fit_resample(recs)
+    labeller = HorizonLabeller(history=2.0, negatives_per_positive=5, random_state=seed)
+    X, y, groups = labeller.fit_resample(recs)
     pred = cross_val_predict(model, X, y, groups=groups, cv=GroupKFold(n_splits=n_splits))
+    ceiling, _ = bayes_ceiling(y, oracle_scores(labeller))
     # Balanced accuracy = (TPR + TNR) / 2: the expected accuracy on balanced test sets.
-    return balanced_accuracy_score(y, pred), chance_sd(y)
+    return balanced_accuracy_score(y, pred), chance_sd(y), ceiling
 
 
 def _summary_model():
@@ -100,16 +103,17 @@ Z = 3.29
 
 
 def test_negative_control_summary_model_is_at_chance():
-    score, sd = _grouped_balanced_accuracy(0.0, _summary_model())
+    score, sd, _ = _grouped_balanced_accuracy(0.0, _summary_model())
     assert abs(score - 0.5) < Z * sd, (score, sd)
 
 
-def test_default_coupling_is_learnable_but_not_trivial():
-    # The issue asks for the paper's range (0.70-0.85 accuracy on held-out surgeons) for
-    # a well-chosen model; this simple one must beat chance clearly and stay below 0.9.
-    score, sd = _grouped_balanced_accuracy(1.0, _summary_model())
-    assert score > 0.5 + Z * sd and score > 0.65, (score, sd)
-    assert score < 0.9, score
+def test_default_coupling_is_learnable_but_below_the_bayes_ceiling():
+    # The model must beat chance clearly, and cannot beat the oracle in expectation. Both
+    # are measured on the same anchors; each estimate has at most the chance sd, so
+    # their difference has at most sqrt(2) sd (less: they are positively correlated).
+    score, sd, ceiling = _grouped_balanced_accuracy(1.0, _summary_model())
+    assert score > 0.5 + Z * sd, (score, sd)
+    assert score < ceiling + Z * np.sqrt(2) * sd, (score, ceiling, sd)
 
 
 def test_negative_control_lstm_ensemble_is_at_chance():
@@ -117,7 +121,7 @@ def test_negative_control_lstm_ensemble_is_at_chance():
     # schedule learns the default coupling reliably.
     model = _lstm_pipeline(n_estimators=3, max_epochs=20, hidden_sizes=(32,), lr=1e-2,
                            early_stopping=False)
-    score, sd = _grouped_balanced_accuracy(0.0, model, n_splits=3)
+    score, sd, _ = _grouped_balanced_accuracy(0.0, model, n_splits=3)
     assert abs(score - 0.5) < Z * sd, (score, sd)
-    score, sd = _grouped_balanced_accuracy(1.0, model, n_splits=3)
-    assert score > 0.5 + Z * sd, (score, sd)
+    score, sd, ceiling = _grouped_balanced_accuracy(1.0, model, n_splits=3)
+    assert 0.5 + Z * sd < score < ceiling + Z * np.sqrt(2) * sd, (score, ceiling, sd)

@@ -1,13 +1,39 @@
 """Data in: the :class:`Recording` container and the built-in simulator."""
 
+from ._mechanisms import (
+    MECHANISMS,
+    VIEW_HALF_ANGLES,
+    CameraMechanism,
+    EdgeOfView,
+    PedalFreeze,
+    PreparatorySlowdown,
+    Recentre,
+    Reframe,
+    Unprompted,
+    default_scenario,
+    edge_distance,
+    view_coordinates,
+)
 from ._recording import ARM_CHANNELS, Recording, raw_channel_names
 from ._simulator import MOVEMENTS_PER_10_MIN, TASKS, simulate_recordings
 
 __all__ = [
     "ARM_CHANNELS",
+    "MECHANISMS",
     "MOVEMENTS_PER_10_MIN",
     "TASKS",
+    "VIEW_HALF_ANGLES",
+    "CameraMechanism",
+    "EdgeOfView",
+    "PedalFreeze",
+    "PreparatorySlowdown",
+    "Recentre",
     "Recording",
+    "Reframe",
+    "Unprompted",
+    "default_scenario",
+    "edge_distance",
     "raw_channel_names",
     "simulate_recordings",
+    "view_coordinates",
 ]

@@ -2,8 +2,8 @@
 
 No camera-timing data set can be downloaded (the paper's data are proprietary), so skcam
 ships a simulator whose every parameter is grounded in a published figure. See
-:func:`simulate_recordings` for the figures and the mechanism that links camera timing
-to the kinematics.
+:func:`simulate_recordings` for the figures, and ``_mechanisms.py`` for the named
+mechanisms that make the simulated surgeon move the camera.
 """
 
 from numbers import Integral, Real
@@ -13,6 +13,7 @@ from scipy import signal
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions, validate_params
 
+from ._mechanisms import CameraMechanism, Unprompted, check_scenario
 from ._recording import Recording
 
 #: The paper's two tasks.
@@ -41,6 +42,9 @@ _SITE_BOX_M = 0.02  # sub-task sites within +-2 cm: per-trial workspace ~4-6 cm 
 _POSITION_RETURN_RATE = 1.0  # 1/s, pull of each tool tip back towards its working site
 _GRIPPER_CYCLES_PER_MIN = 5.0  # JIGSAWS: ~5 open-close cycles a minute
 _CAMERA_JITTER_M = 2e-5  # 0.02 mm endpoint noise of a resting camera arm
+_MIN_CAMERA_SHIFT_M = 0.006
+_CALIBRATION_PASSES = 3  # passes that calibrate the mechanisms' rates (see _simulate_one)
+_RELAX = 1.5
 
 
 def _lowpass_noise(rng, n, fs, cutoff, shape=()):
@@ -78,8 +82,9 @@ def _minimum_jerk(s):
 def _world_kinematics(rng, n, fs, expertise, n_arms):
     """Instrument kinematics in *motion time*, before camera movements are inserted.
 
-    Returns tool-tip positions (n, n_arms, 3) in a world frame, gripper (n, n_arms)
-    and the working point (n, 3), the midpoint of the first two (working) arms.
+    Returns tool-tip positions (n, n_arms, 3) in a world frame, gripper (n, n_arms),
+    the working point (n, 3), the midpoint of the first two (working) arms, and the
+    seconds since the current sub-task began (n,).
     """
     # Sub-task sites: piecewise constant, smoothly travelled between (new sub-task sites
     # are one reason to move the camera).
@@ -127,92 +132,189 @@ def _world_kinematics(rng, n, fs, expertise, n_arms):
             level[i1:i2] = rng.uniform(-1.3, -0.6)
         gripper[:, arm] = np.clip(_smooth(level, fs, 1.0) + rng.normal(0, 0.005, n), -1.3, 0.55)
     working_point = position[:, :2].mean(axis=1) if n_arms >= 2 else position[:, 0].copy()
-    return position, gripper, working_point
+    # Seconds since the current sub-task (working site) began; the first one began 10-40 s
+    # before the recording.
+    changes = np.flatnonzero(np.diff(site_index) != 0) + 1
+    began = np.zeros(n, dtype=int)
+    began[changes] = changes
+    began = np.maximum.accumulate(began)
+    began[: changes[0] if changes.size else n] = -int(rng.uniform(10.0, 40.0) * fs)
+    since_subtask = (np.arange(n) - began) / fs
+    return position, gripper, working_point, since_subtask
 
 
-def _camera_schedule(rng, working_point, fs, n_real, rate_per_s, coupling, surgeon,
-                     camera_start="smooth"):
-    """Draw camera-movement decisions in motion time and lay them out in real time.
+def _delay_pmf(reaction_s, fs):
+    """Probability of each reaction delay in samples, ``max(1, rint(R u fs))``, u ~ U(0.7, 1.3)."""
+    u = np.linspace(0.7, 1.3, 20001)
+    k = np.maximum(1, np.rint(reaction_s * u * fs).astype(int))
+    pmf = np.bincount(k).astype(float)
+    return pmf / pmf.sum()
 
-    The surgeon decides to move the camera as a point process in motion time whose
-    intensity is ``rate * ((1 - c) + c * (d / d_ref) ** 4)``, with ``d`` the distance of
-    the working point from the view centre (the camera re-centres the view). After a
-    reaction delay the instruments are stopped (with ``c > 0`` they decelerate during
-    the delay) and the camera moves for 0.5-3 s while the instruments are held still.
+
+def _draw_delay(rng, reaction_s, fs):
+    return max(1, int(np.rint(reaction_s * rng.uniform(0.7, 1.3) * fs)))
+
+
+class _Scene:
+    """The world kinematics and one surgeon's mechanisms: drives for any camera position."""
+
+    def __init__(self, world, working_point, since_subtask, mechanisms, params):
+        self.world = world[:, : min(2, world.shape[1])]
+        self.working_point = working_point
+        self.since = since_subtask
+        self.mechanisms = mechanisms
+        self.params = params
+        self.n_motion = working_point.shape[0]
+
+    def drives(self, idx, cam):
+        """Drive of every decision mechanism, (n_mechanisms, len(idx)), camera at ``cam``."""
+        idx = np.clip(idx, 0, self.n_motion - 1)
+        view = {"tools": self.world[idx] - cam, "working_point": self.working_point[idx] - cam,
+                "since_subtask": self.since[idx]}
+        return np.stack([m.drive(view, self.params.get(m.name, {})) for m in self.mechanisms])
+
+
+def _camera_schedule(rng, scene, fs, n_real, rates, surgeon, camera_start, preparation):
+    """Draw camera-movement decisions in real time and lay out the recording.
+
+    The surgeon decides as a point process of intensity ``rates @ drives`` (per second)
+    while no movement is pending; after a reaction delay the camera moves for 0.5-3 s
+    while the instruments are held still (motion time stops).
 
     Returns
     -------
-    tau : ndarray (n_real,)
-        Motion time (seconds) at each real sample.
-    camera : ndarray (n_real, 3)
-        Camera endpoint trajectory.
-    onsets, ends : ndarray of int
-        Real-time sample indices of each movement's first and one-past-last sample.
+    out : dict
+        ``tau`` (n_real,) motion time at each real sample; ``camera`` (n_real, 3);
+        ``drives`` (n_mechanisms, n_real), 0 during movements; ``eligible`` (n_real,)
+        samples where a decision could be taken; ``onsets``, ``ends`` (real sample
+        indices) and ``causes`` (mechanism index of each movement).
     """
-    n_motion = working_point.shape[0]
-    dt = 1.0 / fs
+    n_motion = scene.n_motion
     depth = rng.uniform(0.08, 0.12)
-    cam = working_point[0] + np.array([0.0, 0.0, -depth])
-    d_ref = 0.015
-    c = coupling * surgeon["coupling_gain"]
+    cam = scene.working_point[0] + np.array([0.0, 0.0, -depth])
+    c = surgeon["coupling"]
+    slowdown = preparation.get("slowdown", 0.0) * c
+    freeze_s = preparation.get("pedal_freeze", 0.0) * c * surgeon.get("press_lag_s", 0.0)
 
-    pieces_tau, pieces_cam, onsets, ends = [], [], [], []
-    t_real = 0  # samples laid so far
+    taus, cams, drives, eligible = [], [], [], []
+    onsets, ends, causes = [], [], []
+    t_real = 0  # real samples laid so far
     tau_i = 0  # motion-time index reached
-    window = int(240 * fs)
-    while t_real < n_real:
-        # Integrate the decision clock forward from tau_i until it exceeds an Exp(1) draw.
+    while t_real < n_real and tau_i < n_motion - 1:
+        # Integrate the decision clock from tau_i until it passes an Exp(1) draw.
         threshold = rng.exponential()
-        stop = None
-        start = tau_i
-        while stop is None and start < n_motion - 1:
-            seg = working_point[start : start + window, :2] - cam[:2]
-            d = np.hypot(seg[:, 0], seg[:, 1])
-            intensity = rate_per_s * ((1.0 - c) + c * (d / d_ref) ** 4)
-            clock = np.cumsum(intensity) * dt
-            hit = np.searchsorted(clock, threshold)
-            if hit < clock.size:
-                stop = start + hit
+        start, chunk, hit = tau_i, int(10 * fs), None
+        seg_drives = []
+        while hit is None:
+            stop = min(start + chunk, n_motion - 1, tau_i + n_real - t_real)
+            if stop <= start:
+                break
+            d = scene.drives(np.arange(start, stop), cam)
+            clock = np.cumsum(rates @ d) / fs
+            j = int(np.searchsorted(clock, threshold))
+            if j < clock.size:
+                hit = start + j
+                seg_drives.append(d[:, :j])
+                decision_drive = d[:, j]
             else:
                 threshold -= clock[-1]
-                start += clock.size
-        if stop is None:
-            stop = n_motion - 1
-        # Free motion up to the decision.
-        pieces_tau.append(np.arange(tau_i, stop, dtype=float))
-        pieces_cam.append(np.repeat(cam[None], stop - tau_i, axis=0))
-        t_real += stop - tau_i
-        if stop >= n_motion - 1 or t_real >= n_real:
+                seg_drives.append(d)
+                start, chunk = stop, chunk * 2
+        n_free = (hit if hit is not None else start) - tau_i
+        taus.append(np.arange(tau_i, tau_i + n_free, dtype=float))
+        cams.append(np.repeat(cam[None], n_free, axis=0))
+        drives.append(np.concatenate(seg_drives, axis=1) if seg_drives
+                      else np.zeros((rates.size, 0)))
+        eligible.append(np.ones(n_free, dtype=bool))
+        t_real += n_free
+        if hit is None or t_real >= n_real:
             break
-        # Reaction delay: motion time slows to a halt by as much as the coupling says.
-        n_react = max(1, int(round(surgeon["reaction_s"] * rng.uniform(0.7, 1.3) * fs)))
+        lam = rates * decision_drive
+        causes.append(int(rng.choice(rates.size, p=lam / lam.sum())))
+        # Reaction delay: by default the instruments go on as before (the paper saw no
+        # preparation); opt-in mechanisms slow them down or freeze them at the pedal press.
+        n_react = _draw_delay(rng, surgeon["reaction_s"], fs)
         ramp = 0.5 - 0.5 * np.cos(np.pi * np.arange(1, n_react + 1) / n_react)
-        speed = 1.0 - c * ramp
-        tau_react = stop + np.cumsum(speed) - speed[0]
-        pieces_tau.append(tau_react)
-        pieces_cam.append(np.repeat(cam[None], n_react, axis=0))
+        speed = 1.0 - slowdown * ramp
+        n_freeze = min(n_react - 1, int(np.rint(freeze_s * fs)))
+        if n_freeze > 0:
+            speed[n_react - n_freeze:] = 0.0
+        tau_react = hit + np.cumsum(speed) - speed[0]
+        taus.append(tau_react)
+        cams.append(np.repeat(cam[None], n_react, axis=0))
+        drives.append(scene.drives(np.rint(tau_react).astype(int), cam))
+        eligible.append(np.zeros(n_react, dtype=bool))
         t_real += n_react
         tau_here = float(tau_react[-1]) + speed[-1]
         tau_i = int(np.ceil(tau_here))
         # Camera movement: re-centre on the working point (partially), adjust depth.
-        n_move = int(round(np.clip(rng.lognormal(np.log(1.2), 0.4), 0.5, 3.0) * fs))
-        wp = working_point[min(tau_i, n_motion - 1)]
+        move_s = rng.lognormal(np.log(1.2), 0.3)
+        wp = scene.working_point[min(int(tau_here), n_motion - 1)]
         target = cam.copy()
         target[:2] += (wp[:2] - cam[:2]) * rng.uniform(0.75, 1.0) + rng.normal(0, 0.003, 2)
         target[2] = wp[2] - np.clip(depth + rng.normal(0, 0.01), 0.07, 0.13)
+        # A viewpoint change worth a pedal press moves the view by >= 6 mm (a modelling
+        # choice: smaller minimum-jerk moves creep under the 5 mm/s detection threshold).
+        shift = target - cam
+        norm = np.linalg.norm(shift)
+        if norm < _MIN_CAMERA_SHIFT_M:
+            target = cam + shift * (_MIN_CAMERA_SHIFT_M / max(norm, 1e-9))
+        # Longer moves take longer (a power law around 1.2 s for the median 1.7 cm).
+        move_s *= (max(norm, _MIN_CAMERA_SHIFT_M) / 0.017) ** 0.75
+        n_move = int(round(np.clip(move_s, 0.5, 3.0) * fs))
         phase = np.arange(1, n_move + 1) / n_move
         s = _minimum_jerk(phase) if camera_start == "smooth" else phase
         onsets.append(t_real)
-        pieces_tau.append(np.full(n_move, tau_here))
-        pieces_cam.append(cam + s[:, None] * (target - cam))
+        taus.append(np.full(n_move, tau_here))
+        cams.append(cam + s[:, None] * (target - cam))
+        drives.append(np.zeros((rates.size, n_move)))
+        eligible.append(np.zeros(n_move, dtype=bool))
         t_real += n_move
         ends.append(min(t_real, n_real))
         cam = target
-    tau = np.concatenate(pieces_tau)[:n_real]
-    camera = np.concatenate(pieces_cam)[:n_real]
+    tau = np.concatenate(taus)
+    if tau.size < n_real:  # ran out of motion time (never with the simulator's headroom)
+        raise RuntimeError("simulated motion time ran out; increase the headroom.")
     onsets = np.array([o for o in onsets if o < n_real], dtype=int)
-    ends = np.array(ends[: onsets.size], dtype=int)
-    return tau, camera, onsets, ends
+    return {
+        "tau": tau[:n_real],
+        "camera": np.concatenate(cams)[:n_real],
+        "drives": np.concatenate(drives, axis=1)[:, :n_real],
+        "eligible": np.concatenate(eligible)[:n_real],
+        "onsets": onsets,
+        "ends": np.array(ends[: onsets.size], dtype=int),
+        "causes": np.array(causes[: onsets.size], dtype=int),
+    }
+
+
+def _onset_probability(intensity, onsets, ends, fs, delay_pmf):
+    """The true probability that a camera movement begins at each sample.
+
+    Between movements a decision is taken at sample s with probability
+    ``g(s) = (1 - exp(-lambda_s / fs)) * exp(-sum_{e <= u < s} lambda_u / fs)`` (e: the
+    end of the last movement); the camera starts k samples later with probability
+    ``p(k)`` (the reaction delay). So an onset falls at sample t with probability
+    ``f(t) = sum_k g(t - k) p(k)``, and, given that none has fallen since e, with
+    probability ``f(t) / (1 - sum_{e <= u < t} f(u))``. This is exact given the intensity
+    path whenever the kinematics do not depend on a pending decision (no preparatory
+    mechanism): the intensity then evolves the same whether or not a decision is pending.
+    0 during movements.
+    """
+    n = intensity.size
+    h = np.zeros(n)
+    starts = np.concatenate([[0], ends])
+    stops = np.concatenate([onsets + 1, [n]])
+    for e, o in zip(starts, stops, strict=True):
+        o = min(o, n)
+        if o <= e:
+            continue
+        lam = intensity[e:o] / fs
+        survive = np.exp(-np.concatenate([[0.0], np.cumsum(lam)[:-1]]))
+        g = -np.expm1(-lam) * survive
+        f = np.convolve(g, delay_pmf)[: o - e]
+        s = 1.0 - np.concatenate([[0.0], np.cumsum(f)[:-1]])
+        h[e:o] = np.where(s > 1e-12, f / np.maximum(s, 1e-12), 0.0)
+    return np.clip(h, 0.0, 1.0)
 
 
 @validate_params(
@@ -226,18 +328,21 @@ def _camera_schedule(rng, working_point, fs, n_real, rate_per_s, coupling, surge
         "coupling": [Interval(Real, 0.0, 1.0, closed="both")],
         "movement_rate": [StrOptions({"paper"}), Interval(Real, 0.0, None, closed="neither")],
         "camera_start": [StrOptions({"smooth", "abrupt"})],
+        "scenario": [None, dict, list, tuple, CameraMechanism],
         "random_state": ["random_state"],
     },
     prefer_skip_nested_validation=True,
 )
 def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, fs=50.0,
                         n_arms=3, coupling=1.0, movement_rate="paper", camera_start="smooth",
-                        random_state=None):
+                        scenario=None, random_state=None):
     """Simulate da Vinci training recordings with camera movements (the built-in data set).
 
     Each surgeon performs each task once. Kinematics are generated in the world frame,
     camera movements are inserted (instruments held still while the camera moves), and
     instrument positions are returned in the camera frame, as the robot records them.
+    Every recording carries its ground truth: the true decision intensity, the true
+    probability that a movement begins at each sample and each movement's cause.
 
     **Grounding** (sources cited; DESIGN.md section 3 collects them):
 
@@ -255,25 +360,36 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
       means), band-limited (1.5 Hz) velocity with a lognormal amplitude per bout, tool
       tips tracking sub-task sites that change about every 40 s. A third arm mostly
       holds tissue (active in ~15 % of bouts).
-    * Camera arm (da Vinci practice; Jarc & Nisky 2017 on expert viewpoint changes): the
+    * Camera arm (da Vinci practice; Jarc & Curet 2017 on viewpoint changes): the
       camera moves for 0.5-3 s (lognormal, median 1.2 s) along a minimum-jerk path,
       while the instruments are held still in the world (the da Vinci freezes them while
       the camera pedal is pressed); their camera-frame positions therefore jump by the
       camera's displacement. The camera re-centres the view on the working point
-      (75-100 % of the offset) and keeps an 8-12 cm working depth.
+      (75-100 % of the offset) and keeps an 8-12 cm working depth, with a 70 x 55 degree
+      field of view (:data:`~skcam.datasets.VIEW_HALF_ANGLES`).
 
-    **What links camera timing to the kinematics** (``coupling`` = c): the surgeon
-    decides to move the camera as a point process whose intensity is
-    ``rate * ((1 - c) + c * (d / 1.5 cm) ** 4)``, where ``d`` is the distance of the
-    working point (midpoint of the two working tool tips) from the view centre, so views
-    that drifted off-centre are re-centred sooner; after a surgeon-specific reaction
-    delay (0.3-0.7 s) the camera starts, and during that delay the instruments
-    decelerate to a halt by a fraction c (a surgeon stops working before pressing the
-    camera pedal). Each surgeon's coupling is scaled by a gain in [0.75, 1], so the link
-    differs between surgeons. With ``coupling=0`` the decisions form a Poisson process
-    at the same rate, independent of the kinematics, and no slowing precedes a
-    movement: the negative control. The rate is calibrated (two passes) so counts keep
-    the published means whatever the coupling.
+    **What makes the surgeon move the camera** (the *scenario*): named decision
+    mechanisms, each documented with its source in :mod:`skcam.datasets` —
+    :class:`~skcam.datasets.Recentre` (the working point leaves a central dead zone),
+    :class:`~skcam.datasets.EdgeOfView` (a tool tip nears the edge of the view),
+    :class:`~skcam.datasets.Reframe` (a new sub-task begins) and
+    :class:`~skcam.datasets.Unprompted` (a Poisson process) — with surgeon-specific
+    thresholds and time constants. Mechanism m has a drive ``phi_m(t) >= 0`` and a rate
+    ``r_m`` calibrated per recording (two passes) so that it causes its share of the
+    published movement count; the surgeon decides as a point process of intensity
+    ``lambda(t) = sum_m r_m phi_m(t)`` (``metadata["decision_intensity"]``), and the
+    camera starts after a surgeon-specific reaction delay ``R * U(0.7, 1.3)``, R in
+    [0.3, 0.7] s. By default the instruments carry on unchanged during that delay: the
+    paper found that "the instruments were not idle before camera movements, and did
+    not appear to exhibit any visible patterns of preparation". A preparatory slowdown
+    (:class:`~skcam.datasets.PreparatorySlowdown`) and a pedal-press freeze
+    (:class:`~skcam.datasets.PedalFreeze`) are opt-in, for sensitivity studies.
+
+    **Coupling** (c): the kinematic mechanisms' shares are multiplied by
+    ``c * g`` (g, a surgeon's gain in [0.85, 1]: surgeons differ in how much the
+    instruments drive their camera use); unprompted re-views take the rest. With
+    ``coupling=0`` every movement is unprompted: camera timing is a Poisson process
+    independent of the kinematics, the negative control.
 
     Parameters
     ----------
@@ -289,12 +405,10 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
     n_arms : int, default=3
         Instrument arms; the first two are the working tools.
     coupling : float in [0, 1], default=1.0
-        Strength of the link between camera timing and the kinematics, as a fraction
-        of the mechanism described above (1: full strength, still scaled per surgeon);
-        0 is the negative control. Under 7-fold cross-validation grouped by surgeon a
-        7-member LSTM ensemble scores 0.73 balanced accuracy at 1.0 and 0.66 at 0.8, a
-        window-summary logistic regression 0.83 and 0.79, both 0.49 at 0
-        (``python benchmarks/simulator_difficulty.py``).
+        Strength of the link between camera timing and the kinematics: the fraction of
+        the kinematic mechanisms' weight kept (the rest becomes unprompted re-views);
+        0 is the negative control. ``skcam.labelling.difficulty_card`` measures the
+        resulting Bayes ceiling (``python benchmarks/simulator_difficulty.py``).
     movement_rate : "paper" or float, default="paper"
         Camera movements per minute, or the paper's per-expertise, per-task means.
     camera_start : {"smooth", "abrupt"}, default="smooth"
@@ -302,18 +416,34 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
         accelerates smoothly), or constant velocity from the first sample. How abruptly
         the camera starts decides how much whole-recording zero-phase filtering (the
         paper's protocol) smears a movement into the window before it.
+    scenario : None, dict or list of CameraMechanism, default=None
+        The mechanisms and their weights. None is
+        :func:`~skcam.datasets.default_scenario` (recentre 0.35, edge 0.25, reframe
+        0.2, unprompted 0.2). A dict maps names of
+        :data:`~skcam.datasets.MECHANISMS` to weights, e.g. ``{"recentre": 1.0}`` or
+        ``{"recentre": 0.5, "unprompted": 0.5, "slowdown": 1.0}``; a list holds
+        mechanism objects. Decision weights are normalised to sum to 1; a preparatory
+        mechanism's weight is its strength in [0, 1]. A kinematic mechanism whose drive
+        stays zero throughout a recording passes its share to unprompted re-views.
     random_state : int, RandomState instance or None, default=None
         Makes the data set reproducible.
 
     Returns
     -------
     recordings : list of Recording
-        ``(n_experts + n_novices) * len(tasks)`` recordings; ``metadata`` holds the true
-        movement onsets and ends (sample indices) and the simulator's settings.
+        ``(n_experts + n_novices) * len(tasks)`` recordings. ``metadata`` holds the true
+        movements (``true_onsets``, ``true_ends``, ``camera_movements``), the ground
+        truth — ``decision_intensity`` (per second, each sample; 0 during movements),
+        ``onset_probability`` (the probability that a movement begins at each sample
+        given the simulator's state and no onset since the last movement; 0 where none
+        can), ``movement_causes`` (the mechanism name of each movement),
+        ``ceiling_exact`` (False when a preparatory mechanism makes the kinematics
+        reveal pending decisions) — and the simulator's settings.
 
     See Also
     --------
     skcam.labelling.HorizonLabeller : Turns these recordings into labelled windows.
+    skcam.labelling.difficulty_card : The Bayes ceiling and cue AUCs of these data.
 
     Examples
     --------
@@ -323,6 +453,13 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
     (4, 3, 50.0)
     >>> recs[0].surgeon, recs[0].expertise, recs[0].task
     ('E1', 'expert', 'uterine_horn_dissection')
+    >>> meta = recs[0].metadata
+    >>> meta["onset_probability"].shape == (recs[0].n_samples,)
+    True
+    >>> len(meta["movement_causes"]) == len(meta["true_onsets"])
+    True
+    >>> only_recentre = simulate_recordings(n_experts=1, n_novices=0, duration=120.0,
+    ...                                     scenario={"recentre": 1.0}, random_state=0)
     """
     tasks = tuple(str(t) for t in tasks)
     if not tasks:
@@ -336,6 +473,11 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
             )
     if n_experts + n_novices < 1:
         raise ValueError("simulate_recordings needs at least one surgeon.")
+    mechanisms = check_scenario(scenario)
+    decision = [m for m in mechanisms if m.kind == "decision" and m.weight > 0]
+    if not any(isinstance(m, Unprompted) for m in decision):
+        decision.append(Unprompted(0.0))  # takes the share that coupling < 1 removes
+    preparation = {m.name: float(m.weight) for m in mechanisms if m.kind == "preparatory"}
     rng = check_random_state(random_state)
     n = int(round(duration * fs))
     surgeons = [("E", i + 1, "expert") for i in range(n_experts)]
@@ -344,9 +486,14 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
     for prefix, number, expertise in surgeons:
         surgeon = {
             "id": f"{prefix}{number}",
+            "expertise": expertise,
             "reaction_s": rng.uniform(0.3, 0.7),
-            "coupling_gain": rng.uniform(0.75, 1.0),
+            "coupling_gain": rng.uniform(0.85, 1.0),
         }
+        surgeon["coupling_setting"] = float(coupling)
+        surgeon["coupling"] = coupling * surgeon["coupling_gain"]
+        params = {m.name: m.surgeon_parameters(rng, expertise) for m in mechanisms}
+        surgeon["press_lag_s"] = params.get("pedal_freeze", {}).get("press_lag_s", 0.0)
         for task in tasks:
             per_min = (
                 MOVEMENTS_PER_10_MIN[(expertise, task)] / 10.0
@@ -355,32 +502,59 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
             )
             rec_seed = rng.randint(np.iinfo(np.int32).max)
             recordings.append(
-                _simulate_one(rec_seed, n, fs, n_arms, expertise, task, surgeon, per_min,
-                              coupling, camera_start)
+                _simulate_one(rec_seed, n, fs, n_arms, task, surgeon, per_min, camera_start,
+                              decision, params, preparation)
             )
     return recordings
 
 
-def _simulate_one(seed, n, fs, n_arms, expertise, task, surgeon, per_min, coupling,
-                  camera_start="smooth"):
+def _shares(decision, c):
+    """Share of the movements each decision mechanism causes at effective coupling c."""
+    w = np.array([m.weight for m in decision], dtype=float)
+    w /= w.sum()
+    kinematic = np.array([m.kinematic for m in decision])
+    shares = np.where(kinematic, c * w, 0.0)
+    unprompted = next(i for i, m in enumerate(decision) if isinstance(m, Unprompted))
+    shares[unprompted] = 1.0 - shares.sum()
+    return shares
+
+
+def _simulate_one(seed, n, fs, n_arms, task, surgeon, per_min, camera_start, decision,
+                  params, preparation):
+    expertise = surgeon["expertise"]
     # Motion time runs slower than real time (freezes), so simulate it with headroom.
     n_motion = int(n * 1.25) + int(20 * fs)
-    world, gripper_m, working_point = _world_kinematics(
+    world, gripper_m, working_point, since_subtask = _world_kinematics(
         np.random.RandomState(seed), n_motion, fs, expertise, n_arms
     )
-    # The decision rate is per second of motion time; the freezes (reaction + movement,
-    # ~1.6 s each) take the rest. A first pass measures how the coupling term changes the
-    # realised rate, a second pass rescales so counts keep the published mean.
-    target = per_min / 60.0 * n / fs
-    rate = per_min / 60.0 / max(0.05, 1.0 - per_min / 60.0 * 1.6)
-    for calibrating in (True, True, False):
-        tau, camera, onsets, ends = _camera_schedule(
-            np.random.RandomState(seed + 1), working_point, fs, n, rate, coupling, surgeon,
-            camera_start,
-        )
+    scene = _Scene(world, working_point, since_subtask, decision, params)
+    target = per_min / 60.0 * n / fs  # movements expected in the recording
+    shares = _shares(decision, surgeon["coupling"])
+    unprompted = next(i for i, m in enumerate(decision) if isinstance(m, Unprompted))
+    # Pass 1: unprompted movements only, at a rate that leaves time for the movements
+    # (~1.7 s each), gives a realistic camera path. Each later pass sets every mechanism's
+    # rate so that its drive, integrated over the previous pass's decision-eligible
+    # samples, yields its share of the target count; the drives depend on the camera path
+    # (a camera moved more often is better centred), so the rates are over-relaxed
+    # (exponent 1.5) and iterated.
+    rates = np.zeros(len(decision))
+    rates[unprompted] = per_min / 60.0 / max(0.05, 1.0 - per_min / 60.0 * 1.7)
+    for calibrating in (True,) * _CALIBRATION_PASSES + (False,):
+        out = _camera_schedule(np.random.RandomState(seed + 1), scene, fs, n, rates, surgeon,
+                               camera_start, preparation)
         if calibrating:
-            expected = _expected_count(tau, camera, working_point, fs, rate, coupling, surgeon)
-            rate *= target / max(expected, 1e-9)
+            integral = out["drives"][:, out["eligible"]].sum(axis=1) / fs
+            lost = (integral <= 1e-9) & (shares > 0)
+            s = np.where(lost, 0.0, shares)
+            s[unprompted] += shares[lost].sum()
+            wanted = np.where(s > 0, s * target / np.maximum(integral, 1e-9), 0.0)
+            relax = np.where(rates > 0, _RELAX, 1.0)
+            rates = np.where(rates > 0, rates * (wanted / np.maximum(rates, 1e-300)) ** relax,
+                             wanted)
+    tau, camera, onsets, ends = out["tau"], out["camera"], out["onsets"], out["ends"]
+    intensity = rates @ out["drives"]
+    delay = _delay_pmf(surgeon["reaction_s"], fs)
+    onset_probability = _onset_probability(intensity, onsets, ends, fs, delay)
     # Interpolate world kinematics at the motion times, then express them in camera frame.
     idx = np.clip(tau, 0, n_motion - 1)
     lo = np.floor(idx).astype(int)
@@ -391,6 +565,8 @@ def _simulate_one(seed, n, fs, n_arms, expertise, task, surgeon, per_min, coupli
     rng = np.random.RandomState(seed + 2)
     camera = camera + rng.normal(0.0, _CAMERA_JITTER_M, camera.shape)
     position = pos_world - camera[:, None, :]
+    names = [m.name for m in decision]
+    prepared = any(v > 0 for v in preparation.values()) and surgeon["coupling"] > 0
     return Recording(
         position=position,
         gripper=gripper,
@@ -405,19 +581,19 @@ def _simulate_one(seed, n, fs, n_arms, expertise, task, surgeon, per_min, coupli
             "true_onsets": onsets,
             "true_ends": ends,
             "camera_movements": np.stack([onsets, ends], axis=1),
-            "coupling": coupling,
+            "decision_intensity": intensity,
+            "onset_probability": onset_probability,
+            "movement_causes": np.array([names[i] for i in out["causes"]], dtype=str),
+            "reaction_delay_pmf": delay,
+            "ceiling_exact": not prepared,
+            "mechanism_rates": dict(zip(names, rates.tolist(), strict=True)),
+            "mechanism_shares": dict(zip(names, shares.tolist(), strict=True)),
+            "preparation": dict(preparation),
+            "surgeon_parameters": {k: dict(v) for k, v in params.items()},
+            "coupling": surgeon["coupling_setting"],
             "surgeon_coupling_gain": surgeon["coupling_gain"],
             "surgeon_reaction_s": surgeon["reaction_s"],
             "movements_per_min": per_min,
             "camera_start": camera_start,
         },
     )
-
-
-def _expected_count(tau, camera, working_point, fs, rate, coupling, surgeon):
-    """Integral of the decision intensity over the free-motion samples of a schedule."""
-    c = coupling * surgeon["coupling_gain"]
-    free = np.diff(tau, prepend=-1.0) >= 0.999  # samples where motion time runs freely
-    idx = np.clip(tau[free].astype(int), 0, working_point.shape[0] - 1)
-    d = np.hypot(*(working_point[idx, :2] - camera[free, :2]).T)
-    return float(np.sum(rate * ((1.0 - c) + c * (d / 0.015) ** 4)) / fs)

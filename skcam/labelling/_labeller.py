@@ -99,6 +99,11 @@ class HorizonLabeller(BaseEstimator):
         Sampling rate of the recordings.
     channel_names_ : list of str
         Names of the channels of ``X``.
+    ground_truth_ : dict of str to dict
+        For recordings that carry the simulator's ground truth
+        (``metadata["onset_probability"]``), per recording name: its
+        ``onset_probability`` and ``true_onsets`` (references, not copies). Read by
+        :func:`~skcam.labelling.oracle_scores`; empty for real recordings.
 
     See Also
     --------
@@ -302,6 +307,11 @@ class HorizonLabeller(BaseEstimator):
         self.n_horizon_ = n_horizon
         self.channel_names_ = recordings[0].channel_names
         self.movements_, self.summary_, chosen = {}, [], []
+        self.ground_truth_ = {
+            rec.name: {"onset_probability": rec.metadata["onset_probability"],
+                       "true_onsets": np.asarray(rec.metadata.get("true_onsets", []), int)}
+            for rec in recordings if "onset_probability" in rec.metadata
+        }
         for rec in recordings:
             movements, positives, negatives, info = self._label_one(
                 rec, rng, n_hist, n_horizon, n_guard

@@ -1,0 +1,401 @@
+"""How hard a simulated task is: the Bayes ceiling and the AUCs of interpretable cues.
+
+The simulator records, for every sample, the true probability that a camera movement
+begins there (``metadata["onset_probability"]``, see
+:func:`~skcam.datasets.simulate_recordings`). Scoring each labelled anchor by that
+probability gives the *oracle*; its balanced accuracy and AUC are the ceiling no model
+beats in expectation.
+
+Why the oracle is a ceiling. A model sees the window of kinematics before the anchor.
+The oracle conditions on the simulator's whole state: the decision intensity path
+(which the simulator computes from the kinematics, the camera, the surgeon's
+thresholds and the sub-task schedule) and the movement history. Given that intensity
+path, the simulator draws decisions and reaction delays independently of everything
+else, so the label is conditionally independent of the window: the oracle's score is
+the posterior given (intensity path, window), an information set that contains the
+model's. No score computed from less information has a higher expected balanced
+accuracy under the likelihood-ratio rule, nor a higher expected AUC. The ceiling is
+*tight* (the Bayes score of the window itself) only where the window determines the
+intensity: :class:`~skcam.datasets.Recentre` and :class:`~skcam.datasets.EdgeOfView`
+are functions of the camera-frame positions in the window; the moment a sub-task began
+(:class:`~skcam.datasets.Reframe`) is only partly visible, through the tools' travel to
+the new site; and with a horizon > 0 part of the intensity that matters lies after the
+anchor. With an opt-in preparatory mechanism (slowdown, pedal freeze) the kinematics
+reveal a pending decision that the intensity does not, and the oracle is no longer an
+upper bound (``metadata["ceiling_exact"]`` is False; :func:`difficulty_card` warns).
+
+The decision rule (derivation). Let ``h`` be the event probability of an anchor and
+``pi`` the base rate of its recording's population of valid anchors (the mean of ``h``
+over them). Positives are the anchors whose event happened, negatives are drawn
+uniformly from the others, so ``p(x | pos) = h p(x) / pi`` and
+``p(x | neg) = (1 - h) p(x) / (1 - pi)``: the likelihood ratio is
+``LR = h (1 - pi) / ((1 - h) pi)``. Balanced accuracy, ``(TPR + TNR) / 2``, is
+``1/2 + 1/2 * integral over the accepted set of (p(x | pos) - p(x | neg))``, largest
+when the accepted set is exactly ``LR > 1``. In the labelled sample a recording with
+``n_pos`` positives and ``n_neg`` negatives has posterior odds ``(n_pos / n_neg) LR``;
+:func:`oracle_scores` returns that posterior, and ``LR > 1`` is then "score above the
+sample's base rate" whenever every recording keeps the same class ratio (the
+labeller's default), which is what :func:`bayes_ceiling` thresholds.
+"""
+
+import warnings
+from numbers import Integral, Real
+
+import numpy as np
+from sklearn.metrics import balanced_accuracy_score, roc_auc_score
+from sklearn.utils import Bunch
+from sklearn.utils._param_validation import Interval, StrOptions, validate_params
+from sklearn.utils.validation import check_is_fitted
+
+from ..datasets import Recording, edge_distance
+from ._labeller import HorizonLabeller
+
+#: The interpretable cues :func:`difficulty_card` scores, with what each measures.
+CUES = {
+    "speed_ratio": "mean tool-tip speed over the window's first 0.5 s / over its last 0.2 s",
+    "final_speed": "mean tool-tip speed over the window's last 0.2 s (mm/s)",
+    "working_point_offset": "distance of the working point from the view centre (cm)",
+    "edge_distance_tool1": "tool 1's distance to the edge of the view (normalised image units)",
+    "edge_distance_tool2": "tool 2's distance to the edge of the view (normalised image units)",
+    "tool_distance": "distance between the two working tool tips (cm)",
+    "time_since_movement": "seconds since the last camera movement ended (or the start)",
+}
+
+
+def _valid_anchors(n, movements, n_hist, n_horizon):
+    """Anchors whose [a - n_hist, a + n_horizon) lies inside and touches no movement."""
+    moving = np.zeros(n, dtype=bool)
+    for start, end in movements:
+        moving[start:end] = True
+    busy = np.concatenate([[0], np.cumsum(moving)])
+    anchors = np.arange(n_hist, n - n_horizon + 1)
+    return anchors[busy[anchors + n_horizon] - busy[anchors - n_hist] == 0]
+
+
+def _detection_lag(detected, true, fs):
+    """Median lag (samples) of detected onsets behind the true ones they match."""
+    if len(detected) == 0 or len(true) == 0:
+        return 0
+    gaps = detected[:, None] - true[None, :]
+    nearest = gaps[np.arange(len(detected)), np.abs(gaps).argmin(axis=1)]
+    nearest = nearest[np.abs(nearest) <= 0.5 * fs]
+    return int(np.rint(np.median(nearest))) if nearest.size else 0
+
+
+@validate_params(
+    {"labeller": [HorizonLabeller], "kind": [StrOptions({"sample", "event"})]},
+    prefer_skip_nested_validation=True,
+)
+def oracle_scores(labeller, *, kind="sample"):
+    """The true probability of each labelled anchor's event: the Bayes-optimal score.
+
+    Parameters
+    ----------
+    labeller : HorizonLabeller
+        Fitted (``fit_resample``) on recordings of
+        :func:`~skcam.datasets.simulate_recordings`, whose ground truth it keeps in
+        ``ground_truth_``.
+    kind : {"sample", "event"}, default="sample"
+        ``"event"``: the probability that a camera movement begins ``horizon`` s after
+        the anchor (``metadata["onset_probability"]`` there). ``"sample"``: the
+        probability that the anchor is a positive of the labelled sample, i.e. the event
+        odds re-weighted by the recording's sampling of negatives (module docstring);
+        with ``negatives_per_positive="all"`` the two agree up to the base rate.
+        :func:`bayes_ceiling` needs ``"sample"``.
+
+    Returns
+    -------
+    scores : ndarray of shape (n_anchors,)
+        In the order of ``labeller.anchors_``.
+
+    Notes
+    -----
+    With ``movements="detect"`` the labelled onsets lag the true ones (a minimum-jerk
+    start creeps under the detector's threshold); each recording's event probability is
+    then read ``lag`` samples earlier, ``lag`` the median lag of its detected onsets
+    behind the true onsets they match. ``movements="metadata"`` needs no such shift.
+
+    Examples
+    --------
+    >>> from skcam.datasets import simulate_recordings
+    >>> from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores
+    >>> recs = simulate_recordings(n_experts=1, n_novices=1, duration=300.0, random_state=0)
+    >>> lab = HorizonLabeller(history=2.0, movements="metadata", random_state=0)
+    >>> X, y, groups = lab.fit_resample(recs)
+    >>> scores = oracle_scores(lab)
+    >>> scores.shape == y.shape
+    True
+    >>> ba, auc = bayes_ceiling(y, scores)
+    >>> 0.5 < auc <= 1.0
+    True
+    """
+    check_is_fitted(labeller, "anchors_")
+    truth = getattr(labeller, "ground_truth_", {})
+    anchors = labeller.anchors_
+    missing = sorted(set(anchors.recording) - set(truth))
+    if missing:
+        raise ValueError(
+            f"oracle_scores needs the simulator's ground truth "
+            f"(metadata['onset_probability']); recordings {missing} have none. It exists "
+            "only for recordings of skcam.datasets.simulate_recordings."
+        )
+    scores = np.full(anchors.label.size, np.nan)
+    n_hist, n_horizon = labeller.n_history_, labeller.n_horizon_
+    for name in np.unique(anchors.recording):
+        rows = np.flatnonzero(anchors.recording == name)
+        h = np.asarray(truth[name]["onset_probability"], dtype=float)
+        movements = labeller.movements_[name]
+        lag = 0
+        if labeller.movements == "detect":
+            lag = _detection_lag(movements[:, 0], truth[name]["true_onsets"], labeller.fs_)
+        event = lambda a, h=h, lag=lag: h[np.clip(a + n_horizon - lag, 0, h.size - 1)]  # noqa: E731
+        p = event(anchors.anchor_index[rows])
+        if kind == "event":
+            scores[rows] = p
+            continue
+        base = float(np.mean(event(_valid_anchors(h.size, movements, n_hist, n_horizon))))
+        labels = anchors.label[rows]
+        n_pos, n_neg = int(labels.sum()), int((labels == 0).sum())
+        if base <= 0.0 or n_neg == 0:
+            scores[rows] = labels.mean()  # no information: the recording's own rate
+            continue
+        with np.errstate(divide="ignore"):
+            log_lr = (np.log(p) - np.log1p(-p)) + (np.log1p(-base) - np.log(base))
+        log_odds = log_lr + np.log(max(n_pos, 1e-300) / n_neg)
+        scores[rows] = 1.0 / (1.0 + np.exp(-np.clip(log_odds, -700, 700)))
+    return scores
+
+
+def _check_binary_scores(y, scores):
+    y = np.asarray(y)
+    scores = np.asarray(scores, dtype=float)
+    if y.ndim != 1 or scores.shape != y.shape:
+        raise ValueError(f"y and scores must be 1-D and of equal length; got shapes {y.shape} "
+                         f"and {scores.shape}.")
+    if not np.isin(y, (0, 1)).all():
+        raise ValueError(f"y must hold binary labels 0/1; found {np.unique(y)[:5].tolist()}.")
+    if y.min() == y.max():
+        raise ValueError("y must contain both classes to measure a ceiling.")
+    if not np.all(np.isfinite(scores)):
+        raise ValueError("scores contain NaN or infinite values.")
+    return y.astype(int), scores
+
+
+def bayes_ceiling(y, oracle_scores):
+    """Balanced accuracy and AUC of the oracle: the ceiling of any model on these anchors.
+
+    The oracle classifies an anchor positive when its calibrated probability exceeds the
+    sample's base rate, i.e. when its likelihood ratio exceeds 1: the rule that
+    maximises balanced accuracy (derivation in :mod:`skcam.labelling._difficulty`'s
+    docstring, summarised in :func:`difficulty_card`).
+
+    Parameters
+    ----------
+    y : array-like of shape (n_anchors,)
+        Labels 0/1.
+    oracle_scores : array-like of shape (n_anchors,)
+        Probabilities calibrated to the labelled sample, as
+        :func:`oracle_scores` returns with ``kind="sample"``.
+
+    Returns
+    -------
+    balanced_accuracy : float
+    auc : float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> bayes_ceiling(np.array([0, 0, 1, 1]), np.array([0.1, 0.6, 0.4, 0.9]))
+    (0.5, 0.75)
+    """
+    y, scores = _check_binary_scores(y, oracle_scores)
+    pred = (scores > y.mean()).astype(int)
+    return float(balanced_accuracy_score(y, pred)), float(roc_auc_score(y, scores))
+
+
+def _cue_values(X, labeller, fs):
+    """The :data:`CUES` of each window of raw channels ``X`` (n, T, 4 * n_arms)."""
+    if X.shape[2] < 8:
+        raise ValueError("difficulty_card needs two working arms (8 raw channels or more).")
+    tools = np.stack([X[:, :, 0:3], X[:, :, 4:7]], axis=2).astype(float)  # (n, T, 2, 3)
+    step = max(1, int(round(0.1 * fs)))  # 0.1 s differences: the camera jitter averages out
+    coarse = tools[:, ::-1][:, ::step][:, ::-1]  # subsampled, keeping the last sample
+    speed = np.linalg.norm(np.diff(coarse, axis=1), axis=3).mean(axis=2) * 1000 / (step / fs)
+    n_final = max(1, int(round(0.2 * fs / step)))
+    n_early = max(1, int(round(0.5 * fs / step)))
+    final = speed[:, -n_final:].mean(axis=1)
+    early = speed[:, :n_early].mean(axis=1)
+    last = tools[:, -1]  # (n, 2, 3)
+    anchors = labeller.anchors_
+    since = np.empty(anchors.label.size)
+    for name in np.unique(anchors.recording):
+        rows = np.flatnonzero(anchors.recording == name)
+        ends = np.sort(labeller.movements_[name][:, 1])
+        a = anchors.anchor_index[rows]
+        k = np.searchsorted(ends, a, side="right")
+        previous = np.where(k > 0, ends[np.maximum(k - 1, 0)], 0)
+        since[rows] = (a - previous) / fs
+    return {
+        "speed_ratio": early / np.maximum(final, 0.1),
+        "final_speed": final,
+        "working_point_offset": np.linalg.norm(last[:, :, :2].mean(axis=1), axis=1) * 100,
+        "edge_distance_tool1": edge_distance(last[:, 0]),
+        "edge_distance_tool2": edge_distance(last[:, 1]),
+        "tool_distance": np.linalg.norm(last[:, 0] - last[:, 1], axis=1) * 100,
+        "time_since_movement": since,
+    }
+
+
+class DifficultyCard(Bunch):
+    """The result of :func:`difficulty_card`: a Bunch that prints as a table."""
+
+    def to_frame(self):
+        """The card as a pandas DataFrame: one row for the ceiling, one per cue.
+
+        Returns
+        -------
+        frame : pandas.DataFrame
+            Columns ``score`` (balanced accuracy for the ceiling, AUC otherwise),
+            ``auc``, ``direction`` and ``description``.
+        """
+        try:
+            import pandas as pd
+        except ImportError as exc:  # pragma: no cover - pandas is in the io/study extras
+            raise ImportError("DifficultyCard.to_frame needs pandas "
+                              "(pip install 'skcam[study]').") from exc
+        return pd.DataFrame(self._rows(), columns=["name", "balanced_accuracy", "auc",
+                                                   "direction", "description"]
+                            ).set_index("name")
+
+    def _rows(self):
+        rows = [("Bayes ceiling (oracle)", self.ceiling_balanced_accuracy, self.ceiling_auc,
+                 "", "true onset probability, positive when LR > 1")]
+        for cue, auc in self.cue_auc.items():
+            rows.append((cue, np.nan, auc, self.cue_direction[cue], CUES[cue]))
+        return rows
+
+    def __str__(self):
+        head = (f"difficulty card: horizon {self.horizon:g} s, history {self.history:g} s, "
+                f"coupling {self.coupling}, {self.n_positives} positives / "
+                f"{self.n_negatives} negatives")
+        lines = [head, f"{'':24s} {'bal.acc':>7s} {'AUC':>6s}  direction"]
+        for name, ba, auc, direction, _ in self._rows():
+            ba_s = "" if np.isnan(ba) else f"{ba:.3f}"
+            lines.append(f"{name:24s} {ba_s:>7s} {auc:6.3f}  {direction}")
+        lines.append(f"chance (99.9 %): balanced accuracy 0.5 +- {self.chance_interval_ba:.3f}, "
+                     f"AUC 0.5 +- {self.chance_interval_auc:.3f}")
+        if not self.ceiling_exact:
+            lines.append("warning: a preparatory mechanism is on; the oracle is not an upper "
+                         "bound (the kinematics reveal pending decisions).")
+        return "\n".join(lines)
+
+    def __repr__(self):
+        return str(self)
+
+
+@validate_params(
+    {
+        "recordings": ["array-like", Recording],
+        "horizon": [Interval(Real, 0.0, None, closed="left")],
+        "history": [Interval(Real, 0.0, None, closed="neither")],
+        "negatives_per_positive": [Interval(Integral, 1, None, closed="left"),
+                                   StrOptions({"all"})],
+        "movements": [StrOptions({"detect", "metadata"})],
+        "random_state": ["random_state"],
+    },
+    prefer_skip_nested_validation=True,
+)
+def difficulty_card(recordings, *, horizon=0.0, history=2.0, negatives_per_positive=20,
+                    movements="metadata", random_state=0):
+    """How hard a simulated task is: the Bayes ceiling beside single-cue AUCs.
+
+    Labels ``recordings`` with :class:`HorizonLabeller`, scores every anchor with the
+    oracle (:func:`oracle_scores`: the true probability that a camera movement begins
+    ``horizon`` s after it) and with each interpretable cue of :data:`CUES` alone.
+
+    The ceiling's balanced accuracy thresholds the oracle at likelihood ratio 1 (its
+    calibrated probability above the base rate), the rule that maximises balanced
+    accuracy; no model beats it in expectation (module docstring). A cue's AUC is
+    two-sided, ``max(AUC, 1 - AUC)`` (its ``direction`` says which end predicts a
+    movement): a cue with AUC near 0.5 carries no information on its own.
+
+    Parameters
+    ----------
+    recordings : sequence of Recording
+        Recordings of :func:`~skcam.datasets.simulate_recordings` (any coupling).
+    horizon, history : float, default=0.0, 2.0
+        The task, as in :class:`HorizonLabeller`.
+    negatives_per_positive : int or "all", default=20
+        Negatives drawn per positive of each recording.
+    movements : {"detect", "metadata"}, default="metadata"
+        Label the true onsets (default) or the detected ones.
+    random_state : int, RandomState instance or None, default=0
+        Draw of the negatives.
+
+    Returns
+    -------
+    card : DifficultyCard
+        A Bunch with ``ceiling_balanced_accuracy``, ``ceiling_auc``, ``cue_auc`` (dict
+        cue -> two-sided AUC), ``cue_direction`` (dict cue -> "higher"/"lower" predicts
+        a movement), ``n_positives``, ``n_negatives``, ``chance_interval_ba`` and
+        ``chance_interval_auc`` (half-widths of the two-sided 99.9 % chance intervals:
+        3.29 sd of balanced accuracy, sqrt(0.25/n_pos + 0.25/n_neg) / 2, and of the
+        Mann-Whitney AUC, sqrt((n_pos + n_neg + 1) / (12 n_pos n_neg))), ``horizon``,
+        ``history``, ``coupling``, ``ceiling_exact`` and ``oracle_scores`` / ``y`` (per
+        anchor); ``to_frame()`` and ``str(card)`` give the table.
+
+    See Also
+    --------
+    oracle_scores, bayes_ceiling
+
+    Examples
+    --------
+    >>> from skcam.datasets import simulate_recordings
+    >>> from skcam.labelling import difficulty_card
+    >>> recs = simulate_recordings(n_experts=1, n_novices=1, duration=300.0, random_state=0)
+    >>> card = difficulty_card(recs)
+    >>> sorted(card.cue_auc) == sorted(
+    ...     ["speed_ratio", "final_speed", "working_point_offset", "edge_distance_tool1",
+    ...      "edge_distance_tool2", "tool_distance", "time_since_movement"])
+    True
+    >>> 0.5 <= card.ceiling_auc <= 1.0
+    True
+    """
+    recordings = [recordings] if isinstance(recordings, Recording) else list(recordings)
+    labeller = HorizonLabeller(horizon=horizon, history=history,
+                               negatives_per_positive=negatives_per_positive,
+                               movements=movements, dtype="float64", random_state=random_state)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*valid anchors exist.*")
+        X, y, _ = labeller.fit_resample(recordings)
+    scores = oracle_scores(labeller)
+    ba, auc = bayes_ceiling(y, scores)
+    cue_auc, cue_direction = {}, {}
+    for name, values in _cue_values(X, labeller, labeller.fs_).items():
+        raw = float(roc_auc_score(y, values))
+        cue_auc[name] = max(raw, 1.0 - raw)
+        cue_direction[name] = "higher" if raw >= 0.5 else "lower"
+    n_pos, n_neg = int(y.sum()), int((y == 0).sum())
+    z = 3.29  # two-sided 99.9 %
+    couplings = sorted({rec.metadata.get("coupling") for rec in recordings}, key=str)
+    exact = all(rec.metadata.get("ceiling_exact", True) for rec in recordings)
+    if not exact:
+        warnings.warn("A preparatory mechanism is on: the kinematics reveal pending decisions, "
+                      "so the oracle is not an upper bound of what a model can reach.",
+                      UserWarning, stacklevel=2)
+    return DifficultyCard(
+        ceiling_balanced_accuracy=ba,
+        ceiling_auc=auc,
+        cue_auc=cue_auc,
+        cue_direction=cue_direction,
+        n_positives=n_pos,
+        n_negatives=n_neg,
+        chance_interval_ba=z * np.sqrt(0.25 / n_pos + 0.25 / n_neg) / 2,
+        chance_interval_auc=z * np.sqrt((n_pos + n_neg + 1) / (12.0 * n_pos * n_neg)),
+        horizon=float(horizon),
+        history=float(history),
+        coupling=couplings[0] if len(couplings) == 1 else couplings,
+        ceiling_exact=exact,
+        oracle_scores=scores,
+        y=y,
+    )
