@@ -84,7 +84,9 @@ def test_feature_ablation_is_a_grid_parameter(labelled):
 def _grouped_balanced_accuracy(coupling, model, seed=0, n_splits=7):
     """Grouped-CV balanced accuracy, its chance sd, and the Bayes ceiling on the same anchors."""
     recs = simulate_recordings(coupling=coupling, random_state=seed)
-    labeller = HorizonLabeller(history=2.0, negatives_per_positive=5, random_state=seed)
+    # True onsets (metadata): the oracle, hence the ceiling, is then exact.
+    labeller = HorizonLabeller(history=2.0, negatives_per_positive=5, movements="metadata",
+                               random_state=seed)
     X, y, groups = labeller.fit_resample(recs)
     pred = cross_val_predict(model, X, y, groups=groups, cv=GroupKFold(n_splits=n_splits))
     ceiling, _ = bayes_ceiling(y, oracle_scores(labeller))

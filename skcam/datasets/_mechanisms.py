@@ -15,12 +15,15 @@ camera, as Jarc & Curet (2017) measured.
 """
 
 import numpy as np
+from scipy import signal
 
 #: Half-angles (rad) of the simulated endoscope's view, horizontal and vertical: a
 #: 70 x 55 degree field, typical of 0-degree da Vinci endoscopes (Pandya et al. 2014
 #: review field-of-view constraints). Image coordinates are normalised so that the edge
 #: of the view is at +-1.
 VIEW_HALF_ANGLES = (np.deg2rad(35.0), np.deg2rad(27.5))
+# Time constants (s) over which a surgeon integrates an off-centre or near-edge view.
+_DWELL_S = (2.0, 4.0)
 
 
 def view_coordinates(position):
@@ -72,6 +75,20 @@ def edge_distance(position):
     return 1.0 - np.abs(view_coordinates(position)).max(axis=-1)
 
 
+def _dwell(drive, fs, time_constant):
+    """Leaky integration (first order, causal) of a drive from its first sample on.
+
+    A surgeon reacts to a view that has *stayed* off-centre, not to a brief excursion:
+    the drive of a position is integrated with a surgeon-specific time constant. It
+    restarts at each camera movement (the view is new), with the first value held.
+    """
+    if time_constant <= 0 or drive.size == 0:
+        return drive
+    a = 1.0 - np.exp(-1.0 / (fs * time_constant))
+    zi = np.array([(1.0 - a) * drive[0]])
+    return signal.lfilter([a], [1.0, -(1.0 - a)], drive, zi=zi)[0]
+
+
 class CameraMechanism:
     """Base class of the simulator's camera-timing mechanisms.
 
@@ -118,7 +135,9 @@ class CameraMechanism:
         view : dict
             ``"tools"``: (n, 2, 3) camera-frame positions of the two working tool tips;
             ``"working_point"``: (n, 3) their midpoint; ``"since_subtask"``: (n,)
-            seconds since the current sub-task began.
+            seconds since the current sub-task began; ``"fs"``: the sampling rate. The
+            samples are consecutive, from the end of the last camera movement (or the
+            recording's start), so a mechanism may filter them causally.
         params : dict
             This surgeon's parameters (:meth:`surgeon_parameters`).
 
@@ -142,7 +161,9 @@ class Recentre(CameraMechanism):
 
     The drive is zero while the working point (midpoint of the two working tool tips,
     camera frame) stays inside a central dead zone of radius ``r`` (normalised image
-    coordinates) and grows as ``((d - r) / r) ** 2`` outside it. This is the rule of the
+    coordinates) and grows as ``((d - r) / r) ** 2`` outside it, integrated over a
+    surgeon-specific dwell time in [2, 4] s (a surgeon re-centres a view that has stayed
+    off-centre, not one a tool crossed briefly). This is the rule of the
     autonomous endoscope controller of Gruijthuijsen et al. (2022, "Robotic endoscope
     control via autonomous instrument tracking", Front. Robot. AI 9:832208), which
     follows the instruments' centroid only once it leaves a central dead zone, and of
@@ -174,12 +195,13 @@ class Recentre(CameraMechanism):
 
     def surgeon_parameters(self, rng, expertise):
         lo, hi = (0.10, 0.25) if expertise == "expert" else (0.15, 0.35)
-        return {"dead_zone": rng.uniform(lo, hi)}
+        return {"dead_zone": rng.uniform(lo, hi), "dwell_s": rng.uniform(*_DWELL_S)}
 
     def drive(self, view, params):
         d = np.linalg.norm(view_coordinates(view["working_point"]), axis=-1)
         r = params["dead_zone"]
-        return (np.maximum(d - r, 0.0) / r) ** 2
+        raw = (np.maximum(d - r, 0.0) / r) ** 2
+        return _dwell(raw, view.get("fs", 50.0), params.get("dwell_s", 0.0))
 
 
 class EdgeOfView(CameraMechanism):
@@ -191,12 +213,12 @@ class EdgeOfView(CameraMechanism):
     2014 all keep the tools in view). The drive is zero while both working tool tips
     are further than a surgeon-specific margin ``m`` from the edge of the view
     (normalised image coordinates, :func:`edge_distance`) and grows as
-    ``((m - e) / m) ** 2`` as the nearer one, at distance ``e``, closes in. ``m`` in
-    [0.15, 0.30].
+    ``((m - e) / m) ** 2`` as the nearer one, at distance ``e``, closes in, integrated
+    over a surgeon-specific dwell time in [2, 4] s. ``m`` in [0.15, 0.30].
 
     Parameters
     ----------
-    weight : float, default=0.25
+    weight : float, default=0.2
         Relative share of the camera movements.
 
     Examples
@@ -209,16 +231,17 @@ class EdgeOfView(CameraMechanism):
 
     name = "edge"
 
-    def __init__(self, weight=0.25):
+    def __init__(self, weight=0.2):
         super().__init__(weight)
 
     def surgeon_parameters(self, rng, expertise):
-        return {"margin": rng.uniform(0.15, 0.30)}
+        return {"margin": rng.uniform(0.15, 0.30), "dwell_s": rng.uniform(*_DWELL_S)}
 
     def drive(self, view, params):
         e = edge_distance(view["tools"]).min(axis=-1)
         m = params["margin"]
-        return (np.clip(m - e, 0.0, m) / m) ** 2
+        raw = (np.clip(m - e, 0.0, m) / m) ** 2
+        return _dwell(raw, view.get("fs", 50.0), params.get("dwell_s", 0.0))
 
 
 class Reframe(CameraMechanism):
@@ -230,12 +253,12 @@ class Reframe(CameraMechanism):
     changes that Jarc & Curet (2017) counted both follow the task's structure. The
     simulator's tool tips move to a new working site about every 40 s (a new sub-task);
     the drive is ``exp(-t / T)``, ``t`` seconds after the sub-task began, with a
-    surgeon-specific ``T`` in [2, 6] s. The tools' travel to the new site is visible in
+    surgeon-specific ``T`` in [1, 4] s. The tools' travel to the new site is visible in
     the kinematics, the moment the sub-task began is not.
 
     Parameters
     ----------
-    weight : float, default=0.2
+    weight : float, default=0.35
         Relative share of the camera movements.
 
     Examples
@@ -248,11 +271,11 @@ class Reframe(CameraMechanism):
 
     name = "reframe"
 
-    def __init__(self, weight=0.2):
+    def __init__(self, weight=0.35):
         super().__init__(weight)
 
     def surgeon_parameters(self, rng, expertise):
-        return {"time_constant": rng.uniform(2.0, 6.0)}
+        return {"time_constant": rng.uniform(1.0, 4.0)}
 
     def drive(self, view, params):
         return np.exp(-np.asarray(view["since_subtask"], dtype=float) / params["time_constant"])
@@ -269,7 +292,7 @@ class Unprompted(CameraMechanism):
 
     Parameters
     ----------
-    weight : float, default=0.2
+    weight : float, default=0.1
         Relative share of the camera movements.
 
     Examples
@@ -282,7 +305,7 @@ class Unprompted(CameraMechanism):
     name = "unprompted"
     kinematic = False
 
-    def __init__(self, weight=0.2):
+    def __init__(self, weight=0.1):
         super().__init__(weight)
 
     def drive(self, view, params):

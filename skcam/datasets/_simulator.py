@@ -158,7 +158,8 @@ def _draw_delay(rng, reaction_s, fs):
 class _Scene:
     """The world kinematics and one surgeon's mechanisms: drives for any camera position."""
 
-    def __init__(self, world, working_point, since_subtask, mechanisms, params):
+    def __init__(self, world, working_point, since_subtask, mechanisms, params, fs):
+        self.fs = fs
         self.world = world[:, : min(2, world.shape[1])]
         self.working_point = working_point
         self.since = since_subtask
@@ -170,7 +171,7 @@ class _Scene:
         """Drive of every decision mechanism, (n_mechanisms, len(idx)), camera at ``cam``."""
         idx = np.clip(idx, 0, self.n_motion - 1)
         view = {"tools": self.world[idx] - cam, "working_point": self.working_point[idx] - cam,
-                "since_subtask": self.since[idx]}
+                "since_subtask": self.since[idx], "fs": self.fs}
         return np.stack([m.drive(view, self.params.get(m.name, {})) for m in self.mechanisms])
 
 
@@ -196,40 +197,38 @@ def _camera_schedule(rng, scene, fs, n_real, rates, surgeon, camera_start, prepa
     slowdown = preparation.get("slowdown", 0.0) * c
     freeze_s = preparation.get("pedal_freeze", 0.0) * c * surgeon.get("press_lag_s", 0.0)
 
+    n_react_max = int(np.ceil(surgeon["reaction_s"] * 1.3 * fs)) + 1
     taus, cams, drives, eligible = [], [], [], []
     onsets, ends, causes = [], [], []
     t_real = 0  # real samples laid so far
     tau_i = 0  # motion-time index reached
     while t_real < n_real and tau_i < n_motion - 1:
         # Integrate the decision clock from tau_i until it passes an Exp(1) draw.
+        # Drives are computed over the whole free segment from tau_i (mechanisms may
+        # filter them causally from the last camera movement), over a span that doubles
+        # until it covers the decision and its longest reaction delay.
         threshold = rng.exponential()
-        start, chunk, hit = tau_i, int(10 * fs), None
-        seg_drives = []
-        while hit is None:
-            stop = min(start + chunk, n_motion - 1, tau_i + n_real - t_real)
-            if stop <= start:
-                break
-            d = scene.drives(np.arange(start, stop), cam)
+        remaining = n_real - t_real
+        limit = min(n_motion - 1, tau_i + remaining + n_react_max)
+        span = int(10 * fs)
+        while True:
+            stop = min(tau_i + span, limit)
+            d = scene.drives(np.arange(tau_i, stop), cam)
             clock = np.cumsum(rates @ d) / fs
             j = int(np.searchsorted(clock, threshold))
-            if j < clock.size:
-                hit = start + j
-                seg_drives.append(d[:, :j])
-                decision_drive = d[:, j]
-            else:
-                threshold -= clock[-1]
-                seg_drives.append(d)
-                start, chunk = stop, chunk * 2
-        n_free = (hit if hit is not None else start) - tau_i
+            if j + n_react_max < clock.size or stop >= limit:
+                break
+            span *= 2
+        hit = tau_i + j if j < min(clock.size, remaining) else None
+        n_free = j if hit is not None else min(clock.size, remaining)
         taus.append(np.arange(tau_i, tau_i + n_free, dtype=float))
         cams.append(np.repeat(cam[None], n_free, axis=0))
-        drives.append(np.concatenate(seg_drives, axis=1) if seg_drives
-                      else np.zeros((rates.size, 0)))
+        drives.append(d[:, :n_free])
         eligible.append(np.ones(n_free, dtype=bool))
         t_real += n_free
         if hit is None or t_real >= n_real:
             break
-        lam = rates * decision_drive
+        lam = rates * d[:, j]
         causes.append(int(rng.choice(rates.size, p=lam / lam.sum())))
         # Reaction delay: by default the instruments go on as before (the paper saw no
         # preparation); opt-in mechanisms slow them down or freeze them at the pedal press.
@@ -242,7 +241,7 @@ def _camera_schedule(rng, scene, fs, n_real, rates, surgeon, camera_start, prepa
         tau_react = hit + np.cumsum(speed) - speed[0]
         taus.append(tau_react)
         cams.append(np.repeat(cam[None], n_react, axis=0))
-        drives.append(scene.drives(np.rint(tau_react).astype(int), cam))
+        drives.append(d[:, np.minimum(np.rint(tau_react).astype(int) - tau_i, d.shape[1] - 1)])
         eligible.append(np.zeros(n_react, dtype=bool))
         t_real += n_react
         tau_here = float(tau_react[-1]) + speed[-1]
@@ -386,7 +385,7 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
     (:class:`~skcam.datasets.PedalFreeze`) are opt-in, for sensitivity studies.
 
     **Coupling** (c): the kinematic mechanisms' shares are multiplied by
-    ``c * g`` (g, a surgeon's gain in [0.85, 1]: surgeons differ in how much the
+    ``c * g`` (g, a surgeon's gain in [0.9, 1]: surgeons differ in how much the
     instruments drive their camera use); unprompted re-views take the rest. With
     ``coupling=0`` every movement is unprompted: camera timing is a Poisson process
     independent of the kinematics, the negative control.
@@ -418,8 +417,8 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
         paper's protocol) smears a movement into the window before it.
     scenario : None, dict or list of CameraMechanism, default=None
         The mechanisms and their weights. None is
-        :func:`~skcam.datasets.default_scenario` (recentre 0.35, edge 0.25, reframe
-        0.2, unprompted 0.2). A dict maps names of
+        :func:`~skcam.datasets.default_scenario` (recentre 0.35, edge 0.2, reframe
+        0.35, unprompted 0.1). A dict maps names of
         :data:`~skcam.datasets.MECHANISMS` to weights, e.g. ``{"recentre": 1.0}`` or
         ``{"recentre": 0.5, "unprompted": 0.5, "slowdown": 1.0}``; a list holds
         mechanism objects. Decision weights are normalised to sum to 1; a preparatory
@@ -488,7 +487,7 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
             "id": f"{prefix}{number}",
             "expertise": expertise,
             "reaction_s": rng.uniform(0.3, 0.7),
-            "coupling_gain": rng.uniform(0.85, 1.0),
+            "coupling_gain": rng.uniform(0.9, 1.0),
         }
         surgeon["coupling_setting"] = float(coupling)
         surgeon["coupling"] = coupling * surgeon["coupling_gain"]
@@ -527,7 +526,7 @@ def _simulate_one(seed, n, fs, n_arms, task, surgeon, per_min, camera_start, dec
     world, gripper_m, working_point, since_subtask = _world_kinematics(
         np.random.RandomState(seed), n_motion, fs, expertise, n_arms
     )
-    scene = _Scene(world, working_point, since_subtask, decision, params)
+    scene = _Scene(world, working_point, since_subtask, decision, params, fs)
     target = per_min / 60.0 * n / fs  # movements expected in the recording
     shares = _shares(decision, surgeon["coupling"])
     unprompted = next(i for i, m in enumerate(decision) if isinstance(m, Unprompted))

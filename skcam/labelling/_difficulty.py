@@ -72,14 +72,13 @@ def _valid_anchors(n, movements, n_hist, n_horizon):
     return anchors[busy[anchors + n_horizon] - busy[anchors - n_hist] == 0]
 
 
-def _detection_lag(detected, true, fs):
-    """Median lag (samples) of detected onsets behind the true ones they match."""
+def _detection_lags(detected, true, fs):
+    """Lags (samples) of detected onsets behind the true onsets they match (within 0.5 s)."""
     if len(detected) == 0 or len(true) == 0:
-        return 0
+        return np.empty(0, int)
     gaps = detected[:, None] - true[None, :]
     nearest = gaps[np.arange(len(detected)), np.abs(gaps).argmin(axis=1)]
-    nearest = nearest[np.abs(nearest) <= 0.5 * fs]
-    return int(np.rint(np.median(nearest))) if nearest.size else 0
+    return nearest[np.abs(nearest) <= 0.5 * fs].astype(int)
 
 
 @validate_params(
@@ -110,10 +109,15 @@ def oracle_scores(labeller, *, kind="sample"):
 
     Notes
     -----
-    With ``movements="detect"`` the labelled onsets lag the true ones (a minimum-jerk
-    start creeps under the detector's threshold); each recording's event probability is
-    then read ``lag`` samples earlier, ``lag`` the median lag of its detected onsets
-    behind the true onsets they match. ``movements="metadata"`` needs no such shift.
+    With ``movements="detect"`` the labelled onsets differ from the true ones by a few
+    samples (the detector smooths the camera trajectory and thresholds its speed). The
+    event probability is then ``sum_d P(d) h(t - d)``, ``P(d)`` the distribution of the
+    lags ``d`` of detected onsets behind the true onsets they match (within 0.5 s),
+    pooled over the labeller's recordings. The lag of a movement is not random (it
+    depends on the movement's size and speed), and the onset probability drops to 0
+    once a movement has begun, so this smeared score is below the Bayes score of the
+    detected task: with detected movements the measured ceiling is a lower estimate.
+    Use ``movements="metadata"`` (exact) to compare models with the ceiling.
 
     Examples
     --------
@@ -141,14 +145,25 @@ def oracle_scores(labeller, *, kind="sample"):
         )
     scores = np.full(anchors.label.size, np.nan)
     n_hist, n_horizon = labeller.n_history_, labeller.n_horizon_
-    for name in np.unique(anchors.recording):
+    names = np.unique(anchors.recording)
+    lags, weights = np.zeros(1, int), np.ones(1)
+    if labeller.movements == "detect":
+        found = np.concatenate([
+            _detection_lags(labeller.movements_[name][:, 0], truth[name]["true_onsets"],
+                            labeller.fs_) for name in names])
+        if found.size:
+            lags, counts = np.unique(found, return_counts=True)
+            weights = counts / counts.sum()
+    for name in names:
         rows = np.flatnonzero(anchors.recording == name)
         h = np.asarray(truth[name]["onset_probability"], dtype=float)
         movements = labeller.movements_[name]
-        lag = 0
-        if labeller.movements == "detect":
-            lag = _detection_lag(movements[:, 0], truth[name]["true_onsets"], labeller.fs_)
-        event = lambda a, h=h, lag=lag: h[np.clip(a + n_horizon - lag, 0, h.size - 1)]  # noqa: E731
+
+        def event(a, h=h):
+            # P(labelled onset at a + horizon) = sum over lags d of P(d) h(a + horizon - d).
+            t = a[:, None] + n_horizon - lags[None, :]
+            return h[np.clip(t, 0, h.size - 1)] @ weights
+
         p = event(anchors.anchor_index[rows])
         if kind == "event":
             scores[rows] = p
