@@ -1,14 +1,21 @@
-"""How hard the simulated task is: grouped-CV balanced accuracy against the coupling.
+"""The difficulty card of the simulated task: the Bayes ceiling beside single-cue AUCs.
 
-Run: ``python benchmarks/simulator_difficulty.py [--couplings 0 0.8 1.0] [--members 7]``.
-For each coupling it simulates the default data set, labels it (2 s histories, 5
-negatives per positive) and prints the balanced accuracy (the expected accuracy on a
-balanced test set) of a window-summary logistic regression and of an LSTM ensemble
-under 7-fold cross-validation grouped by surgeon.
+Run: ``python benchmarks/simulator_difficulty.py [--couplings 0 0.5 1] [--horizons 0 0.25]
+[--seed 0] [--no-model]``. For each coupling it simulates the default data set and, for
+each horizon, prints :func:`skcam.labelling.difficulty_card`: the balanced accuracy and
+AUC of the oracle that scores every anchor by the true probability that a camera
+movement begins ``horizon`` s after it (the ceiling no model beats in expectation), and
+the two-sided AUC of each interpretable cue alone (true onsets, 2 s histories, 20
+negatives per positive). Unless ``--no-model``, it also fits one cheap reference model
+(a balanced ensemble of 5 logistic regressions on 1-s window summaries) under 7-fold
+cross-validation grouped by surgeon, on the same anchors, and prints its balanced
+accuracy and its share of the ceiling, ``(model - 0.5) / (ceiling - 0.5)``. About 2-3
+minutes on 2 cores.
 """
 
 import argparse
 import time
+import warnings
 
 from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import balanced_accuracy_score
@@ -20,43 +27,54 @@ from skcam import (
     BalancedEnsembleClassifier,
     HorizonLabeller,
     KinematicFilter,
-    LSTMClassifier,
     Windower,
-    ZScore,
     simulate_recordings,
 )
 from skcam.baselines import WindowFeatures
+from skcam.labelling import bayes_ceiling, difficulty_card, oracle_scores
+
+
+def _reference_model():
+    lr = make_pipeline(StandardScaler(), LogisticRegression(max_iter=1000))
+    return make_pipeline(KinematicFilter(), Windower(duration=1.0), WindowFeatures(),
+                         BalancedEnsembleClassifier(lr, n_estimators=5, random_state=0))
+
+
+def _reference_score(recordings, horizon, seed):
+    """Grouped-CV balanced accuracy of the reference model and the ceiling on its anchors."""
+    labeller = HorizonLabeller(horizon=horizon, history=2.0, negatives_per_positive=5,
+                               movements="metadata", random_state=seed)
+    X, y, groups = labeller.fit_resample(recordings)
+    pred = cross_val_predict(_reference_model(), X, y, groups=groups,
+                             cv=GroupKFold(n_splits=7))
+    return balanced_accuracy_score(y, pred), bayes_ceiling(y, oracle_scores(labeller))[0]
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--couplings", type=float, nargs="+", default=[0.0, 0.8, 1.0])
-    parser.add_argument("--members", type=int, default=7)
+    parser.add_argument("--couplings", type=float, nargs="+", default=[0.0, 0.5, 1.0])
+    parser.add_argument("--horizons", type=float, nargs="+", default=[0.0, 0.25])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-model", action="store_true", help="skip the reference model")
     args = parser.parse_args(argv)
-    cv = GroupKFold(n_splits=7)
+    warnings.filterwarnings("ignore", message=".*rounded to whole samples.*")
     for coupling in args.couplings:
-        recs = simulate_recordings(coupling=coupling, random_state=0)
-        X, y, groups = HorizonLabeller(history=2.0, negatives_per_positive=5,
-                                       random_state=0).fit_resample(recs)
-        models = {
-            "summary logistic": make_pipeline(
-                KinematicFilter(), Windower(1.0), WindowFeatures(),
-                BalancedEnsembleClassifier(make_pipeline(StandardScaler(),
-                                                         LogisticRegression(max_iter=1000)),
-                                           n_estimators=args.members, random_state=0)),
-            "LSTM ensemble": make_pipeline(
-                KinematicFilter(), Windower(1.0), ZScore(),
-                BalancedEnsembleClassifier(
-                    LSTMClassifier(hidden_sizes=(32,), lr=1e-2, max_epochs=20,
-                                   early_stopping=False, n_threads=1),
-                    n_estimators=args.members, random_state=0)),
-        }
-        for name, model in models.items():
-            start = time.perf_counter()
-            pred = cross_val_predict(model, X, y, groups=groups, cv=cv)
-            print(f"coupling {coupling:g}: {name:16s} balanced accuracy "
-                  f"{balanced_accuracy_score(y, pred):.3f} ({time.perf_counter() - start:.0f} s)",
-                  flush=True)
+        start = time.perf_counter()
+        recs = simulate_recordings(coupling=coupling, random_state=args.seed)
+        for horizon in args.horizons:
+            card = difficulty_card(recs, horizon=horizon, random_state=args.seed)
+            print(card, flush=True)
+            if not args.no_model:
+                score, ceiling = _reference_score(recs, horizon, args.seed)
+                # A share of a ceiling at chance is meaningless (negative control).
+                share = (f"{(score - 0.5) / (ceiling - 0.5):.2f}"
+                         if ceiling > 0.5 + card.chance_interval_ba else "n/a (ceiling at chance)")
+                print(f"reference model (summary logistic ensemble, grouped 7-fold CV, 5 "
+                      f"negatives per positive): balanced accuracy {score:.3f}, ceiling on "
+                      f"the same anchors {ceiling:.3f}, share of the ceiling {share}",
+                      flush=True)
+            print(flush=True)
+        print(f"(coupling {coupling:g}: {time.perf_counter() - start:.0f} s)\n", flush=True)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 from scipy import signal, stats
 
-from skcam.datasets import MOVEMENTS_PER_10_MIN, TASKS, simulate_recordings
+from skcam.datasets import (
+    MOVEMENTS_PER_10_MIN,
+    TASKS,
+    EdgeOfView,
+    PedalFreeze,
+    Recentre,
+    Unprompted,
+    simulate_recordings,
+)
 
 
 def _moving_mask(rec):
@@ -189,3 +197,64 @@ def test_describe_recordings_matches_the_published_figures(default_recordings):
     for level in ("expert", "novice"):
         assert per[(level, TASKS[1])] > per[(level, TASKS[0])]
     assert per[("expert", TASKS[0])] > per[("novice", TASKS[0])]
+
+
+# -- scenarios ------------------------------------------------------------------------
+
+SHORT = dict(n_experts=1, n_novices=1, tasks=TASKS[1:], duration=120.0)
+
+
+def test_a_dict_scenario_equals_the_same_mechanism_objects():
+    a = simulate_recordings(scenario={"recentre": 0.7, "edge": 0.3}, random_state=0, **SHORT)
+    b = simulate_recordings(scenario=[Recentre(0.7), EdgeOfView(0.3)], random_state=0, **SHORT)
+    for ra, rb in zip(a, b, strict=True):
+        np.testing.assert_array_equal(ra.camera, rb.camera)
+        np.testing.assert_array_equal(ra.metadata["movement_causes"],
+                                      rb.metadata["movement_causes"])
+
+
+def test_a_single_mechanism_causes_the_movements_coupling_leaves_to_it():
+    recs = simulate_recordings(scenario={"recentre": 1.0}, random_state=0, **SHORT)
+    causes = np.concatenate([r.metadata["movement_causes"] for r in recs])
+    # At coupling 1 a surgeon's gain (0.9-1) leaves at most 10 % unprompted.
+    assert set(causes) <= {"recentre", "unprompted"}
+    assert np.mean(causes == "recentre") > 0.7, causes
+
+
+def test_zero_coupling_leaves_only_unprompted_poisson_movements():
+    for rec in simulate_recordings(coupling=0.0, random_state=0, **SHORT):
+        assert set(rec.metadata["movement_causes"]) <= {"unprompted"}
+        lam = rec.metadata["decision_intensity"]
+        # A constant intensity between movements (0 during them): a Poisson process.
+        assert np.ptp(lam[lam > 0]) < 1e-12 * lam.max()
+
+
+def test_default_has_no_preparation_and_pedal_freeze_is_opt_in():
+    plain = simulate_recordings(random_state=0, **SHORT)
+    frozen = simulate_recordings(scenario={"recentre": 1.0, "unprompted": 0.2,
+                                           "pedal_freeze": 1.0}, random_state=0, **SHORT)
+    assert all(r.metadata["ceiling_exact"] for r in plain)
+    assert not any(r.metadata["ceiling_exact"] for r in frozen)
+    # With the freeze, the instruments are still in the world for a while before onsets.
+    for rec in frozen:
+        world = rec.position + rec.camera[:, None, :]
+        for onset in rec.metadata["true_onsets"][rec.metadata["true_onsets"] > 10]:
+            np.testing.assert_allclose(world[onset - 2], world[onset - 1], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "scenario, message",
+    [
+        ({"zoom": 1.0}, "unknown mechanisms"),
+        ({"recentre": -1.0}, "weight >= 0"),
+        ({"slowdown": 2.0}, "weight in \\[0, 1\\]"),
+        ([Recentre(), Recentre()], "repeats"),
+        ([PedalFreeze()], "at least one decision mechanism"),
+        ({"recentre": 0.0, "unprompted": 0.0}, "at least one decision mechanism"),
+        ([Unprompted(), "edge"], "CameraMechanism objects"),
+        ("recentre", "scenario"),
+    ],
+)
+def test_bad_scenarios_raise(scenario, message):
+    with pytest.raises(ValueError, match=message):
+        simulate_recordings(scenario=scenario, **SHORT)

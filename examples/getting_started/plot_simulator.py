@@ -9,10 +9,12 @@ in a published figure (see :func:`~skcam.datasets.simulate_recordings`), and
 simulated or real.
 
 This example redraws the paper's Fig. "Data Preparation" on a simulated recording:
-(a) the camera position on one axis, camera movements shaded; (b) one instrument
-coordinate in the camera frame, with the windows that end right before a camera
-movement in red and some of the others in black; (c) one sample as the network sees
-it, 21 features by N time steps.
+(a) the camera position on one axis, camera movements shaded and labelled with their
+cause; (b) one instrument coordinate in the camera frame, with the windows that end
+right before a camera movement in red and some of the others in black; (c) one sample
+as the network sees it, 21 features by N time steps. It then shows the simulator's
+ground truth — the true probability that a movement begins at each sample — and the
+difficulty card: the Bayes ceiling beside single-cue AUCs.
 """
 
 # %%
@@ -44,6 +46,11 @@ for onset, end in movements:
     if start <= onset / rec.fs < stop:
         for ax in (ax_cam, ax_psm):
             ax.axvspan(onset / rec.fs, end / rec.fs, color="0.85", lw=0)
+true_onsets = rec.metadata["true_onsets"]
+for onset, cause in zip(true_onsets, rec.metadata["movement_causes"], strict=True):
+    if start <= onset / rec.fs < stop:
+        ax_cam.annotate(cause, (onset / rec.fs, 1.0), xycoords=("data", "axes fraction"),
+                        fontsize=6, rotation=90, va="top", ha="right")
 n_win = labeller.n_history_
 for anchor, label in zip(labeller.anchors_.anchor_index, y, strict=True):
     if start <= (anchor - n_win) / rec.fs and anchor / rec.fs < stop:
@@ -108,3 +115,34 @@ for key, published in PUBLISHED_FIGURES.items():
     value = simulated[key]
     value = value if isinstance(value, str) else f"{value:.3g}"
     print(f"{key:<32} {value:<32} {published}")
+
+# %%
+# The ground truth: why and when the camera moves
+# ------------------------------------------------
+# The simulated surgeon moves the camera for named reasons (the *scenario*): re-centring
+# a working point that stayed outside a central dead zone, a tool nearing the edge of
+# the view, re-framing after a new sub-task began, and unprompted re-views. During the
+# reaction delay before the camera starts, the instruments carry on unchanged — the
+# paper saw no preparation. The simulator records the true probability that a movement
+# begins at each sample; it rises before most movements, and its peaks are where any
+# model should fire.
+prob = rec.metadata["onset_probability"]
+fig, ax = plt.subplots(figsize=(8, 2.4))
+ax.plot(t[shown], prob[shown] * rec.fs, color="tab:blue", lw=0.8)
+for onset in true_onsets:
+    if start <= onset / rec.fs < stop:
+        ax.axvline(onset / rec.fs, color="tab:red", lw=0.6, ls="--")
+ax.set(xlabel="time [s]", ylabel="onset probability\nper second",
+       title="true onset probability (dashed: camera movements begin)")
+fig.tight_layout()
+
+# %%
+# The difficulty card
+# -------------------
+# Scoring every window by that probability gives the oracle, whose balanced accuracy
+# and AUC are the Bayes ceiling: no model beats it in expectation. Beside it, the AUC of
+# single interpretable cues shows that none gives the task away (compare the early/final
+# speed ratio, the tell of skcam's first simulator: AUC 0.92).
+from skcam.labelling import difficulty_card
+
+print(difficulty_card(recordings, horizon=0.0))

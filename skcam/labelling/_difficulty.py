@@ -201,8 +201,7 @@ def bayes_ceiling(y, oracle_scores):
 
     The oracle classifies an anchor positive when its calibrated probability exceeds the
     sample's base rate, i.e. when its likelihood ratio exceeds 1: the rule that
-    maximises balanced accuracy (derivation in :mod:`skcam.labelling._difficulty`'s
-    docstring, summarised in :func:`difficulty_card`).
+    maximises balanced accuracy (derivation in the Notes of :func:`difficulty_card`).
 
     Parameters
     ----------
@@ -362,6 +361,31 @@ def difficulty_card(recordings, *, horizon=0.0, history=2.0, negatives_per_posit
     See Also
     --------
     oracle_scores, bayes_ceiling
+
+    Notes
+    -----
+    *Why the oracle is a ceiling.* The oracle conditions on the simulator's state: the
+    decision-intensity path (computed from the kinematics, the camera, the surgeon's
+    thresholds and the sub-task schedule) and the movement history. Given that path the
+    simulator draws decisions and reaction delays independently of everything else, so
+    the label is conditionally independent of the window: the oracle's score is the
+    posterior given (intensity path, window), more than a model sees, and no score
+    computed from less has a higher expected balanced accuracy (under the rule below) or
+    AUC. The ceiling is tight only where the window determines the intensity:
+    re-centring and edge drives are functions of the camera-frame positions; the moment a
+    sub-task began (re-framing) is visible only through the tools' travel to the new
+    site; at a horizon > 0 part of the relevant intensity lies after the anchor. With an
+    opt-in preparatory mechanism the kinematics reveal pending decisions and the oracle
+    is no longer an upper bound (the card warns).
+
+    *The decision rule.* With ``h`` an anchor's event probability and ``pi`` its
+    recording's base rate (mean of ``h`` over the valid anchors), positives have density
+    ``h p(x) / pi`` and negatives ``(1 - h) p(x) / (1 - pi)``, so the likelihood ratio is
+    ``LR = h (1 - pi) / ((1 - h) pi)``. Balanced accuracy is ``1/2 + 1/2 (P(accept |
+    pos) - P(accept | neg))``, largest when exactly the anchors with ``LR > 1`` are
+    accepted. :func:`oracle_scores` returns the posterior of the labelled sample,
+    ``odds = (n_pos / n_neg) LR`` per recording, so with the labeller's equal class ratio
+    in every recording ``LR > 1`` is "score above the sample's base rate".
 
     Examples
     --------
