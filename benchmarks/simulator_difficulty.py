@@ -1,16 +1,16 @@
 """The difficulty card of the simulated task: the Bayes ceiling beside single-cue AUCs.
 
 Run: ``python benchmarks/simulator_difficulty.py [--couplings 0 0.5 1] [--horizons 0 0.25]
-[--seed 0] [--no-model]``. For each coupling it simulates the default data set and, for
+[--seed 0] [--model-horizons 0]``. For each coupling it simulates the default data set and, for
 each horizon, prints :func:`skcam.labelling.difficulty_card`: the balanced accuracy and
 AUC of the oracle that scores every anchor by the true probability that a camera
 movement begins ``horizon`` s after it (the ceiling no model beats in expectation), and
 the two-sided AUC of each interpretable cue alone (true onsets, 2 s histories, 20
-negatives per positive). Unless ``--no-model``, it also fits one cheap reference model
+negatives per positive). At ``--model-horizons`` it also fits one cheap reference model
 (a balanced ensemble of 5 logistic regressions on 1-s window summaries) under 7-fold
 cross-validation grouped by surgeon, on the same anchors, and prints its balanced
-accuracy and its share of the ceiling, ``(model - 0.5) / (ceiling - 0.5)``. About 2-3
-minutes on 2 cores.
+accuracy and its share of the ceiling, ``(model - 0.5) / (ceiling - 0.5)``. About 3-4
+minutes on 2 shared cores (``--model-horizons`` with no value: about 30 s).
 """
 
 import argparse
@@ -55,7 +55,8 @@ def main(argv=None):
     parser.add_argument("--couplings", type=float, nargs="+", default=[0.0, 0.5, 1.0])
     parser.add_argument("--horizons", type=float, nargs="+", default=[0.0, 0.25])
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--no-model", action="store_true", help="skip the reference model")
+    parser.add_argument("--model-horizons", type=float, nargs="*", default=[0.0],
+                        help="horizons at which to fit the reference model (none: skip it)")
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", message=".*rounded to whole samples.*")
     for coupling in args.couplings:
@@ -64,7 +65,7 @@ def main(argv=None):
         for horizon in args.horizons:
             card = difficulty_card(recs, horizon=horizon, random_state=args.seed)
             print(card, flush=True)
-            if not args.no_model:
+            if horizon in args.model_horizons:
                 score, ceiling = _reference_score(recs, horizon, args.seed)
                 # A share of a ceiling at chance is meaningless (negative control).
                 share = (f"{(score - 0.5) / (ceiling - 0.5):.2f}"

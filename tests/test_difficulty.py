@@ -4,10 +4,11 @@ in the issue's band at the default coupling, and no single cue gives the task aw
 Tolerances. A balanced accuracy at chance has sd sqrt(0.25/n_pos + 0.25/n_neg) / 2 and an
 AUC at chance sd sqrt((n_pos + n_neg + 1) / (12 n_pos n_neg)) (Mann-Whitney); "within
 chance" is within Z = 3.29 sd (two-sided 99.9 %). The default-coupling targets (ceiling
-balanced accuracy in [0.75, 0.92], speed cues <= 0.65, every cue <= 0.85) are the issue's;
-over seeds 0-3 the measured ceiling is 0.79-0.82 and the final-speed AUC 0.58-0.60, each at
-least 2 sd (sd ~0.017 with ~310 positives) inside its limit, so these checks fail for a
-simulator whose expected value lies outside the limit, not by bad luck at this seed.
+balanced accuracy in [0.75, 0.92], speed cues <= 0.65, every cue <= 0.85) are the issue's.
+Over seeds 0-3 the measured ceiling is 0.79-0.82 (mean 0.80, sd of one estimate ~0.015)
+and the final-speed AUC 0.58-0.62 (mean 0.595, sd ~0.017 with ~300 positives), so their
+expected values lie >= 3 sd inside the limits: the checks fail for a simulator whose
+expectation is outside a limit, not by bad luck at this seed.
 """
 
 import numpy as np

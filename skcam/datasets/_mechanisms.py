@@ -258,7 +258,7 @@ class Reframe(CameraMechanism):
 
     Parameters
     ----------
-    weight : float, default=0.35
+    weight : float, default=0.4
         Relative share of the camera movements.
 
     Examples
@@ -271,7 +271,7 @@ class Reframe(CameraMechanism):
 
     name = "reframe"
 
-    def __init__(self, weight=0.35):
+    def __init__(self, weight=0.4):
         super().__init__(weight)
 
     def surgeon_parameters(self, rng, expertise):
@@ -292,7 +292,7 @@ class Unprompted(CameraMechanism):
 
     Parameters
     ----------
-    weight : float, default=0.1
+    weight : float, default=0.05
         Relative share of the camera movements.
 
     Examples
@@ -305,7 +305,7 @@ class Unprompted(CameraMechanism):
     name = "unprompted"
     kinematic = False
 
-    def __init__(self, weight=0.1):
+    def __init__(self, weight=0.05):
         super().__init__(weight)
 
     def drive(self, view, params):

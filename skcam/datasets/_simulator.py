@@ -43,7 +43,7 @@ _POSITION_RETURN_RATE = 1.0  # 1/s, pull of each tool tip back towards its worki
 _GRIPPER_CYCLES_PER_MIN = 5.0  # JIGSAWS: ~5 open-close cycles a minute
 _CAMERA_JITTER_M = 2e-5  # 0.02 mm endpoint noise of a resting camera arm
 _MIN_CAMERA_SHIFT_M = 0.006
-_CALIBRATION_PASSES = 3  # passes that calibrate the mechanisms' rates (see _simulate_one)
+_CALIBRATION_PASSES = 4  # passes that calibrate the mechanisms' rates (see _simulate_one)
 _RELAX = 1.5
 
 
@@ -418,7 +418,7 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
     scenario : None, dict or list of CameraMechanism, default=None
         The mechanisms and their weights. None is
         :func:`~skcam.datasets.default_scenario` (recentre 0.35, edge 0.2, reframe
-        0.35, unprompted 0.1). A dict maps names of
+        0.4, unprompted 0.05). A dict maps names of
         :data:`~skcam.datasets.MECHANISMS` to weights, e.g. ``{"recentre": 1.0}`` or
         ``{"recentre": 0.5, "unprompted": 0.5, "slowdown": 1.0}``; a list holds
         mechanism objects. Decision weights are normalised to sum to 1; a preparatory
