@@ -102,6 +102,22 @@ class CameraMechanism:
         For a decision mechanism, its relative share of the camera movements (the
         scenario's weights are normalised to sum to 1). For a preparatory mechanism,
         its strength (see the subclass).
+
+    Examples
+    --------
+    A mechanism of your own: move the camera when the two tools come close together.
+
+    >>> import numpy as np
+    >>> from skcam.datasets import CameraMechanism, simulate_recordings
+    >>> class ToolsMeet(CameraMechanism):
+    ...     name = "tools_meet"
+    ...     def drive(self, view, params):
+    ...         gap = np.linalg.norm(view["tools"][:, 0] - view["tools"][:, 1], axis=-1)
+    ...         return np.maximum(0.04 - gap, 0.0) / 0.04
+    >>> recs = simulate_recordings(n_experts=1, n_novices=0, duration=120.0,
+    ...                            scenario=[ToolsMeet(0.5), Recentre(0.5)], random_state=0)
+    >>> set(recs[0].metadata["movement_causes"]) <= {"tools_meet", "recentre", "unprompted"}
+    True
     """
 
     name = "mechanism"

@@ -261,7 +261,24 @@ def _cue_values(X, labeller, fs):
 
 
 class DifficultyCard(Bunch):
-    """The result of :func:`difficulty_card`: a Bunch that prints as a table."""
+    """The result of :func:`difficulty_card`: a Bunch that prints as a table.
+
+    Parameters
+    ----------
+    **kwargs
+        The card's fields (see :func:`difficulty_card`, Returns).
+
+    Examples
+    --------
+    >>> from skcam.labelling import DifficultyCard
+    >>> card = DifficultyCard(ceiling_balanced_accuracy=0.8, ceiling_auc=0.88,
+    ...                       cue_auc={"final_speed": 0.6}, cue_direction={"final_speed": "higher"},
+    ...                       n_positives=300, n_negatives=6000, chance_interval_ba=0.05,
+    ...                       chance_interval_auc=0.055, horizon=0.0, history=2.0, coupling=1.0,
+    ...                       ceiling_exact=True)
+    >>> print(str(card).splitlines()[2])
+    Bayes ceiling (oracle)     0.800  0.880
+    """
 
     def to_frame(self):
         """The card as a pandas DataFrame: one row for the ceiling, one per cue.
