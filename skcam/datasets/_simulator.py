@@ -210,7 +210,7 @@ def _camera_schedule(rng, scene, fs, n_real, rates, surgeon, camera_start, prepa
         threshold = rng.exponential()
         remaining = n_real - t_real
         limit = min(n_motion - 1, tau_i + remaining + n_react_max)
-        span = int(10 * fs)
+        span = int(surgeon.get("span_s", 10.0) * fs)  # ~ the mean interval: few doublings
         while True:
             stop = min(tau_i + span, limit)
             d = scene.drives(np.arange(tau_i, stop), cam)
@@ -529,6 +529,7 @@ def _simulate_one(seed, n, fs, n_arms, task, surgeon, per_min, camera_start, dec
     scene = _Scene(world, working_point, since_subtask, decision, params, fs)
     target = per_min / 60.0 * n / fs  # movements expected in the recording
     shares = _shares(decision, surgeon["coupling"])
+    surgeon = {**surgeon, "span_s": max(5.0, 60.0 / per_min)}
     unprompted = next(i for i, m in enumerate(decision) if isinstance(m, Unprompted))
     # Pass 1: unprompted movements only, at a rate that leaves time for the movements
     # (~1.7 s each), gives a realistic camera path. Each later pass sets every mechanism's
