@@ -11,6 +11,8 @@ expected values lie >= 3 sd inside the limits: the checks fail for a simulator w
 expectation is outside a limit, not by bad luck at this seed.
 """
 
+import warnings
+
 import numpy as np
 import pytest
 from sklearn.exceptions import NotFittedError
@@ -134,7 +136,11 @@ def test_oracle_with_detected_movements_is_an_informative_lower_estimate(small_r
                               random_state=0)
         _, y, _ = lab.fit_resample(small_recordings)
         sd = np.sqrt((y.size + 1) / (12.0 * y.sum() * (y == 0).sum()))
-        results[movements] = bayes_ceiling(y, oracle_scores(lab))[1]
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            results[movements] = bayes_ceiling(y, oracle_scores(lab))[1]
+        assert any("lower estimate" in str(w.message) for w in caught) == (
+            movements == "detect")
     # The lag-smeared oracle of detected onsets is documented as below the exact one,
     # yet well above chance (~50 positives: AUC sd ~0.04).
     assert results["detect"] > 0.5 + Z * sd, results

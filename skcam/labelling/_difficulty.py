@@ -148,6 +148,12 @@ def oracle_scores(labeller, *, kind="sample"):
     names = np.unique(anchors.recording)
     lags, weights = np.zeros(1, int), np.ones(1)
     if labeller.movements == "detect":
+        warnings.warn(
+            "oracle_scores on detected movements smears the true onset probability over the "
+            "detection lags: a lower estimate of the Bayes ceiling. Label with "
+            "movements='metadata' to compare models with the exact ceiling.",
+            UserWarning, stacklevel=2,
+        )
         found = np.concatenate([
             _detection_lags(labeller.movements_[name][:, 0], truth[name]["true_onsets"],
                             labeller.fs_) for name in names])
