@@ -360,7 +360,10 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
       tips tracking sub-task sites that change about every 40 s. A third arm mostly
       holds tissue (active in ~15 % of bouts).
     * Camera arm (da Vinci practice; Jarc & Curet 2017 on viewpoint changes): the
-      camera moves for 0.5-3 s (lognormal, median 1.2 s) along a minimum-jerk path,
+      camera moves for 0.5-3 s (lognormal around 1.2 s, scaled by the move's size to
+      the power 0.75, so larger moves take longer; every move shifts the view by at
+      least 6 mm, a modelling choice that keeps moves above the detector's 5 mm/s
+      threshold) along a minimum-jerk path,
       while the instruments are held still in the world (the da Vinci freezes them while
       the camera pedal is pressed); their camera-frame positions therefore jump by the
       camera's displacement. The camera re-centres the view on the working point
