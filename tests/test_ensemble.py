@@ -48,8 +48,17 @@ CHECKED = [
 ]
 
 
+def _expected_failures(estimator):
+    if estimator.voting == "hard" and isinstance(estimator.estimator, LSTMClassifier):
+        # decision_function ranks as predict_proba (the mean member probability), but a
+        # hard-vote predict follows the majority, which can disagree with its argmax on
+        # borderline samples (seen with 3 LSTM members: 2 of 300). By design (DESIGN.md 4).
+        return {"check_classifiers_train": "hard-vote predict is not argmax of decision"}
+    return {}
+
+
 @pytest.mark.filterwarnings("ignore:Too few windows")
-@parametrize_with_checks(CHECKED)
+@parametrize_with_checks(CHECKED, expected_failed_checks=_expected_failures)
 def test_sklearn_compatible(estimator, check):
     check(estimator)
 
@@ -137,7 +146,7 @@ def test_hard_vote_is_the_members_majority():
     members = ens.predict_members(X)
     assert members.shape == (5, 200)
     np.testing.assert_array_equal(ens.predict(X), (members.sum(axis=0) >= 3).astype(int))
-    np.testing.assert_allclose(ens.predict_proba(X)[:, 1], members.mean(axis=0))
+    np.testing.assert_allclose(ens.predict_votes(X)[:, 1], members.mean(axis=0))
     # members' own predictions, in order
     for member, row in zip(ens.estimators_, members, strict=True):
         np.testing.assert_array_equal(member.predict(X), row)
@@ -155,7 +164,7 @@ def test_tie_goes_to_the_higher_mean_probability():
     pred = ens.predict(X)
     np.testing.assert_array_equal(pred[tied], np.argmax(mean_proba[tied], axis=1))
     np.testing.assert_array_equal(pred[~tied], members[0][~tied])
-    np.testing.assert_allclose(ens.predict_proba(X)[tied], 0.5)
+    np.testing.assert_allclose(ens.predict_votes(X)[tied], 0.5)
 
 
 def test_tie_without_probabilities_goes_to_the_minority_class():
@@ -199,6 +208,63 @@ def test_staged_predict_grows_the_ensemble(voting):
         sub = pickle.loads(pickle.dumps(ens))
         sub.estimators_ = sub.estimators_[:k]
         np.testing.assert_array_equal(staged[k - 1], sub.predict(X))
+
+
+@pytest.mark.parametrize("voting", ["hard", "soft"])
+def test_predict_proba_is_the_mean_member_probability_whatever_the_voting(voting):
+    X, y = _imbalanced()
+    ens = BalancedEnsembleClassifier(LogisticRegression(), n_estimators=5, voting=voting,
+                                     random_state=0).fit(X, y)
+    mean_proba = np.mean([m.predict_proba(X) for m in ens.estimators_], axis=0)
+    proba = ens.predict_proba(X)
+    np.testing.assert_allclose(proba, mean_proba)
+    # a continuous score, not the 6 possible vote fractions of 5 members
+    assert len(np.unique(proba[:, 1])) > 50
+    with np.errstate(divide="ignore"):
+        np.testing.assert_allclose(ens.predict_log_proba(X), np.log(mean_proba))
+    np.testing.assert_allclose(ens.decision_function(X),
+                               np.log(mean_proba[:, 1]) - np.log(mean_proba[:, 0]))
+
+
+def test_votes_are_separate_from_probabilities():
+    X, y = _imbalanced()
+    ens = BalancedEnsembleClassifier(LogisticRegression(), n_estimators=5,
+                                     random_state=0).fit(X, y)
+    votes = ens.predict_votes(X)
+    members = ens.predict_members(X)
+    np.testing.assert_allclose(votes[:, 1], members.mean(axis=0))
+    assert set(np.unique(votes * 5).round(9)) <= {0.0, 1.0, 2.0, 3.0, 4.0, 5.0}
+    # hard predict follows the vote, not the mean probability
+    np.testing.assert_array_equal(ens.predict(X), (votes[:, 1] > 0.5).astype(int))
+    assert not np.allclose(votes, ens.predict_proba(X))
+
+
+def test_combine_is_the_one_rule():
+    X, y = _imbalanced()
+    ens = BalancedEnsembleClassifier(LogisticRegression(), n_estimators=4,
+                                     random_state=0).fit(X, y)
+    P = ens.predict_members_proba(X)
+    assert P.shape == (4, 200, 2)
+    np.testing.assert_allclose(ens.combine(P), ens.predict_proba(X))
+    np.testing.assert_allclose(ens.combine(P, output="votes"), ens.predict_votes(X))
+    np.testing.assert_array_equal(ens.combine(P, output="predict"), ens.predict(X))
+    # hand-made case: 2 of 4 members vote for class 1 -> tie, broken by the mean probability
+    P_tie = np.array([[[0.9, 0.1]], [[0.6, 0.4]], [[0.3, 0.7]], [[0.45, 0.55]]])
+    np.testing.assert_allclose(ens.combine(P_tie), [[0.5625, 0.4375]])
+    np.testing.assert_allclose(ens.combine(P_tie, output="votes"), [[0.5, 0.5]])
+    np.testing.assert_array_equal(ens.combine(P_tie, output="predict"), [0])
+    with pytest.raises(ValueError, match="output"):
+        ens.combine(P, output="mean")
+    with pytest.raises(ValueError, match="n_classes=2"):
+        ens.combine(P[:, :, :1])
+
+
+def test_members_without_predict_proba_give_vote_fractions():
+    X, y = _imbalanced()
+    ens = BalancedEnsembleClassifier(RidgeClassifier(), n_estimators=5,
+                                     random_state=0).fit(X, y)
+    members = ens.predict_members(X)
+    np.testing.assert_allclose(ens.predict_proba(X)[:, 1], members.mean(axis=0))
 
 
 # --- reproducibility, persistence, parallelism ---------------------------------------------

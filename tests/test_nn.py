@@ -139,6 +139,27 @@ def test_learns_a_separable_3d_problem():
     assert clf.net_.module_.lstms[0].input_size == 3
 
 
+def test_decision_function_and_log_proba_come_from_the_logits():
+    X, y = _separable(n=80)
+    clf = LSTMClassifier(**TINY).fit(X, y)
+    with torch.no_grad():
+        logits = clf.net_.module_.eval()(torch.as_tensor(X, dtype=torch.float32)).double()
+    np.testing.assert_allclose(clf.decision_function(X), (logits[:, 1] - logits[:, 0]).numpy(),
+                               rtol=1e-6, atol=1e-6)
+    log_proba = clf.predict_log_proba(X)
+    np.testing.assert_allclose(np.exp(log_proba), clf.predict_proba(X), atol=1e-6)
+    np.testing.assert_array_equal(clf.decision_function(X) > 0, clf.predict(X) == 1)
+
+
+def test_decision_function_multiclass_gives_one_logit_per_class():
+    X, y = _separable(n=90)
+    y3 = y + (X[:, -1, 1] > 1).astype(int)  # classes 0, 1, 2
+    clf = LSTMClassifier(**TINY).fit(X, y3)
+    scores = clf.decision_function(X)
+    assert scores.shape == (90, 3)
+    np.testing.assert_array_equal(clf.classes_[np.argmax(scores, axis=1)], clf.predict(X))
+
+
 def test_2d_input_is_one_channel():
     X, y = _separable(n=60)
     clf = LSTMClassifier(**TINY).fit(X[:, :, 0], y)

@@ -56,15 +56,16 @@ def _fit_member(estimator, X, y):
         raise
 
 
-def _member_outputs(estimator, X, classes, need_proba):
-    """A member's encoded predictions and, if needed, its probabilities."""
-    if isinstance(estimator, LSTMClassifier):
-        # its predict is the argmax of predict_proba: one forward pass instead of two
-        proba = estimator.predict_proba(X)
-        return np.argmax(proba, axis=1), proba
-    y_pred = np.searchsorted(classes, estimator.predict(X))
-    proba = estimator.predict_proba(X) if need_proba else None
-    return y_pred, proba
+def _member_proba(estimator, X, classes):
+    """A member's class probabilities; one-hot votes for a member without ``predict_proba``.
+
+    Every member is trained on samples of every class (the minority in full, the others
+    undersampled), so its ``classes_`` are the ensemble's, in the same order.
+    """
+    if hasattr(estimator, "predict_proba"):
+        return np.asarray(estimator.predict_proba(X), dtype=np.float64)
+    votes = np.searchsorted(classes, estimator.predict(X))
+    return (votes[:, np.newaxis] == np.arange(len(classes))).astype(np.float64)
 
 
 class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
@@ -72,7 +73,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
 
     Each member is a clone of ``estimator`` trained on every sample of the
     smallest class and its own random subset of each other class, of equal size by
-    default (the paper's design against the class imbalance). Members vote.
+    default (the paper's design against the class imbalance). Members vote
+    (:meth:`predict`); :meth:`predict_proba` is their mean probability.
 
     Parameters
     ----------
@@ -138,10 +140,16 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
     vote carries no preference there, the members' confidence does); if the
     members have no ``predict_proba`` or these tie too, to the tied class with the
     fewest training samples (the minority class, whose detection is the point of
-    balancing), then to the first in ``classes_``. ``predict_proba`` gives the
+    balancing), then to the first in ``classes_``. :meth:`predict_votes` gives the
     vote fractions, so on an exact tie it shows the tie (e.g. 0.5/0.5) that
     ``predict`` resolves. With the default 15 members and two classes no tie can
     occur.
+
+    **Probabilities.** :meth:`predict_proba` is the mean member probability
+    whatever ``voting`` (imbalanced-learn's and scikit-learn's bagging semantics):
+    a member contributes its ``predict_proba``, or a one-hot row of its vote when it
+    has none. A member's vote is the argmax of its probabilities. All outputs come
+    from one rule, :meth:`combine`, applied to :meth:`predict_members_proba`.
 
     **Sampling.** imbalanced-learn's samplers reject 3-D ``X``, so the sample
     *indices* are undersampled: :class:`~imblearn.under_sampling.RandomUnderSampler`
@@ -321,49 +329,105 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         )
         return self
 
-    def _outputs(self, X):
-        """Members' encoded predictions (n_members, n) and probabilities (or None)."""
+    def predict_members_proba(self, X):
+        """Each member's class probabilities: the input of :meth:`combine`.
+
+        A member without ``predict_proba`` contributes its vote as a one-hot row.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or (n_samples, n_timesteps, n_channels)
+            Samples.
+
+        Returns
+        -------
+        member_proba : ndarray of shape (n_estimators, n_samples, n_classes)
+            Row ``i`` holds member ``i``'s probabilities, columns in the order of
+            ``classes_``.
+        """
         check_is_fitted(self)
         allow_nan = get_tags(self._get_estimator()).input_tags.allow_nan
         X = validate_data(self, X, reset=False, allow_nd=True, ensure_all_finite=not allow_nan)
-        members = self.estimators_
-        need_proba = self.voting == "soft" or hasattr(members[0], "predict_proba")
-        outputs = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
-            delayed(_member_outputs)(m, X, self.classes_, need_proba) for m in members
+        probas = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
+            delayed(_member_proba)(m, X, self.classes_) for m in self.estimators_
         )
-        votes = np.stack([v for v, _ in outputs])
-        proba = np.stack([p for _, p in outputs]) if need_proba else None
-        return votes, proba
+        return np.stack(probas)
 
     def _hard_winner(self, counts, mean_proba):
         """Index of the winning class per sample, with the documented tie rule."""
         best = counts == counts.max(axis=1, keepdims=True)
-        if mean_proba is not None:
-            masked = np.where(best, mean_proba, -np.inf)
-            best &= masked == masked.max(axis=1, keepdims=True)
+        masked = np.where(best, mean_proba, -np.inf)
+        best &= masked == masked.max(axis=1, keepdims=True)
         preference = np.argsort(self.class_counts_, kind="stable")  # minority first
         return preference[np.argmax(best[:, preference], axis=1)]
 
-    def _combine(self, counts, sum_proba, k):
-        """``(winner index, proba)`` of k members from their vote counts and summed probas."""
-        mean_proba = None if sum_proba is None else sum_proba / k
-        if self.voting == "soft":
-            return np.argmax(mean_proba, axis=1), mean_proba
-        return self._hard_winner(counts, mean_proba), counts / k
+    def combine(self, member_proba, *, output="proba"):
+        """The ensemble's combine rule: members' probabilities to the ensemble's output.
 
-    def _staged(self, X):
-        """Yield ``(winner index, proba)`` for the first k = 1..n_estimators members."""
-        votes, proba = self._outputs(X)
-        one_hot = votes[:, :, np.newaxis] == np.arange(len(self.classes_))
-        counts = np.cumsum(one_hot, axis=0)
-        sum_proba = None if proba is None else np.cumsum(proba, axis=0)
-        for k in range(len(votes)):
-            yield self._combine(counts[k], None if sum_proba is None else sum_proba[k], k + 1)
+        Every prediction method of the ensemble (and any compiled or streaming
+        runtime that evaluates the members itself) goes through this one rule:
 
-    def _final(self, X):
-        votes, proba = self._outputs(X)
-        counts = (votes[:, :, np.newaxis] == np.arange(len(self.classes_))).sum(axis=0)
-        return self._combine(counts, None if proba is None else proba.sum(axis=0), len(votes))
+        * ``"proba"``: the mean member probability, whatever ``voting`` (the
+          semantics of imbalanced-learn's and scikit-learn's bagging ensembles);
+        * ``"votes"``: the fraction of members whose most probable class (argmax of
+          their probabilities, first class on a tie) is each class;
+        * ``"predict"``: the class ``voting`` picks: the majority vote with the tie
+          rule of the Notes (``"hard"``), or the argmax of the mean probability
+          (``"soft"``).
+
+        Parameters
+        ----------
+        member_proba : array-like of shape (n_members, n_samples, n_classes)
+            Probabilities of any number of members (e.g. the first k, for an ensemble
+            of k), columns in the order of ``classes_``, as
+            :meth:`predict_members_proba` returns them.
+        output : {"proba", "votes", "predict"}, default="proba"
+            What to return.
+
+        Returns
+        -------
+        combined : ndarray of shape (n_samples, n_classes) or (n_samples,)
+            Mean probabilities or vote fractions (rows sum to 1), or class labels
+            from ``classes_`` for ``"predict"``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from sklearn.tree import DecisionTreeClassifier
+        >>> from skcam.ensemble import BalancedEnsembleClassifier
+        >>> X = np.arange(20.0).reshape(-1, 1)
+        >>> ens = BalancedEnsembleClassifier(DecisionTreeClassifier(), n_estimators=3,
+        ...                                  random_state=0).fit(X, X[:, 0] > 14)
+        >>> P = np.array([[[0.6, 0.4]], [[0.2, 0.8]], [[0.45, 0.55]]])  # 3 members, 1 sample
+        >>> ens.combine(P).round(2).tolist()
+        [[0.42, 0.58]]
+        >>> ens.combine(P, output="votes").round(2).tolist()
+        [[0.33, 0.67]]
+        >>> ens.combine(P, output="predict").tolist()
+        [True]
+        """
+        check_is_fitted(self)
+        if output not in ("proba", "votes", "predict"):
+            raise ValueError(
+                f"output must be 'proba', 'votes' or 'predict'; got {output!r}."
+            )
+        P = np.asarray(member_proba, dtype=np.float64)
+        n_classes = len(self.classes_)
+        if P.ndim != 3 or P.shape[0] < 1 or P.shape[2] != n_classes:
+            raise ValueError(
+                f"member_proba must have shape (n_members >= 1, n_samples, n_classes="
+                f"{n_classes}); got {P.shape}."
+            )
+        mean_proba = P.mean(axis=0)
+        if output == "proba":
+            return mean_proba
+        if output == "predict" and self.voting == "soft":
+            return self.classes_[np.argmax(mean_proba, axis=1)]
+        votes = np.argmax(P, axis=2)
+        counts = (votes[:, :, np.newaxis] == np.arange(n_classes)).sum(axis=0)
+        if output == "votes":
+            return counts / P.shape[0]
+        return self.classes_[self._hard_winner(counts, mean_proba)]
 
     def predict(self, X):
         """Ensemble prediction: majority vote (hard) or mean probability (soft).
@@ -378,11 +442,15 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         y_pred : ndarray of shape (n_samples,)
             Predicted classes; hard-vote ties follow the rule in the Notes.
         """
-        winner, _ = self._final(X)
-        return self.classes_[winner]
+        return self.combine(self.predict_members_proba(X), output="predict")
 
     def predict_proba(self, X):
-        """Fraction of member votes per class (hard) or mean member probability (soft).
+        """Mean member probability per class, whatever ``voting``.
+
+        imbalanced-learn's semantics: a calibrated-as-the-members score with as many
+        distinct values as the members give, not the coarse vote fractions (those
+        are :meth:`predict_votes`). With ``voting="hard"``, :meth:`predict` follows
+        the vote, so on a few samples it can differ from the argmax of this.
 
         Parameters
         ----------
@@ -394,11 +462,64 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         proba : ndarray of shape (n_samples, n_classes)
             Rows sum to 1, columns in the order of ``classes_``.
         """
-        _, proba = self._final(X)
-        return proba
+        return self.combine(self.predict_members_proba(X), output="proba")
+
+    def predict_log_proba(self, X):
+        """Logarithm of :meth:`predict_proba` (``-inf`` where a probability is 0).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or (n_samples, n_timesteps, n_channels)
+            Samples.
+
+        Returns
+        -------
+        log_proba : ndarray of shape (n_samples, n_classes)
+            Columns in the order of ``classes_``.
+        """
+        with np.errstate(divide="ignore"):
+            return np.log(self.predict_proba(X))
+
+    def decision_function(self, X):
+        """Log-odds of the mean member probability: a score that ranks as :meth:`predict_proba`.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or (n_samples, n_timesteps, n_channels)
+            Samples.
+
+        Returns
+        -------
+        score : ndarray of shape (n_samples,) or (n_samples, n_classes)
+            Two classes: ``log(p1) - log(p0)`` of the mean probabilities (positive
+            favours ``classes_[1]``), probabilities clipped to ``[1e-15, 1 - 1e-15]``
+            so the score stays finite. More classes: the log of the mean
+            probabilities, clipped the same way.
+        """
+        log_proba = np.log(np.clip(self.predict_proba(X), 1e-15, 1 - 1e-15))
+        if len(self.classes_) == 2:
+            return log_proba[:, 1] - log_proba[:, 0]
+        return log_proba
+
+    def predict_votes(self, X):
+        """Fraction of members voting for each class (the hard vote's tally).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or (n_samples, n_timesteps, n_channels)
+            Samples.
+
+        Returns
+        -------
+        votes : ndarray of shape (n_samples, n_classes)
+            Rows sum to 1, multiples of ``1 / n_estimators``; columns in the order of
+            ``classes_``. On an exact tie (e.g. 0.5/0.5) :meth:`predict` follows the
+            tie rule of the Notes.
+        """
+        return self.combine(self.predict_members_proba(X), output="votes")
 
     def predict_members(self, X):
-        """Each member's predicted classes.
+        """Each member's vote: the most probable class of its probabilities.
 
         Parameters
         ----------
@@ -408,16 +529,21 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         Returns
         -------
         y_members : ndarray of shape (n_estimators, n_samples)
-            Row ``i`` holds member ``i``'s predictions.
+            Row ``i`` holds member ``i``'s vote.
         """
-        votes, _ = self._outputs(X)
-        return self.classes_[votes]
+        return self.classes_[np.argmax(self.predict_members_proba(X), axis=2)]
+
+    def _staged(self, X, output):
+        member_proba = self.predict_members_proba(X)
+        for k in range(1, len(member_proba) + 1):
+            yield self.combine(member_proba[:k], output=output)
 
     def staged_predict(self, X):
         """Ensemble predictions of the first k members, for k = 1 .. n_estimators.
 
         The "accuracy vs ensemble size" curve: members are evaluated once and
-        combined cumulatively, with the same voting and tie rule as :meth:`predict`.
+        combined with :meth:`combine`, with the same voting and tie rule as
+        :meth:`predict`.
 
         Parameters
         ----------
@@ -429,8 +555,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         y_pred : ndarray of shape (n_samples,)
             Predictions of the ensemble of the first k members.
         """
-        for winner, _ in self._staged(X):
-            yield self.classes_[winner]
+        yield from self._staged(X, "predict")
 
     def staged_predict_proba(self, X):
         """:meth:`predict_proba` of the first k members, for k = 1 .. n_estimators.
@@ -443,7 +568,6 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         Yields
         ------
         proba : ndarray of shape (n_samples, n_classes)
-            Vote fractions (hard) or mean probabilities (soft) of the first k members.
+            Mean probabilities of the first k members.
         """
-        for _, proba in self._staged(X):
-            yield proba
+        yield from self._staged(X, "proba")

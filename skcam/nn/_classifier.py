@@ -8,6 +8,7 @@ from numbers import Integral, Real
 
 import numpy as np
 import torch
+from scipy.special import log_softmax
 from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
 from sklearn.preprocessing import LabelEncoder
 from sklearn.utils import check_random_state
@@ -436,3 +437,45 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         """
         proba = self.predict_proba(X)  # checks fitted before classes_ is read
         return self.classes_[np.argmax(proba, axis=1)]
+
+    def _logits(self, X):
+        """The network's logits in float64, (n_windows, n_classes)."""
+        check_is_fitted(self)
+        X = validate_sequences(self, X, reset=False)
+        X = np.ascontiguousarray(X, dtype=np.float32)
+        with _torch_threads(self.n_threads):
+            logits = self.net_.forward(X, training=False)
+        return logits.detach().cpu().numpy().astype(np.float64)
+
+    def predict_log_proba(self, X):
+        """Log class probabilities: the log-softmax of the logits (finite, unlike log(0)).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_windows, n_timesteps, n_channels) or (n_windows, n_timesteps)
+            Windows.
+
+        Returns
+        -------
+        log_proba : ndarray of shape (n_windows, n_classes)
+            Log-probability of each class, in the order of ``classes_``.
+        """
+        return log_softmax(self._logits(X), axis=1)
+
+    def decision_function(self, X):
+        """The network's logits: their difference for two classes.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_windows, n_timesteps, n_channels) or (n_windows, n_timesteps)
+            Windows.
+
+        Returns
+        -------
+        score : ndarray of shape (n_windows,) or (n_windows, n_classes)
+            Two classes: ``logit[1] - logit[0]``, the log-odds of ``classes_[1]``
+            (positive where :meth:`predict` gives ``classes_[1]``). More classes: the
+            logits, in the order of ``classes_``.
+        """
+        logits = self._logits(X)
+        return logits[:, 1] - logits[:, 0] if logits.shape[1] == 2 else logits
