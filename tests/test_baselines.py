@@ -2,7 +2,13 @@ import numpy as np
 import pytest
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from skcam.baselines import STATISTICS, TrackingRule, WindowFeatures
+from skcam.baselines import (
+    STATISTICS,
+    MiniRocketClassifier,
+    MiniRocketTransformer,
+    TrackingRule,
+    WindowFeatures,
+)
 
 
 def _tracking_expected_failures(estimator):
@@ -58,3 +64,49 @@ def test_tracking_rule_bad_input():
         TrackingRule().fit(X, np.tile([0, 1], 5))
     with pytest.raises(ValueError, match="binary rule"):
         TrackingRule(position_channels=[[0]]).fit(X, np.arange(10) % 3)
+
+
+# --- MiniRocket (aeon, the `baselines` extra, installed by `dev`) ---------------------------
+
+ROCKET = dict(n_kernels=84, random_state=0)  # aeon's minimum: fast checks
+
+
+@parametrize_with_checks([MiniRocketTransformer(**ROCKET), MiniRocketClassifier(**ROCKET)])
+def test_minirocket_sklearn_compatible(estimator, check):
+    check(estimator)
+
+
+def test_minirocket_reads_skcam_layout_as_aeon_does_in_its_own():
+    from aeon.transformations.collection.convolution_based import MiniRocket
+
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(12, 30, 3)).cumsum(axis=1)
+    ours = MiniRocketTransformer(n_kernels=84, random_state=0).fit(X)
+    seed = ours.transformer_.random_state
+    theirs = MiniRocket(n_kernels=84, random_state=seed).fit(X.transpose(0, 2, 1))
+    np.testing.assert_allclose(ours.transform(X), theirs.transform(X.transpose(0, 2, 1)))
+    assert ours.get_feature_names_out()[0] == "minirockettransformer0"
+    with pytest.raises(ValueError, match="swapped"):
+        ours.transform(X.transpose(0, 2, 1))
+
+
+def test_minirocket_pads_windows_shorter_than_its_kernel():
+    X = np.random.default_rng(0).normal(size=(8, 5, 2))
+    mr = MiniRocketTransformer(n_kernels=84, random_state=0).fit(X)
+    padded = np.concatenate([np.repeat(X[:, :1], 4, axis=1), X], axis=1)
+    np.testing.assert_allclose(mr.transform(X),
+                               mr.transformer_.transform(padded.transpose(0, 2, 1)))
+
+
+def test_minirocket_classifier_learns_a_shape_the_mean_does_not_show():
+    # class 1: a burst of oscillation in channel 0, about zero-mean
+    rng = np.random.default_rng(0)
+    n, T = 120, 50
+    X = rng.normal(scale=0.3, size=(n, T, 2))
+    y = np.tile([0, 1], n // 2)
+    X[y == 1, 20:40, 0] += np.sin(np.linspace(0, 6 * np.pi, 20))
+    clf = MiniRocketClassifier(n_kernels=168, random_state=0).fit(X[:80], y[:80])
+    assert clf.score(X[80:], y[80:]) > 0.9  # chance is 0.5; 40 test windows
+    proba = clf.predict_proba(X[80:])
+    np.testing.assert_allclose(proba.sum(axis=1), 1.0)
+    np.testing.assert_array_equal(clf.classes_[proba.argmax(axis=1)], clf.predict(X[80:]))

@@ -13,6 +13,7 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..nn import LSTMClassifier
+from ..utils import check_layout
 
 __all__ = ["BalancedEnsembleClassifier"]
 
@@ -125,6 +126,10 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
     n_features_in_ : int
         ``X.shape[1]`` seen in ``fit``: features for 2-D input, time steps for
         3-D windows.
+    n_channels_in_ : int
+        Channels per time step, only for 3-D windows. A window with the time and
+        channel axes swapped (aeon's layout) is refused with a message naming
+        the axes (:func:`skcam.utils.check_layout`).
 
     See Also
     --------
@@ -295,7 +300,12 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         """
         estimator = self._get_estimator()
         allow_nan = get_tags(estimator).input_tags.allow_nan
+        check_layout(self, X, reset=True)
         X, y = validate_data(self, X, y, allow_nd=True, ensure_all_finite=not allow_nan)
+        if X.ndim == 3:
+            self.n_channels_in_ = X.shape[2]
+        elif hasattr(self, "n_channels_in_"):
+            del self.n_channels_in_
         check_classification_targets(y)
         self.classes_, y_enc = np.unique(y, return_inverse=True)
         if len(self.classes_) < 2:
@@ -347,6 +357,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         """
         check_is_fitted(self)
         allow_nan = get_tags(self._get_estimator()).input_tags.allow_nan
+        check_layout(self, X, reset=False)
         X = validate_data(self, X, reset=False, allow_nd=True, ensure_all_finite=not allow_nan)
         probas = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
             delayed(_member_proba)(m, X, self.classes_) for m in self.estimators_

@@ -10,10 +10,154 @@ every estimator also accepts 2-D input under one documented convention:
 Note that ``validate_data(..., allow_nd=True)`` sets ``n_features_in_`` to
 ``X.shape[1]``, i.e. the number of *time steps*; the number of channels is stored
 separately in ``n_channels_in_``.
+
+**Layout.** skcam's windows are ``(n, time, channels)``; aeon and sktime use
+``(n, channels, time)``. :func:`check_layout` (called by :func:`validate_sequences`)
+refuses an array in the other layout with a message naming the axes, and
+:func:`to_aeon` / :func:`from_aeon` convert.
 """
 
 import numpy as np
 from sklearn.utils.validation import validate_data
+
+_AEON_HINT = (
+    "skcam's layout is (n_windows, n_timesteps, n_channels); aeon and sktime use "
+    "(n_cases, n_channels, n_timepoints): convert with skcam.utils.from_aeon(X)."
+)
+_ROUGH, _SMOOTH = 0.3, 0.05  # normalised roughness: white noise ~1, 50 Hz kinematics < 0.02
+_PROBE = 256  # windows inspected at fit
+
+
+def _roughness(X, axis):
+    """Mean squared step along ``axis`` over twice the variance along it (white noise: 1)."""
+    steps = np.diff(X, axis=axis)
+    var = X.var(axis=axis)
+    total = 2.0 * var.sum()
+    return float((steps ** 2).mean(axis=axis).sum() * X.shape[axis] / (X.shape[axis] - 1)
+                 / total) if total > 0 else np.nan
+
+
+def check_layout(estimator, X, *, reset):
+    """Refuse windows in aeon's ``(n, channels, time)`` layout instead of skcam's.
+
+    In ``fit`` (``reset=True``) the time axis of sampled kinematics is smooth (a
+    sample differs little from the previous one) while the channel axis is not (it
+    lists different quantities): an array whose axis 1 is rough and whose axis 2 is
+    smooth is in aeon's layout, and is refused. Afterwards (``reset=False``) an
+    array whose axes 1 and 2 have the fitted channel count and window length the
+    other way round is refused. Either way the message says which axis is which.
+
+    Parameters
+    ----------
+    estimator : estimator instance
+        Fitted (``n_features_in_`` = time steps, ``n_channels_in_``) when ``reset``
+        is False.
+    X : array-like
+        The input, before or after validation (only its shape and, in ``fit``, its
+        values are read). Anything but a 3-D numeric array passes unchecked.
+    reset : bool
+        True in ``fit``, False in ``transform``/``predict``.
+
+    Raises
+    ------
+    ValueError
+        When ``X`` is in the other layout.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn.base import BaseEstimator
+    >>> from skcam.utils import check_layout
+    >>> t = np.linspace(0, 2, 100)
+    >>> X = np.stack([np.sin(t + k) for k in range(12)], axis=-1)[None].repeat(4, 0)
+    >>> check_layout(BaseEstimator(), X, reset=True)  # (4, 100 time steps, 12 channels)
+    >>> try:
+    ...     check_layout(BaseEstimator(), X.transpose(0, 2, 1), reset=True)
+    ... except ValueError as exc:
+    ...     print(str(exc)[:60])
+    X of shape (4, 12, 100) looks like aeon's layout: its axis
+    """
+    shape = getattr(X, "shape", None)
+    if shape is None or len(shape) != 3:
+        return  # lists and array-likes are checked after validate_data made them arrays
+    name = type(estimator).__name__
+    if not reset:
+        n_time = getattr(estimator, "n_features_in_", None)
+        n_chan = getattr(estimator, "n_channels_in_", None)
+        if n_time is not None and n_chan is not None and n_time != n_chan and (
+                shape[1:] == (n_chan, n_time)):
+            raise ValueError(
+                f"X of shape {shape} has the axes of the fitted windows swapped: {name} was "
+                f"fitted on {n_time} time steps (axis 1) and {n_chan} channels (axis 2), X has "
+                f"{shape[1]} on axis 1 and {shape[2]} on axis 2. {_AEON_HINT}"
+            )
+        return
+    if shape[1] < 3 or shape[2] < 3:
+        return
+    try:
+        probe = np.asarray(X[:_PROBE], dtype=np.float64)
+    except (TypeError, ValueError):
+        return
+    if not np.all(np.isfinite(probe)):
+        return
+    rough_axis1, rough_axis2 = _roughness(probe, 1), _roughness(probe, 2)
+    if rough_axis1 > _ROUGH and rough_axis2 < _SMOOTH:
+        raise ValueError(
+            f"X of shape {shape} looks like aeon's layout: its axis 2 ({shape[2]} entries) "
+            f"varies smoothly like time (normalised roughness {rough_axis2:.3f}) and its axis "
+            f"1 ({shape[1]} entries) like channels ({rough_axis1:.2f}), so {name} would read "
+            f"{shape[2]} channels of {shape[1]} time steps. {_AEON_HINT}"
+        )
+
+
+def to_aeon(X):
+    """skcam windows ``(n, time, channels)`` to aeon's ``(n, channels, time)``.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_windows, n_timesteps, n_channels) or (n_windows, n_timesteps)
+        skcam windows; 2-D is one channel (skcam's convention).
+
+    Returns
+    -------
+    X_aeon : ndarray of shape (n_windows, n_channels, n_timesteps)
+        A contiguous copy.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skcam.utils import from_aeon, to_aeon
+    >>> X = np.zeros((5, 100, 12))
+    >>> to_aeon(X).shape, from_aeon(to_aeon(X)).shape
+    ((5, 12, 100), (5, 100, 12))
+    """
+    X = np.asarray(X)
+    if X.ndim == 2:
+        X = X[:, :, np.newaxis]
+    if X.ndim != 3:
+        raise ValueError(f"Expected skcam windows (n, time, channels); got shape {X.shape}.")
+    return np.ascontiguousarray(X.transpose(0, 2, 1))
+
+
+def from_aeon(X):
+    """aeon's ``(n, channels, time)`` collections to skcam windows ``(n, time, channels)``.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_cases, n_channels, n_timepoints) or (n_cases, n_timepoints)
+        aeon collection; 2-D is univariate (aeon's convention).
+
+    Returns
+    -------
+    X_skcam : ndarray of shape (n_cases, n_timepoints, n_channels)
+        A contiguous copy.
+    """
+    X = np.asarray(X)
+    if X.ndim == 2:
+        X = X[:, np.newaxis, :]
+    if X.ndim != 3:
+        raise ValueError(f"Expected an aeon collection (n, channels, time); got shape {X.shape}.")
+    return np.ascontiguousarray(X.transpose(0, 2, 1))
 
 
 def validate_sequences(estimator, X, y="no_validation", *, reset, dtype=(np.float64, np.float32),
@@ -56,8 +200,11 @@ def validate_sequences(estimator, X, y="no_validation", *, reset, dtype=(np.floa
     >>> est.n_features_in_, est.n_channels_in_
     (10, 1)
     """
+    check_layout(estimator, X, reset=reset)
     out = validate_data(estimator, X, y, reset=reset, allow_nd=True, dtype=dtype,
                         ensure_all_finite=True, **check_params)
+    if reset and not hasattr(X, "shape"):
+        check_layout(estimator, out if isinstance(y, str) else out[0], reset=True)
     X, y_out = (out if not (isinstance(y, str) and y == "no_validation") else (out, None))
     if X.ndim == 2:
         X = X[:, :, np.newaxis]
