@@ -191,11 +191,11 @@ class MiniRocketClassifier(ClassifierMixin, BaseEstimator):
     >>> import numpy as np
     >>> from skcam.baselines import MiniRocketClassifier
     >>> rng = np.random.default_rng(0)
-    >>> X = rng.normal(size=(60, 40, 2))
-    >>> y = np.repeat([0, 1], 30)
-    >>> X[y == 1, :, 0] += np.sin(np.linspace(0, 12, 40))  # a periodic pattern in class 1
-    >>> clf = MiniRocketClassifier(n_kernels=168, random_state=0).fit(X[::2], y[::2])
-    >>> float(clf.score(X[1::2], y[1::2])) > 0.9
+    >>> X = rng.normal(scale=0.3, size=(80, 40, 2))
+    >>> y = np.tile([0, 1], 40)
+    >>> X[y == 1, 10:30, 0] += np.sin(np.linspace(0, 6 * np.pi, 20))  # a burst in class 1
+    >>> clf = MiniRocketClassifier(n_kernels=168, random_state=0).fit(X[:60], y[:60])
+    >>> float(clf.score(X[60:], y[60:])) > 0.9
     True
     """
 

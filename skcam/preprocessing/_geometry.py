@@ -131,7 +131,7 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
     >>> X[0, :, [4, 5, 6]] = [[-0.01], [0.04], [0.1]]  # psm2 at (-1, 4, 10) cm
     >>> geo = CameraGeometry(output="summary", channel_names="raw").fit(X)
     >>> row = dict(zip(geo.get_feature_names_out(), geo.transform(X)[0]))
-    >>> round(row["wp_centre_distance_last"], 4), round(row["tool_distance_last"], 4)
+    >>> round(float(row["wp_centre_distance_last"]), 4), round(float(row["tool_distance_last"]), 4)
     (0.0412, 0.04)
     """
 

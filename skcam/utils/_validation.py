@@ -74,8 +74,8 @@ def check_layout(estimator, X, *, reset):
     >>> try:
     ...     check_layout(BaseEstimator(), X.transpose(0, 2, 1), reset=True)
     ... except ValueError as exc:
-    ...     print(str(exc)[:60])
-    X of shape (4, 12, 100) looks like aeon's layout: its axis
+    ...     print(str(exc)[:48])
+    X of shape (4, 12, 100) looks like aeon's layout
     """
     shape = getattr(X, "shape", None)
     if shape is None or len(shape) != 3:
