@@ -53,7 +53,8 @@ def _expected_failures(estimator):
         # decision_function ranks as predict_proba (the mean member probability), but a
         # hard-vote predict follows the majority, which can disagree with its argmax on
         # borderline samples (seen with 3 LSTM members: 2 of 300). By design (DESIGN.md 4).
-        return {"check_classifiers_train": "hard-vote predict is not argmax of decision"}
+        reason = "hard-vote predict is not argmax of decision_function"
+        return {"check_classifiers_train": reason, "check_classifiers_classes": reason}
     return {}
 
 
@@ -411,3 +412,56 @@ def test_predict_with_other_shape_raises():
         ens.predict(X[:, :5])
     with pytest.raises(ValueError, match="channels"):
         ens.predict(X[:, :, :2])
+
+
+# --- the shared balanced validation set ----------------------------------------------------
+
+
+def _windows_with_groups(n_groups=4, per_group=60, n_pos=20, seed=0):
+    X, y = [], []
+    for g in range(n_groups):
+        Xg, yg = _imbalanced_windows(n=per_group, n_pos=n_pos, seed=seed + g)
+        X.append(Xg)
+        y.append(yg)
+    groups = np.repeat(np.arange(n_groups), per_group)
+    return np.concatenate(X), np.concatenate(y), groups
+
+
+def test_shared_validation_set_is_balanced_per_group_and_trains_no_member():
+    X, y, groups = _windows_with_groups()
+    ens = BalancedEnsembleClassifier(LSTMClassifier(**TINY_LSTM), n_estimators=3,
+                                     random_state=0).fit(X, y, groups=groups)
+    valid = ens.validation_samples_
+    # 15 % of each group's 20 positives = 3, and 3 negatives of the same group
+    for g in range(4):
+        in_g = valid[groups[valid] == g]
+        assert (y[in_g] == 1).sum() == 3 and (y[in_g] == 0).sum() == 3
+    for idx in ens.estimators_samples_:
+        assert np.intersect1d(idx, valid).size == 0
+        assert (y[idx] == 1).sum() == 80 - 12  # every other positive
+    # every member stopped early on the same set: its validation batch has those 24 windows
+    for member in ens.estimators_:
+        assert member.net_.history[-1, "batches", -1, "valid_batch_size"] == 24
+
+
+def test_member_validation_keeps_the_per_member_split():
+    X, y, groups = _windows_with_groups()
+    ens = BalancedEnsembleClassifier(LSTMClassifier(**TINY_LSTM), n_estimators=2,
+                                     validation="member", random_state=0).fit(X, y)
+    assert ens.validation_samples_.size == 0
+    assert all((y[idx] == 1).sum() == 80 for idx in ens.estimators_samples_)
+
+
+def test_shared_validation_without_groups_is_a_stratified_draw():
+    X, y, _ = _windows_with_groups()
+    ens = BalancedEnsembleClassifier(LSTMClassifier(**TINY_LSTM), n_estimators=2,
+                                     random_state=0).fit(X, y)
+    assert (y[ens.validation_samples_] == 1).sum() == 12  # round(0.15 * 80)
+    assert (y[ens.validation_samples_] == 0).sum() == 12
+
+
+def test_members_without_a_validation_parameter_use_all_samples():
+    X, y = _imbalanced()
+    ens = BalancedEnsembleClassifier(LogisticRegression(), n_estimators=2,
+                                     random_state=0).fit(X, y)
+    assert ens.validation_samples_.size == 0

@@ -53,7 +53,13 @@ def _probe(clf):
 
 
 @pytest.mark.filterwarnings("ignore:Too few windows")  # the checks' 10-20 sample fits
-@parametrize_with_checks([LSTMClassifier(**TINY), LSTMClassifier(**TINY_DEEP)])
+@parametrize_with_checks(
+    [LSTMClassifier(**TINY), LSTMClassifier(**TINY_DEEP)],
+    # the check demands > 87 % accuracy from class weights on a problem that the tiny,
+    # 3-epoch nets (kept tiny so the checks stay fast) cannot learn; class weights are
+    # tested in test_balanced_class_weight_weighs_the_training_loss_only
+    expected_failed_checks=lambda e: {"check_class_weight_classifiers": "3-epoch tiny net"},
+)
 def test_sklearn_compatible(estimator, check):
     check(estimator)
 
@@ -346,3 +352,28 @@ def test_default_is_small():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         LSTMClassifier(**TINY).fit(*_separable(n=60))
+
+
+def test_fixed_validation_set_is_used_for_early_stopping():
+    X, y = _separable(n=120)
+    clf = LSTMClassifier(**TINY).fit(X[:100], y[:100], X_valid=X[100:], y_valid=y[100:])
+    assert clf.net_.history[0, "batches", -1, "valid_batch_size"] == 20
+    assert sum(b.get("train_batch_size", 0) for b in clf.net_.history[0, "batches"]) == 100
+    with pytest.raises(ValueError, match="both"):
+        LSTMClassifier(**TINY).fit(X, y, X_valid=X)
+
+
+def test_balanced_class_weight_weighs_the_training_loss_only():
+    X, y = _separable(n=120)
+    y[:90] = 0  # imbalanced: 30 % positives or fewer
+    clf = LSTMClassifier(**TINY, class_weight="balanced").fit(X, y)
+    counts = np.bincount(y)
+    expected = len(y) / (2 * counts)
+    np.testing.assert_allclose(clf.net_.criterion_.weight.numpy(), expected, rtol=1e-6)
+    logits = torch.randn(6, 2)
+    target = torch.tensor([0, 1, 1, 0, 1, 0])
+    plain = torch.nn.functional.cross_entropy(logits, target)
+    assert float(clf.net_.get_loss(logits, target, training=False)) == pytest.approx(float(plain))
+    assert float(clf.net_.get_loss(logits, target, training=True)) != pytest.approx(float(plain))
+    with pytest.raises(ValueError, match="absent from y"):
+        LSTMClassifier(**TINY, class_weight={7: 2.0}).fit(X, y)

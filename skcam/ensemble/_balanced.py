@@ -1,5 +1,6 @@
 """`BalancedEnsembleClassifier`: members trained on all minority samples and a majority subset."""
 
+import inspect
 import math
 from numbers import Integral, Real
 
@@ -42,9 +43,9 @@ def _set_member_params(estimator, seed, single_thread):
     return estimator
 
 
-def _fit_member(estimator, X, y):
+def _fit_member(estimator, X, y, fit_params):
     try:
-        return estimator.fit(X, y)
+        return estimator.fit(X, y, **fit_params)
     except ValueError as exc:
         if X.ndim == 3 and not get_tags(estimator).input_tags.three_d_array:
             raise ValueError(
@@ -110,6 +111,19 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         process-wide.
     verbose : int, default=0
         joblib's verbosity.
+    validation : {"shared", "member"}, default="shared"
+        For members whose ``fit`` takes a fixed validation set (``X_valid``,
+        ``y_valid``, as :class:`~skcam.nn.LSTMClassifier` for early stopping):
+        ``"shared"`` draws ONE balanced validation set from the training data
+        before the members are drawn and gives it to every member (the paper:
+        ``validation_fraction`` of the minority samples of each group passed as
+        ``groups`` to ``fit``, e.g. each recording, and as many samples of each
+        other class from the same group; without ``groups``, a stratified random
+        draw over all samples); these samples train no member. ``"member"``: each
+        member holds out its own random split (the member's own option). Members
+        whose ``fit`` takes no validation set ignore this.
+    validation_fraction : float, default=0.15
+        Fraction of the minority samples (per group) in the shared validation set.
 
     Attributes
     ----------
@@ -117,6 +131,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         The fitted members.
     estimators_samples_ : list of ndarray
         Sorted indices (into the training ``X``) of each member's training samples.
+    validation_samples_ : ndarray
+        Sorted indices of the shared validation set (empty when none was drawn).
     classes_ : ndarray of shape (n_classes,)
         Class labels.
     class_counts_ : ndarray of shape (n_classes,)
@@ -200,6 +216,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         "random_state": ["random_state"],
         "n_jobs": [Integral, None],
         "verbose": ["verbose"],
+        "validation": [StrOptions({"shared", "member"})],
+        "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
     }
 
     def __init__(
@@ -212,6 +230,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         random_state=None,
         n_jobs=None,
         verbose=0,
+        validation="shared",
+        validation_fraction=0.15,
     ):
         self.estimator = estimator
         self.n_estimators = n_estimators
@@ -221,6 +241,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
         self.n_jobs = n_jobs
         self.verbose = verbose
+        self.validation = validation
+        self.validation_fraction = validation_fraction
 
     def _get_estimator(self):
         return LSTMClassifier() if self.estimator is None else self.estimator
@@ -245,6 +267,26 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         sizes = np.minimum(counts, target)
         sizes[minority] = n_min
         return sizes
+
+    def _draw_validation(self, y_enc, groups, minority, rng):
+        """Indices of the shared balanced validation set (empty if too few samples)."""
+        n_classes = int(y_enc.max()) + 1
+        groups = np.zeros(len(y_enc)) if groups is None else groups
+        chosen = []
+        for g in np.unique(groups):
+            in_group = np.flatnonzero(groups == g)
+            n_min = int(round(self.validation_fraction * np.sum(y_enc[in_group] == minority)))
+            if n_min == 0:
+                continue
+            for c in range(n_classes):
+                pool = in_group[y_enc[in_group] == c]
+                chosen.append(rng.choice(pool, min(n_min, pool.size), replace=False))
+        valid = np.sort(np.concatenate(chosen)) if chosen else np.array([], dtype=int)
+        remaining = np.bincount(np.delete(y_enc, valid), minlength=n_classes)
+        if valid.size and (np.bincount(y_enc[valid], minlength=n_classes).min() == 0
+                           or remaining.min() < 2):
+            return np.array([], dtype=int)  # too small: members fall back to their own split
+        return valid
 
     def _draw_samples(self, y_enc, sizes, minority, seeds):
         """Index arrays, one per member, drawn with RandomUnderSampler on an index column."""
@@ -281,7 +323,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         return samples
 
     @_fit_context(prefer_skip_nested_validation=False)
-    def fit(self, X, y):
+    def fit(self, X, y, groups=None):
         """Fit the members, each on all minority samples and its own majority subset.
 
         Parameters
@@ -292,6 +334,10 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
             2-D input as one channel).
         y : array-like of shape (n_samples,)
             Class labels (at least two classes).
+        groups : array-like of shape (n_samples,), default=None
+            Recording (or surgeon) of each sample: the shared validation set takes
+            ``validation_fraction`` of each group's minority samples. In a
+            Pipeline: ``pipe.fit(X, y, <step name>__groups=groups)``.
 
         Returns
         -------
@@ -321,12 +367,33 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         self.class_counts_ = np.bincount(y_enc)
         minority = int(np.argmin(self.class_counts_))
         self.minority_class_ = self.classes_[minority]
-        sizes = self._per_member_sizes(self.class_counts_, minority)
+        if groups is not None:
+            groups = np.asarray(groups)
+            if groups.shape != (len(y),):
+                raise ValueError(
+                    f"groups must have one entry per sample, shape ({len(y)},); "
+                    f"got {groups.shape}."
+                )
 
         rng = check_random_state(self.random_state)
         sampler_seeds = rng.randint(_MAX_SEED, size=self.n_estimators)
         member_seeds = rng.randint(_MAX_SEED, size=self.n_estimators)
-        self.estimators_samples_ = self._draw_samples(y_enc, sizes, minority, sampler_seeds)
+        valid_rng = np.random.RandomState(rng.randint(_MAX_SEED))
+        takes_valid = "X_valid" in inspect.signature(estimator.fit).parameters
+        self.validation_samples_ = (
+            self._draw_validation(y_enc, groups, minority, valid_rng)
+            if self.validation == "shared" and takes_valid else np.array([], dtype=int)
+        )
+        pool = np.setdiff1d(np.arange(len(y_enc)), self.validation_samples_)
+        sizes = self._per_member_sizes(np.bincount(y_enc[pool], minlength=len(self.classes_)),
+                                       minority)
+        self.estimators_samples_ = [
+            pool[idx] for idx in self._draw_samples(y_enc[pool], sizes, minority, sampler_seeds)
+        ]
+        fit_params = {}
+        if self.validation_samples_.size:
+            fit_params = {"X_valid": X[self.validation_samples_],
+                          "y_valid": y[self.validation_samples_]}
 
         single_thread = effective_n_jobs(self.n_jobs) > 1
         members = [
@@ -334,7 +401,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
             for seed in member_seeds
         ]
         self.estimators_ = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
-            delayed(_fit_member)(member, X[idx], y[idx])
+            delayed(_fit_member)(member, X[idx], y[idx], fit_params)
             for member, idx in zip(members, self.estimators_samples_, strict=True)
         )
         return self

@@ -12,12 +12,13 @@ from scipy.special import log_softmax
 from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
 from sklearn.preprocessing import LabelEncoder
 from sklearn.utils import check_random_state
-from sklearn.utils._param_validation import Interval
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted
 from skorch import NeuralNetClassifier
 from skorch.callbacks import EarlyStopping, LRScheduler
-from skorch.dataset import ValidSplit
+from skorch.dataset import Dataset, ValidSplit
+from skorch.helper import predefined_split
 from skorch.utils import noop
 
 from ..utils import validate_sequences
@@ -60,6 +61,9 @@ class _PenalisedNet(NeuralNetClassifier):
         return self.l2 * sum(w.pow(2).sum() for w in self.module_.lstm_weights())
 
     def get_loss(self, y_pred, y_true, X=None, training=False):
+        if not training and getattr(self.criterion_, "weight", None) is not None:
+            # class weights shape the training objective only: validation is plain CE
+            return torch.nn.functional.cross_entropy(y_pred, y_true.to(y_pred.device).long())
         loss = super().get_loss(y_pred, y_true, X=X, training=training)
         if training and self.l2 > 0:
             loss = loss + self.l2_penalty()
@@ -133,15 +137,22 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
     early_stopping : bool, default=True
         Stop when the validation loss has not decreased for ``patience``
         consecutive epochs, and restore the weights of the epoch with the lowest
-        validation loss. The validation set is a stratified random
-        ``validation_fraction`` of the training windows, held out from training.
-        If ``y`` is too small to split stratified (a class with one sample, or
-        fewer validation windows than classes), a warning is issued and all
-        windows are used for training without early stopping.
+        validation loss. The validation set is the fixed ``X_valid, y_valid``
+        given to ``fit`` or else a stratified random ``validation_fraction`` of
+        the training windows, held out from training. If ``y`` is too small to
+        split stratified (a class with one sample, or fewer validation windows
+        than classes), a warning is issued and all windows are used for training
+        without early stopping.
     patience : int, default=3
         Epochs without improvement before stopping.
     validation_fraction : float, default=0.1
-        Fraction of the training windows held out for early stopping.
+        Fraction of the training windows held out for early stopping (when ``fit``
+        is given no ``X_valid``).
+    class_weight : "balanced", dict or None, default=None
+        Weights of the classes in the training cross-entropy: ``"balanced"`` gives
+        class ``c`` the weight ``n_windows / (n_classes * n_c)`` (scikit-learn's
+        convention), a dict maps class labels to weights (missing ones: 1), None
+        weighs every window equally. The validation loss is unweighted.
     random_state : int, RandomState instance or None, default=None
         Seeds the weight initialisation, dropout, mini-batch shuffling and
         validation split. torch's global random state is left untouched (the seeding
@@ -228,6 +239,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         "early_stopping": ["boolean"],
         "patience": [Interval(Integral, 1, None, closed="left")],
         "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
+        "class_weight": [StrOptions({"balanced"}), dict, None],
         "random_state": ["random_state"],
         "n_threads": [Interval(Integral, 1, None, closed="left"), None],
         "device": [str],
@@ -248,6 +260,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         early_stopping=True,
         patience=3,
         validation_fraction=0.1,
+        class_weight=None,
         random_state=None,
         n_threads=None,
         device="cpu",
@@ -265,6 +278,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         self.early_stopping = early_stopping
         self.patience = patience
         self.validation_fraction = validation_fraction
+        self.class_weight = class_weight
         self.random_state = random_state
         self.n_threads = n_threads
         self.device = device
@@ -310,7 +324,23 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
             )
         return tuple(int(h) for h in sizes)
 
-    def _build_net(self, n_channels, n_classes, train_split, shuffle_seed):
+    def _class_weights(self, y_enc):
+        """Per-class weights of the training loss (None: unweighted)."""
+        if self.class_weight is None:
+            return None
+        n_classes = len(self.classes_)
+        if self.class_weight == "balanced":
+            counts = np.bincount(y_enc, minlength=n_classes)
+            return len(y_enc) / (n_classes * counts)
+        unknown = [c for c in self.class_weight if c not in set(self.classes_.tolist())]
+        if unknown:
+            raise ValueError(
+                f"class_weight names classes {unknown} absent from y (classes: "
+                f"{self.classes_.tolist()})."
+            )
+        return np.array([float(self.class_weight.get(c, 1.0)) for c in self.classes_.tolist()])
+
+    def _build_net(self, n_channels, n_classes, train_split, shuffle_seed, weights=None):
         callbacks = [copy.deepcopy(cb) for cb in (self.callbacks or [])]
         if self.lr_decay != 1.0:
             callbacks.append(("lr_scheduler", LRScheduler(
@@ -332,6 +362,8 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
             module__n_batchnorm=self.n_batchnorm,
             module__n_classes=n_classes,
             criterion=torch.nn.CrossEntropyLoss,
+            **({} if weights is None else {
+                "criterion__weight": torch.as_tensor(weights, dtype=torch.float32)}),
             optimizer=torch.optim.Adam,
             lr=self.lr,
             l2=self.l2,
@@ -347,7 +379,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         )
 
     @_fit_context(prefer_skip_nested_validation=True)
-    def fit(self, X, y):
+    def fit(self, X, y, X_valid=None, y_valid=None):
         """Train the network.
 
         Parameters
@@ -356,6 +388,12 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
             Training windows.
         y : array-like of shape (n_windows,)
             Class labels (at least two classes).
+        X_valid, y_valid : array-like, default=None
+            A fixed validation set for early stopping, instead of the random
+            ``validation_fraction`` split: all of ``X`` is then trained on.
+            :class:`~skcam.ensemble.BalancedEnsembleClassifier` passes one balanced
+            set, drawn once, to every member (the paper's design). Ignored without
+            ``early_stopping``.
 
         Returns
         -------
@@ -379,7 +417,18 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         )
 
         train_split = None
-        if self.early_stopping:
+        if (X_valid is None) != (y_valid is None):
+            raise ValueError("Pass both X_valid and y_valid, or neither.")
+        if self.early_stopping and X_valid is not None:
+            X_valid = validate_sequences(self, X_valid, reset=False)
+            unknown = np.setdiff1d(np.asarray(y_valid), self.classes_)
+            if unknown.size:
+                raise ValueError(f"y_valid has classes {unknown.tolist()} absent from y.")
+            train_split = predefined_split(Dataset(
+                np.ascontiguousarray(X_valid, dtype=np.float32),
+                encoder.transform(np.asarray(y_valid)).astype(np.int64),
+            ))
+        elif self.early_stopping:
             if _stratified_split_feasible(y_enc, self.validation_fraction):
                 train_split = ValidSplit(
                     self.validation_fraction, stratified=True, random_state=split_seed
@@ -397,7 +446,8 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         fork_devices = [] if not str(self.device).startswith("cuda") else None
         with _torch_threads(self.n_threads), torch.random.fork_rng(devices=fork_devices):
             torch.manual_seed(torch_seed)
-            self.net_ = self._build_net(X.shape[2], len(self.classes_), train_split, shuffle_seed)
+            self.net_ = self._build_net(X.shape[2], len(self.classes_), train_split, shuffle_seed,
+                                        self._class_weights(y_enc))
             self.net_.fit(X, y_enc)
         self.n_iter_ = len(self.net_.history)
         return self
