@@ -8,8 +8,12 @@ The data flow, one subpackage per step::
     nn (LSTMClassifier), ensemble (BalancedEnsembleClassifier)   estimators
     metrics (TPR / TNR scorers, confusion table, event-level scores)
     online (StreamingPredictor)                    deployment
+
+``make_camera_pipeline(model)`` builds any named model, from raw histories to
+probabilities, in one call.
 """
 
+from ._factory import camera_model_names, make_camera_pipeline, register_camera_model
 from .datasets import Recording, simulate_recordings
 from .ensemble import BalancedEnsembleClassifier
 from .labelling import HorizonLabeller, detect_camera_movements
@@ -36,9 +40,12 @@ __all__ = [
     "StreamingPredictor",
     "Windower",
     "ZScore",
+    "camera_model_names",
     "confusion_table",
     "detect_camera_movements",
     "format_confusion_table",
+    "make_camera_pipeline",
+    "register_camera_model",
     "simulate_recordings",
     "true_negative_rate",
     "true_positive_rate",

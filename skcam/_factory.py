@@ -1,0 +1,235 @@
+"""`make_camera_pipeline`: every named model of skcam, from raw histories to probabilities."""
+
+from numbers import Real
+
+from sklearn.ensemble import HistGradientBoostingClassifier
+from sklearn.linear_model import LogisticRegression
+from sklearn.pipeline import FeatureUnion, Pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.utils import check_random_state
+
+from .baselines import MiniRocketClassifier, WindowFeatures
+from .ensemble import BalancedEnsembleClassifier
+from .nn import LSTMClassifier
+from .preprocessing import CameraGeometry, KinematicFilter, Windower, ZScore
+
+__all__ = ["BEST_MODEL", "camera_model_names", "make_camera_pipeline", "register_camera_model"]
+
+#: The model "best" stands for, chosen by benchmarks/compare_models.py (see the docs'
+#: "Choosing a model" page for the figures).
+BEST_MODEL = "features-logreg"
+
+_MODELS = {}
+
+
+def register_camera_model(name, builder, *, default_duration, description, overwrite=False):
+    """Add a named model to :func:`make_camera_pipeline`.
+
+    Parameters
+    ----------
+    name : str
+        The name users pass as ``model``.
+    builder : callable
+        ``builder(*, fs, duration, random_state)`` returning the list of
+        ``(name, step)`` pairs of an unfitted Pipeline that takes raw histories
+        ``(n, n_timesteps, 4 * n_arms)`` and ends in a classifier with
+        ``predict_proba``. ``duration`` is already resolved (never None).
+    default_duration : float or None
+        Window duration in seconds used when ``duration=None`` (None: the whole
+        history).
+    description : str
+        One line for the list of models.
+    overwrite : bool, default=False
+        Replace an existing name instead of raising.
+
+    Examples
+    --------
+    >>> from sklearn.dummy import DummyClassifier
+    >>> from skcam import make_camera_pipeline, register_camera_model
+    >>> register_camera_model(
+    ...     "prior", lambda *, fs, duration, random_state: [("dummy", DummyClassifier())],
+    ...     default_duration=None, description="class prior (a floor)", overwrite=True)
+    >>> make_camera_pipeline("prior").steps[-1][0]
+    'dummy'
+    """
+    if not isinstance(name, str) or not name or name == "best":
+        raise ValueError(f"A model name must be a non-empty str other than 'best'; got {name!r}.")
+    if name in _MODELS and not overwrite:
+        raise ValueError(f"Model {name!r} is already registered; pass overwrite=True.")
+    if not callable(builder):
+        raise ValueError("builder must be callable(*, fs, duration, random_state).")
+    _MODELS[name] = (builder, default_duration, description)
+
+
+def camera_model_names():
+    """Names :func:`make_camera_pipeline` accepts, with a one-line description each.
+
+    Returns
+    -------
+    names : dict of str to str
+        ``"best"`` first, then the registered models in registration order.
+
+    Examples
+    --------
+    >>> from skcam import camera_model_names
+    >>> list(camera_model_names())[:3]
+    ['best', 'lstm-ensemble', 'paper']
+    """
+    return {"best": f"the recommended model, currently {BEST_MODEL!r}",
+            **{name: desc for name, (_, _, desc) in _MODELS.items()}}
+
+
+def _seed(rng):
+    return int(rng.randint(2**31 - 1))
+
+
+def _features(fs):
+    """Per-channel window statistics and camera-frame geometry summaries."""
+    return FeatureUnion([
+        ("statistics", WindowFeatures()),
+        ("geometry", CameraGeometry(output="summary", channel_names="filtered", fs=fs)),
+    ])
+
+
+def _lstm_ensemble(*, fs, duration, random_state):
+    rng = check_random_state(random_state)
+    member = LSTMClassifier(hidden_sizes=(32,), lr=3e-3, max_epochs=30, patience=4,
+                            n_threads=1)
+    return [
+        ("filter", KinematicFilter(fs=fs)),
+        ("geometry", CameraGeometry(output="channels", channel_names="filtered", fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+        ("zscore", ZScore()),
+        ("classifier", BalancedEnsembleClassifier(member, n_estimators=5, voting="soft",
+                                                  random_state=_seed(rng))),
+    ]
+
+
+def _paper(*, fs, duration, random_state):
+    rng = check_random_state(random_state)
+    return [
+        ("filter", KinematicFilter(fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+        ("zscore", ZScore()),
+        ("classifier", BalancedEnsembleClassifier(LSTMClassifier.paper(), n_estimators=15,
+                                                  voting="hard", random_state=_seed(rng))),
+    ]
+
+
+def _minirocket(*, fs, duration, random_state):
+    rng = check_random_state(random_state)
+    return [
+        ("filter", KinematicFilter(fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+        ("classifier", MiniRocketClassifier(
+            n_kernels=10000,
+            estimator=LogisticRegression(C=0.01, class_weight="balanced", max_iter=1000),
+            random_state=_seed(rng))),
+    ]
+
+
+def _features_logreg(*, fs, duration, random_state):
+    rng = check_random_state(random_state)
+    return [
+        ("filter", KinematicFilter(fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+        ("features", _features(fs)),
+        ("scale", StandardScaler()),
+        ("classifier", LogisticRegression(C=0.1, class_weight="balanced", max_iter=2000,
+                                          random_state=_seed(rng))),
+    ]
+
+
+def _features_hgb(*, fs, duration, random_state):
+    rng = check_random_state(random_state)
+    return [
+        ("filter", KinematicFilter(fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+        ("features", _features(fs)),
+        ("classifier", HistGradientBoostingClassifier(
+            max_iter=200, learning_rate=0.05, class_weight="balanced",
+            random_state=_seed(rng))),
+    ]
+
+
+register_camera_model(
+    "lstm-ensemble", _lstm_ensemble, default_duration=1.0,
+    description="5 x LSTM(32) balanced ensemble on filtered kinematics + geometry channels, "
+                "shared balanced validation set, soft vote")
+register_camera_model(
+    "paper", _paper, default_duration=1.0,
+    description="the paper: 15 x LSTMClassifier.paper() (1100-300 units), hard vote, 1-s windows")
+register_camera_model(
+    "minirocket", _minirocket, default_duration=1.0,
+    description="aeon's MiniRocket (10 000 features) + balanced logistic regression")
+register_camera_model(
+    "features-logreg", _features_logreg, default_duration=1.0,
+    description="window statistics + camera-frame geometry summaries, balanced logistic "
+                "regression")
+register_camera_model(
+    "features-hgb", _features_hgb, default_duration=1.0,
+    description="window statistics + geometry summaries, balanced histogram gradient boosting")
+
+
+def make_camera_pipeline(model="best", *, fs=50.0, duration=None, random_state=None):
+    """An unfitted Pipeline from raw histories to the probability of a camera movement.
+
+    Every model takes what :class:`~skcam.labelling.HorizonLabeller` returns: raw
+    instrument histories ``(n, n_timesteps, 4 * n_arms)`` (``psm{i}_x, _y, _z,
+    _gripper`` per arm, camera-frame positions in metres), of any length at least
+    ``duration`` seconds (the filter runs on the whole history; the window step
+    then keeps the last ``duration`` seconds, dropping the filter's start-up
+    transient). Predict on histories as long as those of ``fit``.
+
+    Parameters
+    ----------
+    model : str, default="best"
+        ``"best"`` (the recommended model: :data:`BEST_MODEL`), ``"lstm-ensemble"``,
+        ``"paper"``, ``"minirocket"`` (needs ``skcam[baselines]``),
+        ``"features-logreg"``, ``"features-hgb"``, or a name added with
+        :func:`register_camera_model`. :func:`camera_model_names` describes them.
+    fs : float, default=50.0
+        Sampling rate of the histories, Hz.
+    duration : float or None, default=None
+        Window duration in seconds; None: the model's own choice (1 s for the
+        built-in models, the paper's best).
+    random_state : int, RandomState instance or None, default=None
+        Seeds every random step of the model.
+
+    Returns
+    -------
+    pipeline : sklearn.pipeline.Pipeline
+        Unfitted; its last step has ``predict_proba``.
+
+    Examples
+    --------
+    >>> from skcam import make_camera_pipeline
+    >>> from skcam.datasets import simulate_recordings
+    >>> from skcam.labelling import HorizonLabeller
+    >>> recs = simulate_recordings(n_experts=1, n_novices=1, duration=180.0, random_state=0)
+    >>> X, y, groups = HorizonLabeller(history=2.0, negatives_per_positive=5,
+    ...                                random_state=0).fit_resample(recs)
+    >>> pipe = make_camera_pipeline("features-logreg", random_state=0).fit(X, y)
+    >>> pipe.predict_proba(X[:3]).shape
+    (3, 2)
+    >>> make_camera_pipeline("nope")
+    Traceback (most recent call last):
+    ...
+    ValueError: Unknown model 'nope'; choose one of 'best', 'lstm-ensemble', 'paper', ...
+    """
+    names = camera_model_names()
+    if not isinstance(model, str) or model not in names:
+        raise ValueError(
+            f"Unknown model {model!r}; choose one of "
+            f"{', '.join(repr(n) for n in names)}."
+        )
+    if not isinstance(fs, Real) or isinstance(fs, bool) or not fs > 0:
+        raise ValueError(f"fs must be a positive number of Hz; got {fs!r}.")
+    if duration is not None and (not isinstance(duration, Real) or isinstance(duration, bool)
+                                 or not duration > 0):
+        raise ValueError(f"duration must be a positive number of seconds or None; "
+                         f"got {duration!r}.")
+    builder, default_duration, _ = _MODELS[BEST_MODEL if model == "best" else model]
+    steps = builder(fs=float(fs), duration=default_duration if duration is None else duration,
+                    random_state=random_state)
+    return Pipeline(steps)

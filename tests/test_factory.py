@@ -1,0 +1,96 @@
+"""Tests for skcam.make_camera_pipeline: every named model from raw histories."""
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+
+import skcam
+from skcam import camera_model_names, make_camera_pipeline, register_camera_model
+from skcam.datasets import simulate_recordings
+from skcam.labelling import HorizonLabeller
+
+BUILT_IN = ("best", "lstm-ensemble", "paper", "minirocket", "features-logreg", "features-hgb")
+
+
+@pytest.fixture(scope="module")
+def histories():
+    recs = simulate_recordings(n_experts=1, n_novices=1, duration=120.0, random_state=0)
+    X, y, groups = HorizonLabeller(history=1.5, negatives_per_positive=3,
+                                   random_state=0).fit_resample(recs)
+    return X, y, groups
+
+
+def test_every_built_in_name_is_listed():
+    assert set(BUILT_IN) <= set(camera_model_names())
+    assert list(camera_model_names())[0] == "best"
+
+
+@pytest.mark.parametrize("model", BUILT_IN)
+def test_each_model_is_an_unfitted_pipeline_with_predict_proba(model):
+    pipe = make_camera_pipeline(model, random_state=0)
+    assert hasattr(pipe, "predict_proba")
+    assert not hasattr(pipe.steps[-1][1], "classes_")
+    clone(pipe)  # sklearn-clonable
+
+
+def test_best_is_the_documented_choice():
+    best = make_camera_pipeline("best", random_state=0)
+    chosen = make_camera_pipeline(skcam._factory.BEST_MODEL, random_state=0)
+    assert repr(best) == repr(chosen)
+
+
+@pytest.mark.parametrize("model", ["features-logreg", "features-hgb"])
+def test_classical_models_fit_raw_histories_longer_than_their_window(histories, model):
+    X, y, _ = histories
+    pipe = make_camera_pipeline(model, random_state=0).fit(X, y)
+    proba = pipe.predict_proba(X)
+    assert proba.shape == (len(X), 2)
+    np.testing.assert_allclose(proba.sum(axis=1), 1.0)
+    # a history of 1.5 s, a window of 1 s: the window step kept the last 50 samples
+    assert pipe.named_steps["window"].n_timesteps_out_ == 50
+    again = make_camera_pipeline(model, random_state=0).fit(X, y)
+    np.testing.assert_array_equal(again.predict_proba(X), proba)
+
+
+def test_lstm_ensemble_fits_with_its_shared_validation_set(histories):
+    X, y, groups = histories
+    pipe = make_camera_pipeline("lstm-ensemble", duration=0.5, random_state=0)
+    pipe.set_params(classifier__n_estimators=2, classifier__estimator__max_epochs=2)
+    pipe.fit(X, y, classifier__groups=groups)
+    ens = pipe.named_steps["classifier"]
+    assert ens.validation_samples_.size > 0
+    assert ens.n_features_in_ == 25  # 0.5 s at 50 Hz
+    assert pipe.predict_proba(X[:5]).shape == (5, 2)
+
+
+def test_paper_model_is_the_paper_configuration():
+    ens = make_camera_pipeline("paper").named_steps["classifier"]
+    assert ens.n_estimators == 15 and ens.voting == "hard"
+    assert ens.estimator.hidden_sizes == (1100, 300)
+    assert make_camera_pipeline("paper").named_steps["window"].duration == 1.0
+    assert make_camera_pipeline("paper", duration=2.0).named_steps["window"].duration == 2.0
+
+
+def test_unknown_model_lists_the_valid_names():
+    with pytest.raises(ValueError, match="'lstm-ensemble', 'paper', 'minirocket'"):
+        make_camera_pipeline("lstm")
+    with pytest.raises(ValueError, match="fs"):
+        make_camera_pipeline("paper", fs=0)
+    with pytest.raises(ValueError, match="duration"):
+        make_camera_pipeline("paper", duration=-1.0)
+
+
+def test_another_module_can_register_a_model():
+    from sklearn.dummy import DummyClassifier
+
+    def build(*, fs, duration, random_state):
+        return [("dummy", DummyClassifier(strategy="prior"))]
+
+    register_camera_model("test-dummy", build, default_duration=None,
+                          description="for the test", overwrite=True)
+    assert "test-dummy" in camera_model_names()
+    assert make_camera_pipeline("test-dummy").steps[0][0] == "dummy"
+    with pytest.raises(ValueError, match="already registered"):
+        register_camera_model("test-dummy", build, default_duration=None, description="x")
+    with pytest.raises(ValueError, match="other than 'best'"):
+        register_camera_model("best", build, default_duration=None, description="x")
