@@ -43,18 +43,18 @@ def test_hand_computed_channels():
     np.testing.assert_allclose(g["wp_view_x"], wp_x / 0.10)  # fraction of the view radius
     np.testing.assert_allclose(g["wp_view_radius"], wp_x / 0.10)
     np.testing.assert_allclose(g["psm1_view_radius"], 0.3)
-    np.testing.assert_allclose(g["psm1_edge_distance"], 0.07)  # (1 - 0.3) * 0.1 m
+    np.testing.assert_allclose(g["psm1_edge_distance"], 0.7)  # 1 - 0.3, circular view
     psm2_x = -0.03 + 0.01 * np.arange(5)
     np.testing.assert_allclose(g["psm2_centre_distance"], np.abs(psm2_x))
-    np.testing.assert_allclose(g["psm2_edge_distance"], 0.10 - np.abs(psm2_x), atol=1e-15)
+    np.testing.assert_allclose(g["psm2_edge_distance"], 1 - np.abs(psm2_x) / 0.1, atol=1e-12)
     np.testing.assert_allclose(g["tool_distance"], [0.06, 0.05, 0.04, 0.03, 0.02])
     np.testing.assert_allclose(g["tool_distance_rate"], -0.1)  # -1 cm per 0.1 s
     np.testing.assert_allclose(g["wp_speed"], 0.05)
     np.testing.assert_allclose(g["wp_centre_distance_rate"], 0.05)
     np.testing.assert_allclose(g["wp_view_radius_rate"], 0.5)
-    # edge distance 0.07, 0.08, 0.09, 0.10, 0.09: central differences, one-sided at the ends
-    np.testing.assert_allclose(g["psm2_edge_distance_rate"], [0.1, 0.1, 0.1, 0.0, -0.1],
-                               atol=1e-12)
+    # edge distance 0.7, 0.8, 0.9, 1.0, 0.9: central differences, one-sided at the ends
+    np.testing.assert_allclose(g["psm2_edge_distance_rate"], [1.0, 1.0, 1.0, 0.0, -1.0],
+                               atol=1e-9)
     np.testing.assert_allclose(g["psm1_edge_distance_rate"], 0.0)
 
 
@@ -64,8 +64,20 @@ def test_field_of_view_scales_the_view_quantities():
     g = _by_name(geo, geo.fit_transform(X))
     tan_half = np.tan(np.deg2rad(30.0))
     np.testing.assert_allclose(g["psm1_view_radius"], 0.3 / tan_half)
-    np.testing.assert_allclose(g["psm1_edge_distance"], (1 - 0.3 / tan_half) * 0.1 * tan_half)
+    np.testing.assert_allclose(g["psm1_edge_distance"], 1 - 0.3 / tan_half)
     assert len(g) == 20  # geometry only
+
+
+def test_rectangular_view_edge_is_the_nearer_image_border():
+    X = _constructed()
+    X[0, :, 1] = 0.05  # psm1 at (3, 5, 10) cm
+    geo = CameraGeometry(channel_names="raw", field_of_view=(90.0, 60.0), keep_input=False)
+    g = _by_name(geo, geo.fit_transform(X))
+    u, v = 0.3 / 1.0, 0.5 / np.tan(np.deg2rad(30.0))  # v = 0.866: nearer the top edge
+    np.testing.assert_allclose(g["psm1_edge_distance"], 1 - v)
+    np.testing.assert_allclose(g["psm1_view_radius"], np.hypot(u, v))
+    with pytest.raises(ValueError, match="field_of_view"):
+        CameraGeometry(channel_names="raw", field_of_view=(90.0, 200.0)).fit(X)
 
 
 def test_summaries_are_last_mean_min_max():

@@ -38,9 +38,11 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
     camera-frame tool-tip positions that neither per-channel statistics nor a
     z-scored LSTM with few epochs easily learn, so this transformer computes them.
     Positions are in the camera frame, in metres: the view centre is the optical
-    axis ``x = y = 0`` and ``z`` is the depth along it. The view is a cone of full
-    angle ``field_of_view``. Quantities, per time step (``a``, ``b`` are the two
-    ``working_arms``):
+    axis ``x = y = 0`` and ``z`` is the depth along it. The image is a rectangle of
+    ``field_of_view = (horizontal, vertical)`` full angles (one number: a circular
+    view). Image coordinates are normalised so that the edge of the view is at 1:
+    ``u = x / (z tan(h / 2))``, ``v = y / (z tan(v / 2))``. Quantities, per time
+    step (``a``, ``b`` are the two ``working_arms``):
 
     ``wp_x, wp_y, wp_z``
         The working point, the midpoint of the two working tool tips: the point
@@ -53,19 +55,19 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
         (Gruijthuijsen et al., 2022, robotic endoscope control via autonomous
         instrument tracking).
     ``wp_view_x, wp_view_y, wp_view_radius``
-        Its offset in the image, ``(x / z, y / z) / tan(field_of_view / 2)``, and the
-        norm of that: the fraction of the view radius (0 at the centre, 1 at the
-        edge). What the surgeon sees: the same lateral offset matters more at a
-        small depth.
+        Its offset in the image, ``(u, v)``, and its norm ``hypot(u, v)`` (0 at the
+        centre, 1 on the edge along an axis). What the surgeon sees: the same
+        lateral offset matters more at a small depth.
     ``{a,b}_centre_distance, {a,b}_view_radius``
         The same for each tool tip: one tool can leave the view while the midpoint
         stays central.
     ``{a,b}_edge_distance``
-        Distance of each tip from the edge of the view at its depth,
-        ``(1 - view_radius) * z * tan(field_of_view / 2)`` (m; negative outside):
-        tools near the edge precede camera movements in recorded da Vinci cases
-        (Jarc & Curet, 2017, camera-control metrics of expert surgeons, who keep the
-        tools in view and move the camera more often).
+        Distance of each tip from the nearest edge of the image, ``1 - max(|u|,
+        |v|)`` (``1 - hypot(u, v)`` for a circular view), normalised image units:
+        1 at the centre, 0 on the edge, negative outside. Tools near the edge
+        precede camera movements in recorded da Vinci cases (Jarc & Curet, 2017,
+        camera-control metrics of expert surgeons, who keep the tools in view and
+        move the camera more often).
     ``tool_distance``
         Distance between the two tips (m): spread-out tools need a wider view
         (zoom out), converging tools a closer one.
@@ -96,10 +98,12 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
         get_feature_names_out()``.
     working_arms : tuple of 2 str, default=("psm1", "psm2")
         Name prefixes of the two working instruments.
-    field_of_view : float, default=70.0
-        Full opening angle of the view cone, degrees. An assumed, typical value for
-        da Vinci endoscopes; set your endoscope's. Positions at a depth below 1 mm
-        are projected as if at 1 mm.
+    field_of_view : float or tuple of 2 float, default=(70.0, 55.0)
+        Full opening angles of the image, degrees, (horizontal, vertical): a
+        rectangular view, 70 x 55 degrees being typical of 0-degree da Vinci
+        endoscopes (an assumption: set your endoscope's). One number: a circular
+        view of that angle. Positions at a depth below 1 mm are projected as if at
+        1 mm.
     fs : float, default=50.0
         Sampling rate in Hz, for the rates.
     keep_input : bool, default=True
@@ -139,13 +143,13 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
         "output": [StrOptions({"channels", "summary"})],
         "channel_names": [StrOptions({"raw", "filtered"}), list, tuple, np.ndarray],
         "working_arms": [tuple, list],
-        "field_of_view": [Interval(Real, 0, 180, closed="neither")],
+        "field_of_view": [Interval(Real, 0, 180, closed="neither"), tuple, list],
         "fs": [Interval(Real, 0, None, closed="neither")],
         "keep_input": ["boolean"],
     }
 
     def __init__(self, output="channels", channel_names="filtered", working_arms=("psm1", "psm2"),
-                 field_of_view=70.0, fs=50.0, keep_input=True):
+                 field_of_view=(70.0, 55.0), fs=50.0, keep_input=True):
         self.output = output
         self.channel_names = channel_names
         self.working_arms = working_arms
@@ -201,6 +205,7 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
             raise ValueError(
                 f"working_arms must be two different arm names; got {self.working_arms!r}."
             )
+        self._view_scale()
         X = validate_sequences(self, X, reset=True)
         names = self._resolve_names(X.shape[2])
         index = {name: i for i, name in enumerate(names)}
@@ -225,24 +230,35 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
         self.geometry_names_ = _geometry_names(arms)
         return self
 
+    def _view_scale(self):
+        fov = self.field_of_view
+        angles = (fov, fov) if isinstance(fov, Real) else tuple(fov)
+        if len(angles) != 2 or not all(isinstance(a, Real) and 0 < a < 180 for a in angles):
+            raise ValueError(
+                f"field_of_view must be an angle or (horizontal, vertical) angles in (0, 180) "
+                f"degrees; got {fov!r}."
+            )
+        return np.tan(np.deg2rad(np.asarray(angles, dtype=np.float64)) / 2.0)
+
     def _geometry(self, X):
         """(n, T, C) -> (n, T, 20) geometry channels, float64."""
         tips = X[:, :, self.position_channels_].astype(np.float64)  # (n, T, 2, 3)
-        tan_half = np.tan(np.deg2rad(self.field_of_view) / 2.0)
+        scale = self._view_scale()
+        circular = isinstance(self.field_of_view, Real)
         wp = tips.mean(axis=2)
 
-        def view(p):  # image offset as a fraction of the view radius
+        def view(p):  # normalised image coordinates: the edge is at 1
             depth = np.maximum(p[..., 2], _MIN_DEPTH)
-            return p[..., 0] / depth / tan_half, p[..., 1] / depth / tan_half, depth
+            return p[..., 0] / (depth * scale[0]), p[..., 1] / (depth * scale[1])
 
-        wp_u, wp_v, _ = view(wp)
+        wp_u, wp_v = view(wp)
         columns = [wp[..., 0], wp[..., 1], wp[..., 2], np.hypot(wp[..., 0], wp[..., 1]),
                    wp_u, wp_v, np.hypot(wp_u, wp_v)]
         edges = []
         for k in range(2):
-            u, v, depth = view(tips[:, :, k])
+            u, v = view(tips[:, :, k])
             radius = np.hypot(u, v)
-            edges.append((1.0 - radius) * depth * tan_half)
+            edges.append(1.0 - (radius if circular else np.maximum(np.abs(u), np.abs(v))))
             columns += [np.hypot(tips[:, :, k, 0], tips[:, :, k, 1]), radius, edges[-1]]
         tool_distance = np.linalg.norm(tips[:, :, 0] - tips[:, :, 1], axis=-1)
         columns.append(tool_distance)

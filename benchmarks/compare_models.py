@@ -1,0 +1,136 @@
+"""Every factory model on the same anchors, leave-one-surgeon-out, beside the Bayes ceiling.
+
+Usage (from the repository root)::
+
+    python benchmarks/compare_models.py                       # all fast models, coupling 1
+    python benchmarks/compare_models.py --coupling 0          # the negative control
+    python benchmarks/compare_models.py --models features-logreg lstm-ensemble --folds 4
+
+Data: ``simulate_recordings(random_state=seed)`` (simulator v2 defaults: 7 surgeons x 2
+tasks, 10 min each), labelled by ``HorizonLabeller(horizon=0, history=2 s,
+movements="metadata")``. Each model is ``skcam.make_camera_pipeline(name)`` refitted on
+each training fold (grouped by surgeon: ``--folds 7`` is leave-one-surgeon-out) and
+scored on the held-out surgeon's anchors: balanced accuracy of ``predict`` and ROC AUC
+of ``predict_proba``, mean +- sd over folds (and seeds), with fit and predict seconds
+per fold. The ceiling is the oracle (``skcam.labelling.oracle_scores``: the simulator's
+true probability of each anchor's event) on the same test folds.
+
+Reference rows: logistic regression on the camera-frame geometry summaries alone
+(``CameraGeometry(output="summary")``), and ``TrackingRule`` (the dead-zone rule).
+"""
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from sklearn.linear_model import LogisticRegression  # noqa: E402
+from sklearn.metrics import balanced_accuracy_score, roc_auc_score  # noqa: E402
+from sklearn.model_selection import GroupKFold  # noqa: E402
+from sklearn.pipeline import Pipeline  # noqa: E402
+from sklearn.preprocessing import StandardScaler  # noqa: E402
+
+from skcam import make_camera_pipeline  # noqa: E402
+from skcam.baselines import TrackingRule  # noqa: E402
+from skcam.datasets import simulate_recordings  # noqa: E402
+from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores  # noqa: E402
+from skcam.preprocessing import CameraGeometry, KinematicFilter, Windower  # noqa: E402
+
+FAST = ["features-logreg", "features-hgb", "minirocket", "lstm-ensemble"]
+
+
+def geometry_logreg(duration):
+    return Pipeline([
+        ("filter", KinematicFilter()), ("window", Windower(duration=duration)),
+        ("geometry", CameraGeometry(output="summary")), ("scale", StandardScaler()),
+        ("classifier", LogisticRegression(C=0.1, class_weight="balanced", max_iter=2000)),
+    ])
+
+
+def tracking_rule(duration):
+    return Pipeline([("filter", KinematicFilter()), ("window", Windower(duration=duration)),
+                     ("classifier", TrackingRule())])
+
+
+def build(name, duration, seed):
+    if name == "ref:geometry-logreg":
+        return geometry_logreg(duration or 1.0)
+    if name == "ref:tracking-rule":
+        return tracking_rule(duration or 1.0)
+    return make_camera_pipeline(name, duration=duration, random_state=seed)
+
+
+def evaluate(name, X, y, groups, splits, duration, seed):
+    rows = []
+    for train, test in splits:
+        pipe = build(name, duration, seed)
+        params = {}
+        if "classifier__groups" in _fit_params(pipe):
+            params["classifier__groups"] = groups[train]  # shared validation set per surgeon
+        t0 = time.perf_counter()
+        pipe.fit(X[train], y[train], **params)
+        t1 = time.perf_counter()
+        proba = pipe.predict_proba(X[test])[:, 1]
+        pred = pipe.predict(X[test])
+        t2 = time.perf_counter()
+        rows.append((balanced_accuracy_score(y[test], pred), roc_auc_score(y[test], proba),
+                     t1 - t0, t2 - t1))
+    return np.array(rows)
+
+
+def _fit_params(pipe):
+    import inspect
+
+    last = pipe.steps[-1][1]
+    return {"classifier__groups"} if "groups" in inspect.signature(last.fit).parameters else set()
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--models", nargs="+",
+                        default=FAST + ["ref:geometry-logreg", "ref:tracking-rule"])
+    parser.add_argument("--folds", type=int, default=7, help="grouped folds (7 = LOSO)")
+    parser.add_argument("--coupling", type=float, default=1.0)
+    parser.add_argument("--duration", type=float, default=None)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--sim-duration", type=float, default=600.0)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    results = {name: [] for name in args.models}
+    ceilings = []
+    for seed in args.seeds:
+        recs = simulate_recordings(duration=args.sim_duration, coupling=args.coupling,
+                                   random_state=seed)
+        labeller = HorizonLabeller(history=2.0, movements="metadata", random_state=seed)
+        X, y, groups = labeller.fit_resample(recs)
+        oracle = oracle_scores(labeller)
+        splits = list(GroupKFold(n_splits=args.folds).split(X, y, groups))
+        print(f"seed {seed}: {len(y)} anchors, {int(y.sum())} positives, "
+              f"{len(set(groups))} surgeons, {args.folds} grouped folds, coupling {args.coupling}")
+        for _, test in splits:
+            ceilings.append(bayes_ceiling(y[test], oracle[test]))
+        for name in args.models:
+            t0 = time.perf_counter()
+            results[name].append(evaluate(name, X, y, groups, splits, args.duration, seed))
+            r = results[name][-1]
+            print(f"  {name:22s} bal.acc {r[:, 0].mean():.3f} +- {r[:, 0].std(ddof=1):.3f}  "
+                  f"AUC {r[:, 1].mean():.3f}  ({time.perf_counter() - t0:.0f} s)", flush=True)
+
+    ceilings = np.array(ceilings)
+    print("\n| model | balanced accuracy | ROC AUC | fit s / fold | predict s / fold |")
+    print("|---|---|---|---|---|")
+    print(f"| Bayes ceiling (oracle) | {ceilings[:, 0].mean():.3f} +- "
+          f"{ceilings[:, 0].std(ddof=1):.3f} | {np.nanmean(ceilings[:, 1]):.3f} | | |")
+    for name, runs in results.items():
+        r = np.concatenate(runs)
+        print(f"| {name} | {r[:, 0].mean():.3f} +- {r[:, 0].std(ddof=1):.3f} | "
+              f"{r[:, 1].mean():.3f} +- {r[:, 1].std(ddof=1):.3f} | {r[:, 2].mean():.1f} | "
+              f"{r[:, 3].mean():.2f} |")
+
+
+if __name__ == "__main__":
+    main()
