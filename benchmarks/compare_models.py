@@ -5,6 +5,7 @@ Usage (from the repository root)::
     python benchmarks/compare_models.py                       # all fast models, coupling 1
     python benchmarks/compare_models.py --coupling 0          # the negative control
     python benchmarks/compare_models.py --models features-logreg lstm-ensemble --folds 4
+    python benchmarks/compare_models.py --models "features-logreg@classifier__C=0.01"
 
 Data: ``simulate_recordings(random_state=seed)`` (simulator v2 defaults: 7 surgeons x 2
 tasks, 10 min each), labelled by ``HorizonLabeller(horizon=0, history=2 s,
@@ -42,11 +43,11 @@ from skcam.preprocessing import CameraGeometry, KinematicFilter, Windower  # noq
 FAST = ["features-logreg", "features-hgb", "minirocket", "lstm-ensemble"]
 
 
-def geometry_logreg(duration):
+def geometry_logreg(duration, C=0.1):
     return Pipeline([
         ("filter", KinematicFilter()), ("window", Windower(duration=duration)),
         ("geometry", CameraGeometry(output="summary")), ("scale", StandardScaler()),
-        ("classifier", LogisticRegression(C=0.1, class_weight="balanced", max_iter=2000)),
+        ("classifier", LogisticRegression(C=C, class_weight="balanced", max_iter=2000)),
     ])
 
 
@@ -56,6 +57,24 @@ def tracking_rule(duration):
 
 
 def build(name, duration, seed):
+    """A factory model or a reference row; ``name@step__param=value,...`` overrides params."""
+    name, _, overrides = name.partition("@")
+    params = {k: _number(v) for k, v in (o.split("=", 1) for o in overrides.split(",") if o)}
+    pipe = _build(name, duration, seed)
+    return pipe.set_params(**params) if params else pipe
+
+
+def _number(text):
+    try:
+        return int(text)
+    except ValueError:
+        try:
+            return float(text)
+        except ValueError:
+            return text
+
+
+def _build(name, duration, seed):
     if name == "ref:geometry-logreg":
         return geometry_logreg(duration or 1.0)
     if name == "ref:tracking-rule":
@@ -78,6 +97,8 @@ def evaluate(name, X, y, groups, splits, duration, seed):
         t2 = time.perf_counter()
         rows.append((balanced_accuracy_score(y[test], pred), roc_auc_score(y[test], proba),
                      t1 - t0, t2 - t1))
+        print(f"    {name} fold {len(rows)}: bal.acc {rows[-1][0]:.3f} AUC {rows[-1][1]:.3f} "
+              f"fit {t1 - t0:.0f} s", flush=True)
     return np.array(rows)
 
 

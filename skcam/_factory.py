@@ -146,9 +146,13 @@ def _features_hgb(*, fs, duration, random_state):
         ("filter", KinematicFilter(fs=fs)),
         ("window", Windower(duration=duration, fs=fs)),
         ("features", _features(fs)),
-        ("classifier", HistGradientBoostingClassifier(
-            max_iter=200, learning_rate=0.05, class_weight="balanced",
-            random_state=_seed(rng))),
+        # balanced members (all positives, as many negatives each), mean probability: one
+        # HGB with class weights overfits the few positives (balanced accuracy 0.59 vs
+        # AUC 0.75 in benchmarks/compare_models.py)
+        ("classifier", BalancedEnsembleClassifier(
+            HistGradientBoostingClassifier(max_iter=100, learning_rate=0.05,
+                                           max_leaf_nodes=15, min_samples_leaf=20),
+            n_estimators=5, voting="soft", random_state=_seed(rng))),
     ]
 
 
@@ -168,7 +172,8 @@ register_camera_model(
                 "regression")
 register_camera_model(
     "features-hgb", _features_hgb, default_duration=1.0,
-    description="window statistics + geometry summaries, balanced histogram gradient boosting")
+    description="window statistics + geometry summaries, 5 x histogram gradient boosting "
+                "balanced ensemble, soft vote")
 
 
 def make_camera_pipeline(model="best", *, fs=50.0, duration=None, random_state=None):

@@ -13,6 +13,7 @@ EXAMPLES = [
     "plot_feature_ablation.py",
     "plot_leakage.py",
     "plot_baselines.py",
+    "plot_model_comparison.py",
     "plot_online_trace.py",
 ]
 
