@@ -40,7 +40,7 @@ from skcam.datasets import simulate_recordings  # noqa: E402
 from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores  # noqa: E402
 from skcam.preprocessing import CameraGeometry, KinematicFilter, Windower  # noqa: E402
 
-FAST = ["features-logreg", "features-hgb", "minirocket", "lstm-ensemble"]
+FAST = ["geometry-logreg", "features-logreg", "features-hgb", "minirocket", "lstm-ensemble"]
 
 
 def geometry_logreg(duration, C=0.1):

@@ -15,9 +15,11 @@ from .preprocessing import CameraGeometry, KinematicFilter, Windower, ZScore
 
 __all__ = ["BEST_MODEL", "camera_model_names", "make_camera_pipeline", "register_camera_model"]
 
-#: The model "best" stands for, chosen by benchmarks/compare_models.py (see the docs'
-#: "Choosing a model" page for the figures).
-BEST_MODEL = "features-logreg"
+#: The model "best" stands for, chosen by benchmarks/compare_models.py on simulator v2,
+#: leave-one-surgeon-out (figures in the user guide, "Choosing durations and
+#: hyperparameters"): logistic regression on the camera-frame geometry summaries had
+#: the highest balanced accuracy of the models measured.
+BEST_MODEL = "geometry-logreg"
 
 _MODELS = {}
 
@@ -140,6 +142,18 @@ def _features_logreg(*, fs, duration, random_state):
     ]
 
 
+def _geometry_logreg(*, fs, duration, random_state):
+    rng = check_random_state(random_state)
+    return [
+        ("filter", KinematicFilter(fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+        ("geometry", CameraGeometry(output="summary", channel_names="filtered", fs=fs)),
+        ("scale", StandardScaler()),
+        ("classifier", LogisticRegression(C=0.1, class_weight="balanced", max_iter=2000,
+                                          random_state=_seed(rng))),
+    ]
+
+
 def _features_hgb(*, fs, duration, random_state):
     rng = check_random_state(random_state)
     return [
@@ -171,6 +185,9 @@ register_camera_model(
     description="window statistics + camera-frame geometry summaries, balanced logistic "
                 "regression")
 register_camera_model(
+    "geometry-logreg", _geometry_logreg, default_duration=1.0,
+    description="camera-frame geometry summaries only, balanced logistic regression")
+register_camera_model(
     "features-hgb", _features_hgb, default_duration=1.0,
     description="window statistics + geometry summaries, 5 x histogram gradient boosting "
                 "balanced ensemble, soft vote")
@@ -191,8 +208,9 @@ def make_camera_pipeline(model="best", *, fs=50.0, duration=None, random_state=N
     model : str, default="best"
         ``"best"`` (the recommended model: :data:`BEST_MODEL`), ``"lstm-ensemble"``,
         ``"paper"``, ``"minirocket"`` (needs ``skcam[baselines]``),
-        ``"features-logreg"``, ``"features-hgb"``, or a name added with
-        :func:`register_camera_model`. :func:`camera_model_names` describes them.
+        ``"features-logreg"``, ``"features-hgb"``, ``"geometry-logreg"``, or a name
+        added with :func:`register_camera_model`. :func:`camera_model_names`
+        describes them.
     fs : float, default=50.0
         Sampling rate of the histories, Hz.
     duration : float or None, default=None

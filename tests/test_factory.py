@@ -9,7 +9,8 @@ from skcam import camera_model_names, make_camera_pipeline, register_camera_mode
 from skcam.datasets import simulate_recordings
 from skcam.labelling import HorizonLabeller
 
-BUILT_IN = ("best", "lstm-ensemble", "paper", "minirocket", "features-logreg", "features-hgb")
+BUILT_IN = ("best", "lstm-ensemble", "paper", "minirocket", "features-logreg", "features-hgb",
+            "geometry-logreg")
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +40,7 @@ def test_best_is_the_documented_choice():
     assert repr(best) == repr(chosen)
 
 
-@pytest.mark.parametrize("model", ["features-logreg", "features-hgb"])
+@pytest.mark.parametrize("model", ["features-logreg", "features-hgb", "geometry-logreg"])
 def test_classical_models_fit_raw_histories_longer_than_their_window(histories, model):
     X, y, _ = histories
     pipe = make_camera_pipeline(model, random_state=0).fit(X, y)
