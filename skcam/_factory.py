@@ -17,9 +17,11 @@ __all__ = ["BEST_MODEL", "camera_model_names", "make_camera_pipeline", "register
 
 #: The model "best" stands for, chosen by benchmarks/compare_models.py on simulator v2,
 #: leave-one-surgeon-out (figures in the user guide, "Choosing durations and
-#: hyperparameters"): logistic regression on the camera-frame geometry summaries had
-#: the highest balanced accuracy of the models measured.
-BEST_MODEL = "geometry-logreg"
+#: hyperparameters"): the balanced HGB ensemble on window statistics and geometry
+#: summaries had the highest balanced accuracy (0.731, AUC 0.786) of the models
+#: measured, though within fold noise (sd 0.03-0.05) of logistic regression on the
+#: geometry summaries (0.729, AUC 0.775).
+BEST_MODEL = "features-hgb"
 
 _MODELS = {}
 
