@@ -3,7 +3,7 @@ Model comparison: every named model beside the Bayes ceiling
 ============================================================
 
 :func:`skcam.make_camera_pipeline` builds each of the package's named models from the
-labeller's raw histories. Here the fast ones are compared on the same anchors and
+labeller's raw histories. Here two fast ones are compared on the same anchors and
 folds grouped by surgeon, beside the best any model can do on these anchors: the
 **Bayes ceiling**, the balanced accuracy of the simulator's own probability that a
 camera movement begins (:func:`skcam.labelling.oracle_scores`). On data where the
@@ -25,7 +25,7 @@ from skcam import make_camera_pipeline
 from skcam.datasets import simulate_recordings
 from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores
 
-MODELS = ["features-logreg", "features-hgb"]
+MODELS = ["geometry-logreg", "features-logreg"]
 
 
 def compare(coupling):
