@@ -72,14 +72,13 @@ def _valid_anchors(n, movements, n_hist, n_horizon):
     return anchors[busy[anchors + n_horizon] - busy[anchors - n_hist] == 0]
 
 
-def _detection_lag(detected, true, fs):
-    """Median lag (samples) of detected onsets behind the true ones they match."""
+def _detection_lags(detected, true, fs):
+    """Lags (samples) of detected onsets behind the true onsets they match (within 0.5 s)."""
     if len(detected) == 0 or len(true) == 0:
-        return 0
+        return np.empty(0, int)
     gaps = detected[:, None] - true[None, :]
     nearest = gaps[np.arange(len(detected)), np.abs(gaps).argmin(axis=1)]
-    nearest = nearest[np.abs(nearest) <= 0.5 * fs]
-    return int(np.rint(np.median(nearest))) if nearest.size else 0
+    return nearest[np.abs(nearest) <= 0.5 * fs].astype(int)
 
 
 @validate_params(
@@ -110,10 +109,15 @@ def oracle_scores(labeller, *, kind="sample"):
 
     Notes
     -----
-    With ``movements="detect"`` the labelled onsets lag the true ones (a minimum-jerk
-    start creeps under the detector's threshold); each recording's event probability is
-    then read ``lag`` samples earlier, ``lag`` the median lag of its detected onsets
-    behind the true onsets they match. ``movements="metadata"`` needs no such shift.
+    With ``movements="detect"`` the labelled onsets differ from the true ones by a few
+    samples (the detector smooths the camera trajectory and thresholds its speed). The
+    event probability is then ``sum_d P(d) h(t - d)``, ``P(d)`` the distribution of the
+    lags ``d`` of detected onsets behind the true onsets they match (within 0.5 s),
+    pooled over the labeller's recordings. The lag of a movement is not random (it
+    depends on the movement's size and speed), and the onset probability drops to 0
+    once a movement has begun, so this smeared score is below the Bayes score of the
+    detected task: with detected movements the measured ceiling is a lower estimate.
+    Use ``movements="metadata"`` (exact) to compare models with the ceiling.
 
     Examples
     --------
@@ -141,14 +145,25 @@ def oracle_scores(labeller, *, kind="sample"):
         )
     scores = np.full(anchors.label.size, np.nan)
     n_hist, n_horizon = labeller.n_history_, labeller.n_horizon_
-    for name in np.unique(anchors.recording):
+    names = np.unique(anchors.recording)
+    lags, weights = np.zeros(1, int), np.ones(1)
+    if labeller.movements == "detect":
+        found = np.concatenate([
+            _detection_lags(labeller.movements_[name][:, 0], truth[name]["true_onsets"],
+                            labeller.fs_) for name in names])
+        if found.size:
+            lags, counts = np.unique(found, return_counts=True)
+            weights = counts / counts.sum()
+    for name in names:
         rows = np.flatnonzero(anchors.recording == name)
         h = np.asarray(truth[name]["onset_probability"], dtype=float)
         movements = labeller.movements_[name]
-        lag = 0
-        if labeller.movements == "detect":
-            lag = _detection_lag(movements[:, 0], truth[name]["true_onsets"], labeller.fs_)
-        event = lambda a, h=h, lag=lag: h[np.clip(a + n_horizon - lag, 0, h.size - 1)]  # noqa: E731
+
+        def event(a, h=h):
+            # P(labelled onset at a + horizon) = sum over lags d of P(d) h(a + horizon - d).
+            t = a[:, None] + n_horizon - lags[None, :]
+            return h[np.clip(t, 0, h.size - 1)] @ weights
+
         p = event(anchors.anchor_index[rows])
         if kind == "event":
             scores[rows] = p
@@ -186,8 +201,7 @@ def bayes_ceiling(y, oracle_scores):
 
     The oracle classifies an anchor positive when its calibrated probability exceeds the
     sample's base rate, i.e. when its likelihood ratio exceeds 1: the rule that
-    maximises balanced accuracy (derivation in :mod:`skcam.labelling._difficulty`'s
-    docstring, summarised in :func:`difficulty_card`).
+    maximises balanced accuracy (derivation in the Notes of :func:`difficulty_card`).
 
     Parameters
     ----------
@@ -247,7 +261,24 @@ def _cue_values(X, labeller, fs):
 
 
 class DifficultyCard(Bunch):
-    """The result of :func:`difficulty_card`: a Bunch that prints as a table."""
+    """The result of :func:`difficulty_card`: a Bunch that prints as a table.
+
+    Parameters
+    ----------
+    **kwargs
+        The card's fields (see :func:`difficulty_card`, Returns).
+
+    Examples
+    --------
+    >>> from skcam.labelling import DifficultyCard
+    >>> card = DifficultyCard(ceiling_balanced_accuracy=0.8, ceiling_auc=0.88,
+    ...                       cue_auc={"final_speed": 0.6}, cue_direction={"final_speed": "higher"},
+    ...                       n_positives=300, n_negatives=6000, chance_interval_ba=0.05,
+    ...                       chance_interval_auc=0.055, horizon=0.0, history=2.0, coupling=1.0,
+    ...                       ceiling_exact=True)
+    >>> print(str(card).splitlines()[2])
+    Bayes ceiling (oracle)     0.800  0.880
+    """
 
     def to_frame(self):
         """The card as a pandas DataFrame: one row for the ceiling, one per cue.
@@ -347,6 +378,31 @@ def difficulty_card(recordings, *, horizon=0.0, history=2.0, negatives_per_posit
     See Also
     --------
     oracle_scores, bayes_ceiling
+
+    Notes
+    -----
+    *Why the oracle is a ceiling.* The oracle conditions on the simulator's state: the
+    decision-intensity path (computed from the kinematics, the camera, the surgeon's
+    thresholds and the sub-task schedule) and the movement history. Given that path the
+    simulator draws decisions and reaction delays independently of everything else, so
+    the label is conditionally independent of the window: the oracle's score is the
+    posterior given (intensity path, window), more than a model sees, and no score
+    computed from less has a higher expected balanced accuracy (under the rule below) or
+    AUC. The ceiling is tight only where the window determines the intensity:
+    re-centring and edge drives are functions of the camera-frame positions; the moment a
+    sub-task began (re-framing) is visible only through the tools' travel to the new
+    site; at a horizon > 0 part of the relevant intensity lies after the anchor. With an
+    opt-in preparatory mechanism the kinematics reveal pending decisions and the oracle
+    is no longer an upper bound (the card warns).
+
+    *The decision rule.* With ``h`` an anchor's event probability and ``pi`` its
+    recording's base rate (mean of ``h`` over the valid anchors), positives have density
+    ``h p(x) / pi`` and negatives ``(1 - h) p(x) / (1 - pi)``, so the likelihood ratio is
+    ``LR = h (1 - pi) / ((1 - h) pi)``. Balanced accuracy is ``1/2 + 1/2 (P(accept |
+    pos) - P(accept | neg))``, largest when exactly the anchors with ``LR > 1`` are
+    accepted. :func:`oracle_scores` returns the posterior of the labelled sample,
+    ``odds = (n_pos / n_neg) LR`` per recording, so with the labeller's equal class ratio
+    in every recording ``LR > 1`` is "score above the sample's base rate".
 
     Examples
     --------
