@@ -53,7 +53,13 @@ def _probe(clf):
 
 
 @pytest.mark.filterwarnings("ignore:Too few windows")  # the checks' 10-20 sample fits
-@parametrize_with_checks([LSTMClassifier(**TINY), LSTMClassifier(**TINY_DEEP)])
+@parametrize_with_checks(
+    [LSTMClassifier(**TINY), LSTMClassifier(**TINY_DEEP)],
+    # the check demands > 87 % accuracy from class weights on a problem that the tiny,
+    # 3-epoch nets (kept tiny so the checks stay fast) cannot learn; class weights are
+    # tested in test_balanced_class_weight_weighs_the_training_loss_only
+    expected_failed_checks=lambda e: {"check_class_weight_classifiers": "3-epoch tiny net"},
+)
 def test_sklearn_compatible(estimator, check):
     check(estimator)
 
@@ -137,6 +143,27 @@ def test_learns_a_separable_3d_problem():
     assert clf.score(X_test, y_test) > 0.9
     assert clf.n_features_in_ == 12 and clf.n_channels_in_ == 3
     assert clf.net_.module_.lstms[0].input_size == 3
+
+
+def test_decision_function_and_log_proba_come_from_the_logits():
+    X, y = _separable(n=80)
+    clf = LSTMClassifier(**TINY).fit(X, y)
+    with torch.no_grad():
+        logits = clf.net_.module_.eval()(torch.as_tensor(X, dtype=torch.float32)).double()
+    np.testing.assert_allclose(clf.decision_function(X), (logits[:, 1] - logits[:, 0]).numpy(),
+                               rtol=1e-6, atol=1e-6)
+    log_proba = clf.predict_log_proba(X)
+    np.testing.assert_allclose(np.exp(log_proba), clf.predict_proba(X), atol=1e-6)
+    np.testing.assert_array_equal(clf.decision_function(X) > 0, clf.predict(X) == 1)
+
+
+def test_decision_function_multiclass_gives_one_logit_per_class():
+    X, y = _separable(n=90)
+    y3 = y + (X[:, -1, 1] > 1).astype(int)  # classes 0, 1, 2
+    clf = LSTMClassifier(**TINY).fit(X, y3)
+    scores = clf.decision_function(X)
+    assert scores.shape == (90, 3)
+    np.testing.assert_array_equal(clf.classes_[np.argmax(scores, axis=1)], clf.predict(X))
 
 
 def test_2d_input_is_one_channel():
@@ -325,3 +352,28 @@ def test_default_is_small():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         LSTMClassifier(**TINY).fit(*_separable(n=60))
+
+
+def test_fixed_validation_set_is_used_for_early_stopping():
+    X, y = _separable(n=120)
+    clf = LSTMClassifier(**TINY).fit(X[:100], y[:100], X_valid=X[100:], y_valid=y[100:])
+    assert clf.net_.history[0, "batches", -1, "valid_batch_size"] == 20
+    assert sum(b.get("train_batch_size", 0) for b in clf.net_.history[0, "batches"]) == 100
+    with pytest.raises(ValueError, match="both"):
+        LSTMClassifier(**TINY).fit(X, y, X_valid=X)
+
+
+def test_balanced_class_weight_weighs_the_training_loss_only():
+    X, y = _separable(n=120)
+    y[:90] = 0  # imbalanced: 30 % positives or fewer
+    clf = LSTMClassifier(**TINY, class_weight="balanced").fit(X, y)
+    counts = np.bincount(y)
+    expected = len(y) / (2 * counts)
+    np.testing.assert_allclose(clf.net_.criterion_.weight.numpy(), expected, rtol=1e-6)
+    logits = torch.randn(6, 2)
+    target = torch.tensor([0, 1, 1, 0, 1, 0])
+    plain = torch.nn.functional.cross_entropy(logits, target)
+    assert float(clf.net_.get_loss(logits, target, training=False)) == pytest.approx(float(plain))
+    assert float(clf.net_.get_loss(logits, target, training=True)) != pytest.approx(float(plain))
+    with pytest.raises(ValueError, match="absent from y"):
+        LSTMClassifier(**TINY, class_weight={7: 2.0}).fit(X, y)
