@@ -11,7 +11,7 @@ import torch
 from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
 from sklearn.preprocessing import LabelEncoder
 from sklearn.utils import check_random_state
-from sklearn.utils._param_validation import Interval
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted
 from skorch import NeuralNetClassifier
@@ -21,6 +21,7 @@ from skorch.utils import noop
 
 from ..utils import validate_sequences
 from ._module import LSTMNetwork
+from ._precision import PRECISIONS, AutocastMixin, resolve_device
 
 __all__ = ["LSTMClassifier", "PAPER_PARAMS"]
 
@@ -63,6 +64,10 @@ class _PenalisedNet(NeuralNetClassifier):
         if training and self.l2 > 0:
             loss = loss + self.l2_penalty()
         return loss
+
+
+class _MixedPrecisionNet(AutocastMixin, _PenalisedNet):
+    """:class:`_PenalisedNet` under autocast (``LSTMClassifier(precision=...)``)."""
 
 
 @contextmanager
@@ -154,7 +159,15 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         other's). Small networks train about as fast on one thread, and much faster
         when another process holds a core.
     device : str, default="cpu"
-        torch device.
+        torch device (``"cpu"``, ``"cuda"``, ``"cuda:1"``, ...); ``"auto"`` means
+        CUDA when available, else the CPU. On CUDA, batches are loaded from pinned
+        memory. See :ref:`gpu`.
+    precision : {"float32", "bfloat16", "float16"}, default="float32"
+        Precision of the forward passes (training, validation and prediction).
+        "bfloat16" and "float16" run them under ``torch.autocast`` (matrix
+        products in that dtype, weights and optimizer in float32); "float16" also
+        scales the loss (``torch.amp.GradScaler``). Mixed precision is meant for
+        GPUs; on the CPU it changes results without a reliable speed-up.
     verbose : int, default=0
         skorch's per-epoch log when > 0.
     callbacks : list of skorch callbacks or (name, callback) tuples, default=None
@@ -230,6 +243,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         "random_state": ["random_state"],
         "n_threads": [Interval(Integral, 1, None, closed="left"), None],
         "device": [str],
+        "precision": [StrOptions(set(PRECISIONS))],
         "verbose": ["verbose"],
         "callbacks": [list, None],
     }
@@ -250,6 +264,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         random_state=None,
         n_threads=None,
         device="cpu",
+        precision="float32",
         verbose=0,
         callbacks=None,
     ):
@@ -267,6 +282,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
         self.n_threads = n_threads
         self.device = device
+        self.precision = precision
         self.verbose = verbose
         self.callbacks = callbacks
 
@@ -323,7 +339,17 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
                 load_best=True, sink=print if self.verbose else noop,
             )))
         generator = torch.Generator().manual_seed(shuffle_seed)
-        return _PenalisedNet(
+        device = resolve_device(self.device)
+        if self.precision == "float16" and not device.startswith("cuda"):
+            raise ValueError(
+                f"precision='float16' needs a CUDA device (oneDNN's CPU LSTM has no float16 "
+                f"kernel); got device={self.device!r}. Use precision='bfloat16' on the CPU."
+            )
+        extra = {} if self.precision == "float32" else {"precision": self.precision}
+        if device.startswith("cuda"):  # page-locked batches: asynchronous host-to-device copies
+            extra.update(iterator_train__pin_memory=True, iterator_valid__pin_memory=True)
+        net_class = _PenalisedNet if self.precision == "float32" else _MixedPrecisionNet
+        return net_class(
             module=LSTMNetwork,
             module__n_channels=n_channels,
             module__hidden_sizes=self._check_hidden_sizes(),
@@ -341,8 +367,9 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
             classes=list(range(n_classes)),
             iterator_train__shuffle=True,
             iterator_train__generator=generator,
-            device=self.device,
+            device=device,
             verbose=self.verbose,
+            **extra,
         )
 
     @_fit_context(prefer_skip_nested_validation=True)
@@ -393,7 +420,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         X = np.ascontiguousarray(X, dtype=np.float32)  # RNNs need float32
 
         # fork_rng: seed init and dropout without touching the caller's torch random state
-        fork_devices = [] if not str(self.device).startswith("cuda") else None
+        fork_devices = [] if not resolve_device(self.device).startswith("cuda") else None
         with _torch_threads(self.n_threads), torch.random.fork_rng(devices=fork_devices):
             torch.manual_seed(torch_seed)
             self.net_ = self._build_net(X.shape[2], len(self.classes_), train_split, shuffle_seed)

@@ -1,0 +1,385 @@
+"""`fit_batched`: train LSTMClassifier members of one architecture as one batched network."""
+
+import math
+import time
+import warnings
+
+import numpy as np
+import torch
+from sklearn.preprocessing import LabelEncoder
+from sklearn.utils import check_random_state
+from sklearn.utils.multiclass import check_classification_targets
+from skorch.dataset import ValidSplit
+from skorch.history import History
+from torch.nn import functional as F
+
+from ..utils import validate_sequences
+from ._classifier import _MAX_SEED, LSTMClassifier, _stratified_split_feasible, _torch_threads
+from ._precision import autocast, resolve_device
+from ._stacked import StackedLSTMNetwork
+
+__all__ = ["fit_batched"]
+
+_PER_MEMBER = {"random_state"}  # the only parameter members may differ in
+
+
+def _check_members(classifiers, Xs, ys):
+    if not classifiers:
+        raise ValueError("fit_batched needs at least one LSTMClassifier.")
+    if len(Xs) != len(classifiers) or len(ys) != len(classifiers):
+        raise ValueError(
+            f"fit_batched needs one X and one y per classifier; got {len(classifiers)} "
+            f"classifiers, {len(Xs)} X and {len(ys)} y."
+        )
+    first = classifiers[0]
+    for clf in classifiers:
+        if type(clf) is not LSTMClassifier:
+            raise ValueError(
+                f"Batched training trains LSTMClassifier members only; got "
+                f"{type(clf).__name__}. Use member_training='sequential' for other members."
+            )
+    reference = first.get_params(deep=False)
+    for i, clf in enumerate(classifiers[1:], start=1):
+        params = clf.get_params(deep=False)
+        differ = sorted(
+            key for key in reference
+            if key not in _PER_MEMBER and not _same(params[key], reference[key])
+        )
+        if differ:
+            raise ValueError(
+                f"Batched training needs members with identical parameters except "
+                f"random_state; member {i} differs from member 0 in {differ}."
+            )
+    if reference["callbacks"]:
+        raise ValueError(
+            "Batched training does not run skorch callbacks; got callbacks="
+            f"{reference['callbacks']!r}. Use member_training='sequential'."
+        )
+
+
+def _same(a, b):
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return tuple(a) == tuple(b)
+    return type(a) is type(b) and a == b
+
+
+def _prepare(clf, X, y):
+    """What ``LSTMClassifier.fit`` computes before training, in the same order."""
+    clf._validate_params()
+    clf._check_hidden_sizes()
+    X, y = validate_sequences(clf, X, y, reset=True)
+    check_classification_targets(y)
+    encoder = LabelEncoder().fit(y)
+    clf.classes_ = encoder.classes_
+    if len(clf.classes_) < 2:
+        raise ValueError(
+            f"LSTMClassifier needs samples of at least 2 classes; got 1 class "
+            f"({np.asarray(clf.classes_[0]).tolist()!r})."
+        )
+    y_enc = encoder.transform(y).astype(np.int64)
+    torch_seed, shuffle_seed, split_seed = (
+        int(s) for s in check_random_state(clf.random_state).randint(_MAX_SEED, size=3)
+    )
+    train_split = None
+    if clf.early_stopping:
+        if _stratified_split_feasible(y_enc, clf.validation_fraction):
+            train_split = ValidSplit(
+                clf.validation_fraction, stratified=True, random_state=split_seed
+            )
+        else:
+            warnings.warn(
+                f"Too few windows per class to hold out a stratified validation_fraction="
+                f"{clf.validation_fraction} for early stopping; training on all "
+                f"{len(y_enc)} windows for max_epochs={clf.max_epochs} epochs instead.",
+                UserWarning, stacklevel=3,
+            )
+    X = np.ascontiguousarray(X, dtype=np.float32)
+    if train_split is None:
+        idx_train, idx_valid = np.arange(len(y_enc)), None
+    else:
+        subsets = train_split(X, y_enc)
+        idx_train, idx_valid = (np.asarray(s.indices) for s in subsets)
+    return X, y_enc, torch_seed, shuffle_seed, train_split, idx_train, idx_valid
+
+
+def _epoch_order(n, batch_size, generator):
+    """The training order skorch's shuffled DataLoader draws from ``generator`` this epoch."""
+    loader = torch.utils.data.DataLoader(
+        range(n), batch_size=batch_size, shuffle=True, generator=generator
+    )
+    return torch.cat(list(loader))
+
+
+def _replay_valid_loader(generator):
+    """The validation DataLoader's iterator draws one seed from the global generator."""
+    iter(torch.utils.data.DataLoader(range(1), generator=generator))
+
+
+def _stack_data(arrays, index_sets, device):
+    stacked = np.stack([a[idx] for a, idx in zip(arrays, index_sets, strict=True)])
+    tensor = torch.from_numpy(stacked)
+    if device.startswith("cuda"):
+        tensor = tensor.pin_memory()
+    return tensor.to(device, non_blocking=True)
+
+
+def _weighted_mean(batch_values, sizes):
+    """skorch's epoch score: batch values averaged with batch-size weights, in float64."""
+    return np.average(batch_values, weights=sizes, axis=0)
+
+
+def fit_batched(classifiers, Xs, ys):
+    """Train LSTMClassifier members of one architecture together, as one batched network.
+
+    The members' weights are stacked into a :class:`StackedLSTMNetwork`, so one
+    forward/backward pass per mini-batch trains all of them; each member still
+    sees only its own data, in its own shuffled order, with its own
+    initialisation, dropout masks, validation split, learning-rate schedule and
+    early stopping. A member that stops early is frozen at its best epoch and
+    leaves the batch (the others train on without it). The result equals
+    fitting each classifier on its own data (``clf.fit(X, y)``), to float
+    rounding: the same random streams are replayed per member (see Notes).
+
+    Parameters
+    ----------
+    classifiers : list of LSTMClassifier
+        Unfitted members with identical parameters except ``random_state``. They
+        are fitted in place.
+    Xs : list of array-like of shape (n_windows, n_timesteps, n_channels)
+        Each member's training windows; all members need the same number of
+        windows and the same class counts (as the members of a
+        :class:`~skcam.ensemble.BalancedEnsembleClassifier` have).
+    ys : list of array-like of shape (n_windows,)
+        Each member's labels.
+
+    Returns
+    -------
+    classifiers : list of LSTMClassifier
+        The same objects, fitted: ordinary LSTMClassifiers whose ``net_`` holds
+        the member's trained weights and a skorch ``History`` of its epochs.
+
+    Raises
+    ------
+    ValueError
+        If a member is not an LSTMClassifier, parameters other than
+        ``random_state`` differ, extra skorch ``callbacks`` are set, or the
+        members' data differ in shape.
+
+    See Also
+    --------
+    skcam.ensemble.BalancedEnsembleClassifier : ``member_training="batched"``
+        trains its members through this function.
+
+    Notes
+    -----
+    **Equal to sequential training.** Each member's seeds are drawn from its
+    ``random_state`` as :meth:`LSTMClassifier.fit` draws them; its network is
+    built and initialised by the same code under the same torch seed; its
+    validation split is the same :class:`skorch.dataset.ValidSplit`; its
+    training order is drawn by the same shuffled ``DataLoader`` on its own
+    generator; its dropout masks come from a :class:`torch.Generator` holding the
+    global random state the sequential fit would have at that point (on CUDA:
+    the CUDA generator's), including the seed each validation ``DataLoader``
+    draws from it. Adam's update is element-wise, so stacked parameters get the
+    members' own updates. What differs is float rounding: the hand-written
+    batched LSTM sums in another order than ``nn.LSTM``'s fused kernel
+    (differences of about 1e-6 per step that training can grow), and an epoch's
+    ``dur`` in the history is the batched epoch's time, shared by all members.
+    skorch's optimizer state is not kept in ``net_.optimizer_`` (it is fresh), so
+    ``warm_start``/``partial_fit`` continuation differs from a sequential fit.
+
+    **Speed.** On the CPU ``nn.LSTM``'s fused kernel is faster than this batched
+    products path (see ``benchmarks/bench_batched.py``); batching pays on GPUs,
+    where members trained one after another leave the device idle.
+
+    **Devices.** Data go to the device once; per epoch, one copy of the members'
+    shuffled index order goes to it and one read-back of the epoch's losses comes
+    from it (early stopping needs them); nothing crosses per mini-batch, except
+    float16's loss-scale check. With ``precision="float16"`` one
+    :class:`torch.amp.GradScaler` serves all members, so an overflow in one
+    member skips that step for all of them; bfloat16 needs no scaling.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skcam.nn import LSTMClassifier, fit_batched
+    >>> rng = np.random.default_rng(0)
+    >>> Xs = [rng.normal(size=(40, 8, 2)) for _ in range(3)]
+    >>> ys = [(X[:, -1, 0] > 0).astype(int) for X in Xs]
+    >>> members = [LSTMClassifier(hidden_sizes=(4,), max_epochs=2, random_state=s)
+    ...            for s in range(3)]
+    >>> fitted = fit_batched(members, Xs, ys)
+    >>> alone = LSTMClassifier(hidden_sizes=(4,), max_epochs=2, random_state=1).fit(Xs[1], ys[1])
+    >>> bool(np.allclose(fitted[1].predict_proba(Xs[1]), alone.predict_proba(Xs[1]), atol=1e-5))
+    True
+    """
+    classifiers = list(classifiers)
+    _check_members(classifiers, Xs, ys)
+    preps = [_prepare(clf, X, y) for clf, X, y in zip(classifiers, Xs, ys, strict=True)]
+    shapes = {(p[0].shape, tuple(np.bincount(p[1])), len(p[5])) for p in preps}
+    if len(shapes) > 1:
+        raise ValueError(
+            "Batched training needs members with equally shaped data (windows, class counts); "
+            f"got {sorted(shapes)}."
+        )
+    clf0 = classifiers[0]
+    device = resolve_device(clf0.device)
+    on_cuda = device.startswith("cuda")
+    fork_devices = None if on_cuda else []
+    with _torch_threads(clf0.n_threads), torch.random.fork_rng(devices=fork_devices):
+        nets, dropout_gens = [], []
+        for clf, (X, _, torch_seed, shuffle_seed, train_split, _, _) in zip(
+            classifiers, preps, strict=True
+        ):
+            torch.manual_seed(torch_seed)  # as LSTMClassifier.fit: init under this seed
+            net = clf._build_net(X.shape[2], len(clf.classes_), train_split, shuffle_seed)
+            net.initialize()
+            if on_cuda:  # dropout draws from the CUDA generator, untouched by the CPU init
+                gen = torch.Generator(device=device).manual_seed(torch_seed)
+            else:
+                gen = torch.Generator()
+                gen.set_state(torch.get_rng_state())
+            nets.append(net)
+            dropout_gens.append(gen)
+        histories = _train(classifiers, nets, preps, dropout_gens, device)
+    for clf, net, history in zip(classifiers, nets, histories, strict=True):
+        net.history_ = History(history)
+        clf.net_ = net
+        clf.n_iter_ = len(history)
+    return classifiers
+
+
+def _train(classifiers, nets, preps, dropout_gens, device):
+    """The epoch loop of all members at once; loads each member's final weights into its net."""
+    clf0 = classifiers[0]
+    k = len(classifiers)
+    n_classes = len(clf0.classes_)
+    bs = clf0.batch_size
+    has_valid = preps[0][6] is not None
+    x_train = _stack_data([p[0] for p in preps], [p[5] for p in preps], device)
+    y_train = _stack_data([p[1] for p in preps], [p[5] for p in preps], device)
+    if has_valid:
+        x_valid = _stack_data([p[0] for p in preps], [p[6] for p in preps], device)
+        y_valid = _stack_data([p[1] for p in preps], [p[6] for p in preps], device)
+    n_train = x_train.shape[1]
+    n_valid = x_valid.shape[1] if has_valid else 0
+    shuffle_gens = [net.iterator_train__generator for net in nets]
+
+    model = StackedLSTMNetwork([net.module_ for net in nets]).to(device)
+    model.generators = list(dropout_gens)
+    optimizer = torch.optim.Adam(model.parameters(), lr=clf0.lr)
+    scaler = torch.amp.GradScaler(
+        torch.device(device).type, enabled=clf0.precision == "float16"
+    )
+    active = list(range(k))  # member id of each stacked position
+    histories = [[] for _ in range(k)]
+    best_loss = [math.inf] * k
+    best_state = [None] * k
+    misses = [0] * k
+    best_so_far = [{"train_loss": math.inf, "valid_loss": math.inf, "valid_acc": -math.inf}
+                   for _ in range(k)]
+    lr = clf0.lr
+    for epoch in range(1, clf0.max_epochs + 1):
+        start = time.perf_counter()
+        for group in optimizer.param_groups:
+            group["lr"] = lr
+        a = len(active)
+        rows = torch.arange(a, device=device).unsqueeze(1)
+        order = torch.stack([_epoch_order(n_train, bs, shuffle_gens[m]) for m in active])
+        order = order.to(device, non_blocking=True)  # the epoch's one host-to-device copy
+        model.train()
+        train_losses, train_sizes = [], []
+        for lo in range(0, n_train, bs):
+            idx = order[:, lo:lo + bs]
+            xb, yb = x_train[rows, idx], y_train[rows, idx]
+            with autocast(device, clf0.precision):
+                logits = model(xb).float()
+            loss = F.cross_entropy(
+                logits.reshape(-1, n_classes), yb.reshape(-1), reduction="none"
+            ).view(a, -1).mean(dim=1)
+            if clf0.l2 > 0:
+                loss = loss + clf0.l2 * model.l2_terms()
+            optimizer.zero_grad()
+            scaler.scale(loss.sum()).backward()  # members' losses are independent
+            scaler.step(optimizer)
+            scaler.update()
+            train_losses.append(loss.detach())
+            train_sizes.append(idx.shape[1])
+        outputs = [torch.stack(train_losses, dim=1)]
+        valid_sizes = []
+        if has_valid:
+            model.eval()
+            valid_losses, correct = [], []
+            with torch.no_grad(), autocast(device, clf0.precision):
+                for lo in range(0, n_valid, bs):
+                    xb, yb = x_valid[:, lo:lo + bs], y_valid[:, lo:lo + bs]
+                    logits = model(xb).float()
+                    valid_losses.append(F.cross_entropy(
+                        logits.reshape(-1, n_classes), yb.reshape(-1), reduction="none"
+                    ).view(a, -1).mean(dim=1))
+                    correct.append((logits.argmax(dim=2) == yb).sum(dim=1))
+                    valid_sizes.append(xb.shape[1])
+            outputs += [torch.stack(valid_losses, dim=1), torch.stack(correct, dim=1)]
+            if not device.startswith("cuda"):
+                for m in active:
+                    _replay_valid_loader(dropout_gens[m])
+        host = [t.cpu().numpy() for t in outputs]  # the epoch's one device-to-host copy
+        duration = time.perf_counter() - start
+
+        stopped = []
+        for pos, m in enumerate(active):
+            row = {
+                "batches": [{"train_loss": float(v), "train_batch_size": s}
+                            for v, s in zip(host[0][pos], train_sizes, strict=True)],
+                "epoch": epoch,
+                "train_batch_count": len(train_sizes),
+                "dur": duration,
+                "train_loss": _weighted_mean(host[0][pos].astype(np.float64), train_sizes),
+            }
+            if has_valid:
+                row["batches"] += [
+                    {"valid_loss": float(v), "valid_batch_size": s}
+                    for v, s in zip(host[1][pos], valid_sizes, strict=True)
+                ]
+                row["valid_batch_count"] = len(valid_sizes)
+                row["valid_loss"] = _weighted_mean(host[1][pos].astype(np.float64), valid_sizes)
+                row["valid_acc"] = float(host[2][pos].sum()) / n_valid
+            scores = [("train_loss", True)] + (
+                [("valid_loss", True), ("valid_acc", False)] if has_valid else []
+            )
+            for name, lower in scores:
+                value, best = row[name], best_so_far[m][name]
+                row[f"{name}_best"] = bool(value < best if lower else value > best)
+                if row[f"{name}_best"]:
+                    best_so_far[m][name] = value
+            if clf0.lr_decay != 1.0:
+                row["event_lr"] = lr
+            histories[m].append(row)
+            if has_valid:  # skorch's EarlyStopping(threshold=0, load_best=True)
+                if row["valid_loss"] < best_loss[m]:
+                    best_loss[m], misses[m] = row["valid_loss"], 0
+                    best_state[m] = model.member_state_dict(pos)
+                else:
+                    misses[m] += 1
+                if misses[m] == clf0.patience:
+                    stopped.append(pos)
+        if clf0.lr_decay != 1.0:
+            lr = lr * clf0.lr_decay  # ExponentialLR's recursive update
+        if epoch == clf0.max_epochs:
+            break
+        if stopped:
+            keep = [pos for pos in range(a) if pos not in stopped]
+            if not keep:
+                break
+            model.keep_members(keep, optimizer)
+            x_train, y_train = x_train[keep], y_train[keep]
+            if has_valid:
+                x_valid, y_valid = x_valid[keep], y_valid[keep]
+            active = [active[pos] for pos in keep]
+
+    for pos, m in enumerate(active):
+        if best_state[m] is None:  # no early stopping: the last epoch's weights
+            best_state[m] = model.member_state_dict(pos)
+    for m, net in enumerate(nets):
+        net.module_.load_state_dict(best_state[m])
+    return histories
