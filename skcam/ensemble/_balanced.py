@@ -12,7 +12,7 @@ from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ..nn import LSTMClassifier
+from ..nn import LSTMClassifier, fit_batched
 
 __all__ = ["BalancedEnsembleClassifier"]
 
@@ -107,6 +107,13 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         process-wide.
     verbose : int, default=0
         joblib's verbosity.
+    member_training : {"sequential", "batched"}, default="sequential"
+        "sequential": each member is fitted on its own (``n_jobs`` of them in
+        parallel). "batched": all members are trained together as one batched
+        network (:func:`skcam.nn.fit_batched`), which equals sequential training
+        to float rounding; it needs :class:`~skcam.nn.LSTMClassifier` members and
+        ignores ``n_jobs``. It is for GPUs (``LSTMClassifier(device="auto")``); on
+        the CPU it measured slower than sequential members. See :ref:`gpu`.
 
     Attributes
     ----------
@@ -187,6 +194,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         "random_state": ["random_state"],
         "n_jobs": [Integral, None],
         "verbose": ["verbose"],
+        "member_training": [StrOptions({"sequential", "batched"})],
     }
 
     def __init__(
@@ -199,6 +207,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         random_state=None,
         n_jobs=None,
         verbose=0,
+        member_training="sequential",
     ):
         self.estimator = estimator
         self.n_estimators = n_estimators
@@ -208,6 +217,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
         self.n_jobs = n_jobs
         self.verbose = verbose
+        self.member_training = member_training
 
     def _get_estimator(self):
         return LSTMClassifier() if self.estimator is None else self.estimator
@@ -315,6 +325,15 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
             _set_member_params(clone(estimator), int(seed), single_thread)
             for seed in member_seeds
         ]
+        if self.member_training == "batched":
+            if type(estimator) is not LSTMClassifier:
+                raise ValueError(
+                    f"member_training='batched' needs LSTMClassifier members; got "
+                    f"{type(estimator).__name__}. Use member_training='sequential'."
+                )
+            idx = self.estimators_samples_
+            self.estimators_ = fit_batched(members, [X[i] for i in idx], [y[i] for i in idx])
+            return self
         self.estimators_ = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
             delayed(_fit_member)(member, X[idx], y[idx])
             for member, idx in zip(members, self.estimators_samples_, strict=True)

@@ -1,0 +1,315 @@
+"""Batched ensemble training (skcam.nn.fit_batched, StackedLSTMNetwork), devices and precision.
+
+Tolerances: every comparison of batched against sequential training is float32 on the
+CPU. The two differ only in float rounding (the hand-written batched LSTM sums in another
+order than nn.LSTM's fused kernel): measured at most 4.5e-7 on weights and 1.6e-7 on
+probabilities for these nets and epochs. ``ATOL = 1e-5`` leaves 20x headroom, while a
+member that drew any random stream differently (another seed, another shuffle or dropout
+mask) differs by more than 1e-3 after one epoch (asserted by the negative controls).
+"""
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+from sklearn.base import clone
+from sklearn.tree import DecisionTreeClassifier
+from skorch.callbacks import EpochTimer
+
+from skcam.ensemble import BalancedEnsembleClassifier
+from skcam.nn import LSTMClassifier, LSTMNetwork, StackedLSTMNetwork, fit_batched
+from skcam.nn._precision import resolve_device
+
+ATOL = 1e-5
+CUDA = torch.cuda.is_available()
+needs_cuda = pytest.mark.skipif(not CUDA, reason="needs a CUDA device")
+
+
+def _windows(n=150, n_pos=40, T=10, C=3, seed=0):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(n, T, C))
+    y = np.zeros(n, dtype=int)
+    y[rng.choice(n, n_pos, replace=False)] = 1
+    X[y == 1, -3:, 0] += 1.0
+    return X, y
+
+
+BASE = dict(lr=1e-2, batch_size=16, max_epochs=5, n_threads=1)
+CONFIGS = {
+    # one layer, early stopping on a validation split
+    "lstm8": dict(hidden_sizes=(8,)),
+    # the paper's layout: 2 layers, batch norm between them, L2, lr decay; patience 1 makes
+    # members stop at different epochs, so the batch shrinks while others train on
+    "paper-like": dict(hidden_sizes=(8, 6), n_batchnorm=1, dropout=0.3, l2=1e-3,
+                       lr_decay=0.9, patience=1),
+    # batch norm on the input and before the head, no early stopping; 80 windows in batches
+    # of 79 leave a last batch of one window (batch norm falls back to running statistics)
+    "bn2-no-es": dict(hidden_sizes=(6,), n_batchnorm=2, early_stopping=False, batch_size=79),
+}
+
+
+def _ensemble(member_training, params, **kwargs):
+    return BalancedEnsembleClassifier(
+        LSTMClassifier(**{**BASE, **params}), n_estimators=4, random_state=0,
+        member_training=member_training, **kwargs,
+    )
+
+
+def _max_weight_diff(a, b):
+    sa, sb = a.net_.module_.state_dict(), b.net_.module_.state_dict()
+    assert sa.keys() == sb.keys()
+    return max((sa[k].double() - sb[k].double()).abs().max().item() for k in sa)
+
+
+@pytest.fixture(scope="module")
+def fitted_pairs():
+    X, y = _windows()
+    pairs = {}
+    for name, params in CONFIGS.items():
+        seq = _ensemble("sequential", params).fit(X, y)
+        bat = _ensemble("batched", params).fit(X, y)
+        pairs[name] = (seq, bat)
+    return X, pairs
+
+
+# --- equal to sequential training -----------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+def test_batched_members_equal_sequential_members(fitted_pairs, name):
+    X, pairs = fitted_pairs
+    seq, bat = pairs[name]
+    for a, b in zip(seq.estimators_, bat.estimators_, strict=True):
+        assert a.n_iter_ == b.n_iter_
+        assert _max_weight_diff(a, b) < ATOL
+        np.testing.assert_allclose(b.predict_proba(X), a.predict_proba(X), rtol=0, atol=ATOL)
+    np.testing.assert_array_equal(bat.predict(X), seq.predict(X))
+
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+def test_batched_history_equals_sequential_history(fitted_pairs, name):
+    _, pairs = fitted_pairs
+    seq, bat = pairs[name]
+    for a, b in zip(seq.estimators_, bat.estimators_, strict=True):
+        ha, hb = a.net_.history, b.net_.history
+        assert [set(row) for row in ha] == [set(row) for row in hb]
+        for key in ("train_loss", "valid_loss", "valid_acc"):
+            if key in ha[0]:
+                np.testing.assert_allclose(hb[:, key], ha[:, key], rtol=0, atol=ATOL)
+        for key in ("epoch", "train_batch_count", "valid_loss_best", "event_lr"):
+            if key in ha[0]:
+                assert hb[:, key] == ha[:, key]
+
+
+def test_members_stop_at_different_epochs_and_keep_their_best(fitted_pairs):
+    # the configuration is only a test of freezing if members really stopped apart
+    _, pairs = fitted_pairs
+    seq, bat = pairs["paper-like"]
+    n_iters = [m.n_iter_ for m in bat.estimators_]
+    assert len(set(n_iters)) > 1 and min(n_iters) < BASE["max_epochs"]
+    for member in bat.estimators_:
+        if member.n_iter_ < BASE["max_epochs"]:  # stopped: `patience` epochs after its best
+            best = int(np.argmin(member.net_.history[:, "valid_loss"]))
+            assert member.n_iter_ - 1 - best == CONFIGS["paper-like"]["patience"]
+    # frozen at the best epoch: the weights equal the sequential members' (which load their
+    # best), tested in test_batched_members_equal_sequential_members
+
+
+def test_learning_rate_really_decays_in_the_batched_path():
+    X, y = _windows(n=60, n_pos=20)
+    params = {**BASE, "hidden_sizes": (4,), "lr_decay": 0.5, "early_stopping": False,
+              "max_epochs": 3, "batch_size": 64}
+    fast, slow = LSTMClassifier(**params, random_state=0), LSTMClassifier(
+        **{**params, "lr_decay": 1.0}, random_state=0)
+    fit_batched([fast], [X], [y])
+    fit_batched([slow], [X], [y])
+    assert fast.net_.history[:, "event_lr"] == [1e-2, 5e-3, 2.5e-3]
+    # after identical first epochs, a halved learning rate changes the weights
+    assert _max_weight_diff(fast, slow) > 1e-4
+
+
+def test_negative_control_other_seed_differs():
+    X, y = _windows()
+    a = _ensemble("sequential", CONFIGS["lstm8"]).fit(X, y)
+    b = _ensemble("batched", CONFIGS["lstm8"]).set_params(random_state=1).fit(X, y)
+    pairs = zip(a.estimators_, b.estimators_, strict=True)
+    assert min(_max_weight_diff(m, n) for m, n in pairs) > 1e-3
+
+
+# --- members are ordinary fitted LSTMClassifiers -----------------------------------------
+
+
+def test_batched_members_are_ordinary_fitted_classifiers(fitted_pairs):
+    X, pairs = fitted_pairs
+    seq, bat = pairs["lstm8"]
+    for a, b in zip(seq.estimators_, bat.estimators_, strict=True):
+        assert type(b) is LSTMClassifier
+        assert b.get_params() == a.get_params()
+        np.testing.assert_array_equal(b.classes_, a.classes_)
+        assert (b.n_features_in_, b.n_channels_in_) == (a.n_features_in_, a.n_channels_in_)
+        assert b.predict(X[:5]).shape == (5,)
+    refit = clone(bat.estimators_[0]).fit(X, (X[:, -1, 0] > 0).astype(int))
+    assert refit.n_iter_ >= 1
+
+
+# --- validation ----------------------------------------------------------------------------
+
+
+def test_member_training_is_validated():
+    X, y = _windows(n=40, n_pos=10)
+    with pytest.raises(ValueError, match="member_training"):
+        _ensemble("together", CONFIGS["lstm8"]).fit(X, y)
+
+
+def test_batched_needs_lstm_members():
+    X, y = _windows(n=40, n_pos=10)
+    ens = BalancedEnsembleClassifier(DecisionTreeClassifier(), member_training="batched")
+    with pytest.raises(ValueError, match="needs LSTMClassifier members"):
+        ens.fit(X.reshape(len(X), -1), y)
+
+
+def test_fit_batched_rejects_members_that_differ():
+    X, y = _windows(n=40, n_pos=10)
+    members = [LSTMClassifier(hidden_sizes=(4,)), LSTMClassifier(hidden_sizes=(5,))]
+    with pytest.raises(ValueError, match=r"member 1 differs from member 0 in \['hidden_sizes'\]"):
+        fit_batched(members, [X, X], [y, y])
+    callbacks = [EpochTimer()]
+    with pytest.raises(ValueError, match="does not run skorch callbacks"):
+        fit_batched([LSTMClassifier(callbacks=callbacks), LSTMClassifier(callbacks=callbacks)],
+                    [X, X], [y, y])
+    with pytest.raises(ValueError, match="LSTMClassifier members only"):
+        fit_batched([DecisionTreeClassifier()], [X], [y])
+    with pytest.raises(ValueError, match="equally shaped data"):
+        fit_batched([LSTMClassifier(), LSTMClassifier()], [X, X[:30]], [y, y[:30]])
+    with pytest.raises(ValueError, match="one X and one y per classifier"):
+        fit_batched([LSTMClassifier()], [X, X], [y])
+
+
+# --- the stacked module ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("hidden_sizes,n_batchnorm", [((8,), 2), ((8, 4), 1), ((8, 4), 2)])
+def test_stacked_forward_replays_each_members_dropout(hidden_sizes, n_batchnorm):
+    torch.manual_seed(0)
+    nets = [LSTMNetwork(3, hidden_sizes, dropout=0.3, n_batchnorm=n_batchnorm)
+            for _ in range(3)]
+    stacked = StackedLSTMNetwork(nets)
+    stacked.generators = [torch.Generator().manual_seed(s) for s in range(3)]
+    x = torch.randn(3, 5, 7, 3)
+    out = stacked(x)
+    for m, net in enumerate(nets):
+        torch.manual_seed(m)  # the member's own network draws from the global generator
+        torch.testing.assert_close(out[m], net(x[m]), rtol=0, atol=ATOL)
+        state = stacked.member_state_dict(m)  # running statistics updated alike
+        for key, value in net.state_dict().items():
+            torch.testing.assert_close(state[key], value, rtol=0, atol=ATOL)
+
+
+def test_keep_members_slices_the_optimizer_state():
+    torch.manual_seed(0)
+    x, target = torch.randn(3, 6, 5, 2), torch.randint(0, 2, (3, 6))
+
+    def step(model, optimizer, members):
+        logits = model(x[members])
+        loss = torch.nn.functional.cross_entropy(
+            logits.reshape(-1, 2), target[members].reshape(-1), reduction="none"
+        ).view(len(members), -1).mean(dim=1).sum()  # members' losses are independent
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+    full = StackedLSTMNetwork([LSTMNetwork(2, (4,)) for _ in range(3)]).eval()
+    optimizer = torch.optim.Adam(full.parameters(), lr=0.1)
+    step(full, optimizer, [0, 1, 2])
+    kept, kept_optimizer = copy.deepcopy((full, optimizer))  # one memo: shared params
+    kept.keep_members([2, 0], kept_optimizer)
+    step(full, optimizer, [0, 1, 2])
+    step(kept, kept_optimizer, [2, 0])  # Adam's second step uses the sliced moments
+    for pos, m in enumerate((2, 0)):
+        for key, value in kept.member_state_dict(pos).items():
+            torch.testing.assert_close(value, full.member_state_dict(m)[key])
+    assert kept.n_members == 2 and kept.head_bias.shape[0] == 2
+
+
+def test_stacked_network_rejects_mixed_architectures():
+    with pytest.raises(ValueError, match="one architecture"):
+        StackedLSTMNetwork([LSTMNetwork(3, (4,)), LSTMNetwork(3, (5,))])
+
+
+# --- devices and precision -----------------------------------------------------------------
+
+
+def test_device_auto_resolves_to_cuda_only_when_available(monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert resolve_device("auto") == "cpu"
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert resolve_device("auto") == "cuda"
+    assert resolve_device("cuda:1") == "cuda:1"
+
+
+def test_device_auto_trains_on_the_cpu_here():
+    if CUDA:
+        pytest.skip("CUDA present: covered by the cuda tests")
+    X, y = _windows(n=60, n_pos=20)
+    clf = LSTMClassifier(hidden_sizes=(4,), max_epochs=2, device="auto", random_state=0)
+    clf.fit(X, y)
+    assert clf.net_.device == "cpu" and clf.device == "auto"
+    ref = LSTMClassifier(hidden_sizes=(4,), max_epochs=2, random_state=0).fit(X, y)
+    np.testing.assert_array_equal(clf.predict_proba(X), ref.predict_proba(X))
+
+
+def test_bfloat16_autocast_changes_results_slightly_on_cpu():
+    # bfloat16 keeps 8 mantissa bits (relative error 2**-9 per product): probabilities of
+    # these small nets move by ~1e-3 (measured 0.8e-3 to 1.3e-3), never by 0.05
+    X, y = _windows(n=60, n_pos=20)
+    params = dict(hidden_sizes=(8, 4), n_batchnorm=1, max_epochs=2, random_state=0)
+    full = LSTMClassifier(**params).fit(X, y)
+    half = LSTMClassifier(**params, precision="bfloat16").fit(X, y)
+    diff = np.abs(full.predict_proba(X) - half.predict_proba(X)).max()
+    assert 0 < diff < 0.05
+    batched = fit_batched([LSTMClassifier(**params, precision="bfloat16")], [X], [y])[0]
+    assert 0 < np.abs(batched.predict_proba(X) - full.predict_proba(X)).max() < 0.05
+
+
+def test_float16_on_cpu_is_refused():
+    X, y = _windows(n=40, n_pos=10)
+    with pytest.raises(ValueError, match="float16.*CUDA"):
+        LSTMClassifier(precision="float16", device="cpu").fit(X, y)
+    with pytest.raises(ValueError, match="precision"):
+        LSTMClassifier(precision="half").fit(X, y)
+
+
+@needs_cuda
+def test_cuda_classifier_trains_with_pinned_batches():
+    X, y = _windows(n=80, n_pos=30)
+    clf = LSTMClassifier(hidden_sizes=(8,), max_epochs=2, device="cuda", random_state=0)
+    clf.fit(X, y)
+    assert next(clf.net_.module_.parameters()).is_cuda
+    assert clf.net_.iterator_train__pin_memory is True
+    assert clf.predict_proba(X).shape == (80, 2)
+
+
+@needs_cuda
+def test_cuda_batched_equals_sequential(monkeypatch):
+    monkeypatch.setattr(torch.backends.cuda.matmul, "allow_tf32", False)
+    monkeypatch.setattr(torch.backends.cudnn, "allow_tf32", False)
+    X, y = _windows()
+    params = {**CONFIGS["paper-like"], "device": "cuda"}
+    seq = _ensemble("sequential", params).fit(X, y)
+    bat = _ensemble("batched", params).fit(X, y)
+    for a, b in zip(seq.estimators_, bat.estimators_, strict=True):
+        assert a.n_iter_ == b.n_iter_
+        np.testing.assert_allclose(b.predict_proba(X), a.predict_proba(X), rtol=0, atol=1e-4)
+
+
+@needs_cuda
+@pytest.mark.parametrize("precision", ["bfloat16", "float16"])
+def test_cuda_mixed_precision_trains_close_to_float32(precision):
+    X, y = _windows(n=80, n_pos=30)
+    params = dict(hidden_sizes=(8,), max_epochs=3, device="cuda", random_state=0)
+    full = LSTMClassifier(**params).fit(X, y)
+    half = LSTMClassifier(**params, precision=precision).fit(X, y)
+    assert np.abs(full.predict_proba(X) - half.predict_proba(X)).max() < 0.05
+    ens = _ensemble("batched", {**CONFIGS["lstm8"], "device": "cuda", "precision": precision})
+    assert ens.fit(X, y).predict_proba(X).shape == (len(X), 2)
