@@ -1,0 +1,269 @@
+"""Batched ensemble training against sequential members, mixed precision, the paper preset's cost.
+
+Run: ``python benchmarks/bench_batched.py`` on the device to measure (CUDA when
+available, else the CPU; ``--device`` forces one). On the CPU the default sizes are
+small (few windows per member, one or two epochs) so that the run takes minutes, not
+hours; on CUDA they are the study's (all member windows, more epochs). Everything is
+measured in this run, on this device:
+
+* the device's matmul peak (float32 and, on CUDA, bfloat16 / float16 as TF32 is off);
+* member-epoch time of a k = 15 :class:`~skcam.ensemble.BalancedEnsembleClassifier`
+  trained sequentially (``member_training="sequential"``, skorch, one member after the
+  other) and batched (``"batched"``, :func:`skcam.nn.fit_batched`), for the default
+  :class:`~skcam.nn.LSTMClassifier` (32 units) and ``LSTMClassifier.paper()`` (1100 ->
+  300 units), with the achieved training GFLOP/s (3x the forward FLOPs) against the peak;
+* mixed precision (bfloat16, and float16 on CUDA): speed-up over float32 and the change
+  in held-out balanced accuracy and in probabilities;
+* the projected wall time of the study's ``paper`` preset on this device, from a short
+  calibration run (batched and sequential training rates at three network sizes,
+  interpolated by FLOPs per window) and the preset's cells and search counted exactly
+  (see :func:`paper_workload`). Epochs of early-stopped fits are unknown before the run,
+  so the projection is printed for 10, 30 and 100 (``max_epochs``, the upper bound)
+  epochs per member fit; the search's epochs are its halving resources (upper bound).
+
+Timings on a shared machine are noisy; compare ratios within one run.
+"""
+
+import argparse
+import math
+import time
+
+import numpy as np
+import torch
+from _common import forward_flops  # benchmarks/ is on sys.path
+from sklearn.metrics import balanced_accuracy_score
+from sklearn.pipeline import make_pipeline
+
+from skcam.datasets import simulate_recordings
+from skcam.ensemble import BalancedEnsembleClassifier
+from skcam.labelling import HorizonLabeller
+from skcam.nn import LSTMClassifier
+from skcam.preprocessing import KinematicFilter, Windower, ZScore
+from skcam.study import PRESETS, study_cells
+
+K = 15  # members, as the paper
+FS = 50.0
+
+
+def device_peak(device, dtype=torch.float32, n=4096, repeat=10):
+    """Best GFLOP/s of an n x n matmul on ``device``."""
+    if not device.startswith("cuda"):
+        n, repeat = 2048, 5
+    a = torch.randn(n, n, device=device, dtype=dtype)
+    b = torch.randn(n, n, device=device, dtype=dtype)
+    best = math.inf
+    for _ in range(repeat + 1):
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        start = time.perf_counter()
+        a @ b
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        best = min(best, time.perf_counter() - start)
+    return 2 * n**3 / best / 1e9
+
+
+def study_data():
+    """Windows of the default data set as the study's LSTM sees them (1 s, all channels)."""
+    recordings = simulate_recordings(random_state=0)
+    X, y, _ = HorizonLabeller(horizon=0.0, history=4.0, random_state=0).fit_resample(recordings)
+    Xt = make_pipeline(KinematicFilter(), Windower(duration=1.0), ZScore()).fit_transform(X)
+    return Xt.astype(np.float32), y
+
+
+def subset(X, y, n_pos, n_neg, seed=0):
+    """``n_pos`` positives and ``n_neg`` negatives (each member then gets 2 * n_pos)."""
+    rng = np.random.default_rng(seed)
+    pos = rng.choice(np.flatnonzero(y == 1), size=min(n_pos, int(y.sum())), replace=False)
+    neg = rng.choice(np.flatnonzero(y == 0), size=n_neg, replace=False)
+    idx = np.sort(np.concatenate([pos, neg]))
+    return X[idx], y[idx]
+
+
+def fit_ensemble(params, X, y, mode, epochs, precision="float32"):
+    ens = BalancedEnsembleClassifier(
+        LSTMClassifier(**{**params, "max_epochs": epochs, "early_stopping": False,
+                          "precision": precision}),
+        n_estimators=K, random_state=0, member_training=mode,
+    )
+    start = time.perf_counter()
+    ens.fit(X, y)
+    return ens, time.perf_counter() - start
+
+
+def member_epoch(name, params, X, y, epochs, peak):
+    """Sequential vs batched member-epoch time of a k = 15 ensemble, and GFLOP/s."""
+    windows = 2 * int(y.sum())
+    gflop = 3 * forward_flops(X.shape[2], params["hidden_sizes"], X.shape[1]) * windows / 1e9
+    times = {}
+    for mode in ("sequential", "batched"):
+        _, seconds = fit_ensemble(params, X, y, mode, epochs)
+        times[mode] = seconds / (K * epochs)
+    print(f"{name}: k = {K} members x {windows} windows x {X.shape[1]} steps x "
+          f"{X.shape[2]} channels, {epochs} epoch(s), float32")
+    for mode, t in times.items():
+        print(f"  {mode:10s} {t * 1e3:9.1f} ms per member-epoch  {gflop / t:8.1f} GFLOP/s = "
+              f"{gflop / t / peak:6.1%} of the float32 matmul peak")
+    print(f"  batched / sequential speed: {times['sequential'] / times['batched']:.2f}x  "
+          f"({gflop:.3f} GFLOP per member-epoch)")
+    fwd = forward_flops(X.shape[2], params["hidden_sizes"], X.shape[1])
+    return {mode: (fwd, gflop / t) for mode, t in times.items()}
+
+
+def mixed_precision(params, X, y, X_test, y_test, epochs, precisions, device):
+    """Speed-up and accuracy change of mixed precision, sequential and batched."""
+    print(f"Mixed precision, default network, k = {K}, {epochs} epoch(s), "
+          f"{2 * int(y.sum())} windows per member, {len(y_test)} held-out windows:")
+    for mode in ("sequential", "batched"):
+        ref, t_ref = fit_ensemble(params, X, y, mode, epochs)
+        p_ref = ref.predict_proba(X_test)[:, 1]
+        acc_ref = balanced_accuracy_score(y_test, ref.predict(X_test))
+        print(f"  {mode:10s} float32   {t_ref:7.2f} s  balanced accuracy {acc_ref:.3f}")
+        for precision in precisions:
+            ens, t = fit_ensemble(params, X, y, mode, epochs, precision)
+            acc = balanced_accuracy_score(y_test, ens.predict(X_test))
+            member_p = np.mean([np.abs(a.predict_proba(X_test)[:, 1]
+                                       - b.predict_proba(X_test)[:, 1]).max()
+                                for a, b in zip(ref.estimators_, ens.estimators_,
+                                                strict=True)])
+            votes = np.abs(ens.predict_proba(X_test)[:, 1] - p_ref).max()
+            print(f"  {mode:10s} {precision:9s} {t:7.2f} s  speed-up {t_ref / t:5.2f}x  "
+                  f"balanced accuracy {acc:.3f} ({acc - acc_ref:+.3f})  "
+                  f"member max|dp| {member_p:.4f}  vote-fraction max|d| {votes:.3f}")
+
+
+def paper_workload(n_pos):
+    """The paper preset's LSTM training, counted: ``(hidden_sizes, T, windows, fits, epochs)``.
+
+    One row per group of member fits: ``fits`` member fits of ``windows`` training windows
+    of ``T`` steps; ``epochs`` is None for early-stopped fits (unknown in advance) and the
+    halving resource for the search. Windows per member: all training positives and
+    ``undersampling`` times as many negatives; a grouped fold trains on (n_splits - 1) /
+    n_splits of the positives (the paper split too, approximately); every cell uses the
+    positives of the default data set (horizon and protocol data sets differ slightly).
+    """
+    config = PRESETS["paper"]
+    train = (config.n_splits - 1) / config.n_splits * n_pos
+    rows = []
+    for cell in study_cells(config):
+        if cell["model"] != "lstm":
+            continue
+        arch = config.architectures[cell["arch"]]["hidden_sizes"]
+        folds = 1 if cell.get("split") == "paper" else config.n_splits
+        windows = train * (1 + cell.get("undersampling", 1.0))
+        rows.append((arch, round(cell["duration"] * FS), windows, folds * config.n_estimators,
+                     None))
+    # HalvingGridSearchCV(factor=2): iteration i fits ceil(n / 2**i) candidates with
+    # lo * 2**i epochs, for as many iterations as both the candidates and resources allow
+    grid = config.grid
+    n_cand = math.prod(len(v) for v in grid.values())
+    lo, hi = config.halving_epochs
+    n_iter = min(1 + int(math.log2(n_cand)), 1 + int(math.log2(hi / lo)))
+    per_arch = n_cand // len(grid["hidden_sizes"])  # each architecture equally often
+    for i in range(n_iter):
+        share = math.ceil(n_cand / 2**i) / n_cand  # survivors: grid-average architectures
+        for arch in grid["hidden_sizes"]:
+            rows.append((arch, round(config.duration * FS), 2 * train,
+                         per_arch * share * config.n_splits * config.n_estimators, lo * 2**i))
+    return rows
+
+
+def calibrate(X, y, n_pos, epochs, peak, base, measured):
+    """Training GFLOP/s of sequential and batched members: the two networks measured above
+    and a (300, 300) network with the paper's other parameters (one epoch)."""
+    Xc, yc = subset(X, y, n_pos, 4 * n_pos, seed=1)
+    arch = (300, 300)
+    points = {"sequential": [], "batched": []}
+    for mode in points:
+        _, seconds = fit_ensemble({**LSTMClassifier.paper().get_params(), **base,
+                                   "hidden_sizes": arch}, Xc, yc, mode, epochs)
+        fwd = forward_flops(X.shape[2], arch, X.shape[1])
+        rate = 3 * fwd * 2 * n_pos * K * epochs / seconds / 1e9
+        print(f"  calibration {mode:10s} {arch}: {rate:8.1f} GFLOP/s ({rate / peak:6.1%} of peak)")
+        points[mode] = sorted([*(m[mode] for m in measured), (fwd, rate)])
+    return points
+
+
+def rate_at(points, fwd):
+    """GFLOP/s interpolated in log(forward FLOPs per window), clamped at the ends."""
+    xs = np.log([p[0] for p in points])
+    return float(np.interp(np.log(fwd), xs, [p[1] for p in points]))
+
+
+def project(points, n_channels, n_pos):
+    rows = paper_workload(n_pos)
+    valid = 0.9 + 0.1 / 3  # 10 % held out, validated (forward only) every epoch
+    print(f"Paper preset projection ({len(study_cells(PRESETS['paper']))} cells, "
+          f"{n_pos} positives; epochs of early-stopped fits assumed):")
+    for mode, pts in points.items():
+        core = search = 0.0
+        for arch, T, windows, fits, epochs in rows:
+            fwd = forward_flops(n_channels, arch, T)
+            seconds = 3 * fwd * windows * valid * fits / (rate_at(pts, fwd) * 1e9)
+            if epochs is None:
+                core += seconds
+            else:
+                search += seconds * epochs
+        print(f"  {mode:10s} search (halving resources) {search / 3600:9.1f} h; cells: "
+              + ", ".join(f"{e} epochs {core * e / 3600:.1f} h" for e in (10, 30, 100))
+              + f"; total at 30 epochs {(search + 30 * core) / 3600:.1f} h = "
+              f"{(search + 30 * core) / 86400:.1f} days")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="auto", help="auto, cpu or cuda")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads on the CPU")
+    parser.add_argument("--positives", type=int, default=None,
+                        help="positives per member (member windows = 2x); default all on "
+                             "CUDA, 48 on the CPU")
+    parser.add_argument("--paper-positives", type=int, default=None,
+                        help="positives per member for the paper network (CPU: 8)")
+    parser.add_argument("--epochs", type=int, default=None, help="default: 3 CUDA, 2 CPU")
+    parser.add_argument("--no-projection", action="store_true")
+    args = parser.parse_args(argv)
+    device = "cuda" if args.device == "auto" and torch.cuda.is_available() else (
+        "cpu" if args.device == "auto" else args.device)
+    cuda = device.startswith("cuda")
+    torch.set_num_threads(args.threads)
+    if cuda:
+        torch.backends.cuda.matmul.allow_tf32 = False  # float32 means float32
+        torch.backends.cudnn.allow_tf32 = False
+    epochs = args.epochs or (3 if cuda else 2)
+    X, y = study_data()
+    n_all = int(y.sum())
+    n_pos = args.positives or (n_all // 2 if cuda else 48)  # the pool is half the windows
+    n_paper = args.paper_positives or (n_all // 2 if cuda else 8)
+    name = torch.cuda.get_device_name(device) if cuda else f"CPU, {args.threads} thread(s)"
+    peak = device_peak(device)
+    print(f"device: {device} ({name}); torch {torch.__version__}")
+    print(f"matmul peak: float32 {peak:.0f} GFLOP/s", end="")
+    if cuda:
+        print(f", bfloat16 {device_peak(device, torch.bfloat16):.0f}, "
+              f"float16 {device_peak(device, torch.float16):.0f}", end="")
+    print(f"\ndata: {len(y)} windows of {X.shape[1]} steps x {X.shape[2]} channels, "
+          f"{n_all} positives")
+    base = {"device": device, "n_threads": None}
+    rng = np.random.default_rng(0)
+    train = rng.random(len(y)) < 0.5  # random halves: members' pool, held-out windows
+    (X, y), (X_test, y_test) = (X[train], y[train]), (X[~train], y[~train])
+    Xd, yd = subset(X, y, n_pos, 4 * n_pos)
+    fit_ensemble({**LSTMClassifier().get_params(), **base}, Xd[:60], yd[:60], "batched", 1)
+    fit_ensemble({**LSTMClassifier().get_params(), **base}, Xd[:60], yd[:60], "sequential", 1)
+    measured = [member_epoch("Default LSTMClassifier (32 units)",
+                             {**LSTMClassifier().get_params(), **base}, Xd, yd, epochs, peak)]
+    Xp, yp = subset(X, y, n_paper, 4 * n_paper)
+    paper_epochs = epochs if cuda else 1
+    measured.append(member_epoch("LSTMClassifier.paper() (1100 -> 300 units)",
+                                 {**LSTMClassifier.paper().get_params(), **base}, Xp, yp,
+                                 paper_epochs, peak))
+    Xt, yt = subset(X_test, y_test, 300, 300, seed=2)
+    mixed_precision({**LSTMClassifier().get_params(), **base}, Xd, yd, Xt, yt,
+                    max(epochs, 3), ["bfloat16", "float16"] if cuda else ["bfloat16"], device)
+    if not args.no_projection:
+        points = calibrate(X, y, n_paper, paper_epochs, peak, base, measured)
+        project(points, X.shape[2], n_all)
+
+
+if __name__ == "__main__":
+    main()
