@@ -19,7 +19,9 @@ from skorch.callbacks import EpochTimer
 
 from skcam.ensemble import BalancedEnsembleClassifier
 from skcam.nn import LSTMClassifier, LSTMNetwork, StackedLSTMNetwork, fit_batched
+from skcam.nn import _stacked as stacked_module
 from skcam.nn._precision import resolve_device
+from skcam.nn._stacked import _lstm_autograd, _StackedLSTMLayer
 
 ATOL = 1e-5
 CUDA = torch.cuda.is_available()
@@ -230,6 +232,31 @@ def test_keep_members_slices_the_optimizer_state():
         for key, value in kept.member_state_dict(pos).items():
             torch.testing.assert_close(value, full.member_state_dict(m)[key])
     assert kept.n_members == 2 and kept.head_bias.shape[0] == 2
+
+
+@pytest.mark.parametrize("last_only", [True, False])
+def test_hand_written_lstm_backward_is_the_true_gradient(last_only):
+    # float64 finite differences (gradcheck's own tolerances), and the autograd path
+    torch.manual_seed(0)
+    args = [torch.randn(2, 3, 4, 2, dtype=torch.float64, requires_grad=True),
+            *(torch.randn(2, 12, w, dtype=torch.float64, requires_grad=True) for w in (2, 3)),
+            *(torch.randn(2, 12, dtype=torch.float64, requires_grad=True) for _ in range(2))]
+    assert torch.autograd.gradcheck(lambda *a: _StackedLSTMLayer.apply(*a, last_only), args)
+    fused = torch.autograd.grad(_StackedLSTMLayer.apply(*args, last_only).sum(), args)
+    plain = torch.autograd.grad(_lstm_autograd(*args, last_only).sum(), args)
+    for a, b in zip(fused, plain, strict=True):
+        torch.testing.assert_close(a, b)
+
+
+def test_batched_with_hand_written_backward_equals_sequential(monkeypatch):
+    # the small test nets use autograd by default; force the large-layer path
+    monkeypatch.setattr(stacked_module, "_FUSED_MIN_HIDDEN", 1)
+    X, y = _windows()
+    seq = _ensemble("sequential", CONFIGS["paper-like"]).fit(X, y)
+    bat = _ensemble("batched", CONFIGS["paper-like"]).fit(X, y)
+    for a, b in zip(seq.estimators_, bat.estimators_, strict=True):
+        assert a.n_iter_ == b.n_iter_
+        assert _max_weight_diff(a, b) < ATOL
 
 
 def test_stacked_network_rejects_mixed_architectures():

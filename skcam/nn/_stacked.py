@@ -12,6 +12,12 @@ from torch.nn import functional as F
 
 __all__ = ["StackedLSTMNetwork"]
 
+#: Smallest hidden size whose layers use the hand-written backward when
+#: ``fused_backward`` is None. Measured on the 2-core CPU (15 members, 64 windows x 50
+#: steps, forward + backward): 300 units 2.61 s hand-written vs 3.76 s autograd; 32 units
+#: 0.32 s vs 0.22 s (per-step elementwise kernels dominate small layers).
+_FUSED_MIN_HIDDEN = 128
+
 
 def _stack(tensors):
     return torch.stack([t.detach() for t in tensors]).clone()
@@ -24,10 +30,16 @@ class StackedLSTMNetwork(nn.Module):
     n_classes)`` logits, computing exactly what each member's own
     :class:`LSTMNetwork` computes on its slice, up to float rounding: the
     input-to-hidden products of all time steps are one ``baddbmm`` per layer, the
-    recurrence one ``baddbmm`` per step (``unbind`` over time, never ``x[:, t]``,
-    which makes backward build a full-size zero gradient per step), batch
-    normalisation per member (members as channels of one ``batch_norm`` call) and
-    the head one ``baddbmm``.
+    recurrence one ``baddbmm`` per step, batch normalisation per member (members as
+    channels of one ``batch_norm`` call) and the head one ``baddbmm``.
+
+    The LSTM layers have a hand-written backward pass (as fused LSTM kernels do):
+    back-propagation through time computes the gate gradients step by step, then
+    the weight gradients of all steps in one ``bmm`` each, instead of autograd's
+    per-step weight-gradient products and accumulations. Small layers (under 128
+    units) use plain autograd instead, which measured faster for them
+    (``unbind`` over time; slicing ``x[:, t]`` would make backward build a
+    full-size zero gradient per step).
 
     Dropout draws each member's mask from that member's own
     :class:`torch.Generator` with the shape, memory layout and dtype the
@@ -46,6 +58,9 @@ class StackedLSTMNetwork(nn.Module):
     ----------
     n_members : int
         Number of stacked members.
+    fused_backward : bool or None
+        True: hand-written LSTM backward; False: plain autograd; None (default):
+        hand-written for layers of at least 128 units.
     hidden_sizes : tuple of int
         Units of each LSTM layer.
     slots : tuple of int
@@ -86,6 +101,7 @@ class StackedLSTMNetwork(nn.Module):
         self.slots = first.slots
         self.p = float(first.dropout.p)
         self.generators = None  # set by the trainer: one torch.Generator per member
+        self.fused_backward = None
         self.layers = nn.ParameterList()
         for i, _ in enumerate(first.lstms):
             for name in ("weight_ih_l0", "weight_hh_l0", "bias_ih_l0", "bias_hh_l0"):
@@ -162,23 +178,12 @@ class StackedLSTMNetwork(nn.Module):
 
     def _lstm(self, i, x, last_only):
         w_ih, w_hh, b_ih, b_hh = (self.layers[4 * i + j] for j in range(4))
-        m, n, t, c = x.shape
-        hidden = w_hh.shape[2]
-        bias = (b_ih + b_hh).unsqueeze(1)
-        gates_x = torch.baddbmm(bias, x.reshape(m, n * t, c), w_ih.transpose(1, 2))
-        w_hh_t = w_hh.transpose(1, 2)
-        h = torch.zeros(m, n, hidden, dtype=gates_x.dtype, device=x.device)
-        cell = torch.zeros(m, n, hidden, dtype=torch.float32, device=x.device)
-        outputs = []
-        for gx in gates_x.reshape(m, n, t, 4 * hidden).unbind(2):
-            # float32 gates and cell state under autocast: only the products are low precision
-            gates = torch.baddbmm(gx, h, w_hh_t).float()
-            i_g, f_g, g_g, o_g = gates.chunk(4, dim=2)
-            cell = torch.sigmoid(f_g) * cell + torch.sigmoid(i_g) * torch.tanh(g_g)
-            h = torch.sigmoid(o_g) * torch.tanh(cell)
-            if not last_only:
-                outputs.append(h)
-        return h if last_only else torch.stack(outputs, dim=2)
+        fused = self.fused_backward
+        if fused is None:
+            fused = w_hh.shape[2] >= _FUSED_MIN_HIDDEN
+        if fused:
+            return _StackedLSTMLayer.apply(x, w_ih, w_hh, b_ih, b_hh, last_only)
+        return _lstm_autograd(x, w_ih, w_hh, b_ih, b_hh, last_only)
 
     def forward(self, X):
         x = X
@@ -257,3 +262,117 @@ class StackedLSTMNetwork(nn.Module):
         if self.generators is not None:
             self.generators = [self.generators[i] for i in index.tolist()]
         self.n_members = len(index)
+
+
+def _lstm_autograd(x, w_ih, w_hh, b_ih, b_hh, last_only):
+    """One stacked LSTM layer through autograd: ``(k, n, T, C)`` -> ``(k, n, [T,] H)``."""
+    m, n, t, c = x.shape
+    hidden = w_hh.shape[2]
+    bias = (b_ih + b_hh).unsqueeze(1)
+    gates_x = torch.baddbmm(bias, x.reshape(m, n * t, c), w_ih.transpose(1, 2))
+    w_hh_t = w_hh.transpose(1, 2)
+    h = torch.zeros(m, n, hidden, dtype=gates_x.dtype, device=x.device)
+    cell = torch.zeros(m, n, hidden, dtype=_state_dtype(x), device=x.device)
+    outputs = []
+    for gx in gates_x.reshape(m, n, t, 4 * hidden).unbind(2):
+        # float32 gates and cell state under autocast: only the products are low precision
+        gates = torch.baddbmm(gx, h, w_hh_t).to(cell.dtype)
+        i_g, f_g, g_g, o_g = gates.chunk(4, dim=2)
+        cell = torch.sigmoid(f_g) * cell + torch.sigmoid(i_g) * torch.tanh(g_g)
+        h = torch.sigmoid(o_g) * torch.tanh(cell)
+        if not last_only:
+            outputs.append(h)
+    return h if last_only else torch.stack(outputs, dim=2)
+
+
+def _state_dtype(x):
+    return torch.float64 if x.dtype == torch.float64 else torch.float32
+
+
+class _StackedLSTMLayer(torch.autograd.Function):
+    """One stacked LSTM layer with a hand-written backward pass through time.
+
+    Forward keeps the activated gates, cell states and outputs of every step.
+    Backward runs the recurrence backwards for the gate gradients (one ``bmm`` per
+    step for the hidden-state gradient), then computes the weight, bias and input
+    gradients of all steps at once (one ``bmm`` each over ``n * T`` rows). Autocast
+    state is carried from forward into backward, as ``torch.amp.custom_bwd`` does.
+    """
+
+    @staticmethod
+    def forward(ctx, x, w_ih, w_hh, b_ih, b_hh, last_only):
+        device_type = x.device.type
+        ctx.amp = (device_type, torch.is_autocast_enabled(device_type),
+                   torch.get_autocast_dtype(device_type))
+        m, n, t, c = x.shape
+        hidden = w_hh.shape[2]
+        dtype = _state_dtype(x)
+        gates_x = torch.baddbmm((b_ih + b_hh).unsqueeze(1), x.reshape(m, n * t, c),
+                                w_ih.transpose(1, 2)).view(m, n, t, 4 * hidden)
+        w_hh_t = w_hh.transpose(1, 2)
+        acts = torch.empty(t, m, n, 4 * hidden, dtype=dtype, device=x.device)
+        cells = torch.empty(t, m, n, hidden, dtype=dtype, device=x.device)
+        outs = torch.empty(t, m, n, hidden, dtype=dtype, device=x.device)
+        h = torch.zeros(m, n, hidden, dtype=dtype, device=x.device)
+        cell = torch.zeros(m, n, hidden, dtype=dtype, device=x.device)
+        for s in range(t):
+            a = acts[s]
+            a.copy_(torch.baddbmm(gates_x[:, :, s], h, w_hh_t))
+            a[..., :2 * hidden].sigmoid_()  # input, forget
+            a[..., 2 * hidden:3 * hidden].tanh_()  # cell candidate
+            a[..., 3 * hidden:].sigmoid_()  # output
+            i_g, f_g, g_g, o_g = a.chunk(4, dim=2)
+            cell = torch.addcmul(f_g * cell, i_g, g_g)
+            cells[s] = cell
+            h = torch.mul(o_g, torch.tanh(cell), out=outs[s])
+        ctx.save_for_backward(x, w_ih, w_hh, acts, cells, outs)
+        ctx.last_only = last_only
+        return outs[-1].clone() if last_only else outs.permute(1, 2, 0, 3).contiguous()
+
+    @staticmethod
+    def backward(ctx, grad_out):
+        x, w_ih, w_hh, acts, cells, outs = ctx.saved_tensors
+        device_type, enabled, amp_dtype = ctx.amp
+        with torch.autocast(device_type, dtype=amp_dtype, enabled=enabled):
+            return _StackedLSTMLayer._backward(ctx, grad_out, x, w_ih, w_hh, acts, cells, outs)
+
+    @staticmethod
+    def _backward(ctx, grad_out, x, w_ih, w_hh, acts, cells, outs):
+        t, m, n, _ = acts.shape
+        hidden = w_hh.shape[2]
+        dtype = acts.dtype
+        grad_out = grad_out.to(dtype)
+        grad_seq = None if ctx.last_only else grad_out.permute(2, 0, 1, 3)
+        dgates = torch.empty_like(acts)
+        dh_next = grad_out if ctx.last_only else torch.zeros_like(outs[0])
+        dc_next = torch.zeros_like(cells[0])
+        for s in range(t - 1, -1, -1):
+            i_g, f_g, g_g, o_g = acts[s].chunk(4, dim=2)
+            dh = dh_next if grad_seq is None else dh_next + grad_seq[s]
+            tanh_c = torch.tanh(cells[s])
+            dc = dc_next + dh * o_g * (1 - tanh_c * tanh_c)
+            d = dgates[s]
+            di, df, dg, do = d.chunk(4, dim=2)
+            torch.mul(dc * g_g, i_g * (1 - i_g), out=di)
+            if s > 0:
+                torch.mul(dc * cells[s - 1], f_g * (1 - f_g), out=df)
+            else:
+                df.zero_()
+            torch.mul(dc * i_g, 1 - g_g * g_g, out=dg)
+            torch.mul(dh * tanh_c, o_g * (1 - o_g), out=do)
+            dc_next = dc * f_g
+            if s > 0:
+                dh_next = torch.bmm(d, w_hh).to(dtype)
+        # every step's weight gradient at once: rows are (step, window) pairs
+        flat = dgates.transpose(0, 1).reshape(m, t * n, 4 * hidden)
+        h_prev = torch.cat([torch.zeros_like(outs[:1]), outs[:-1]]).transpose(0, 1)
+        d_w_hh = torch.bmm(flat.transpose(1, 2), h_prev.reshape(m, t * n, hidden))
+        x_tm = x.permute(0, 2, 1, 3).reshape(m, t * n, x.shape[3])  # time-major rows
+        d_w_ih = torch.bmm(flat.transpose(1, 2), x_tm)
+        d_b = flat.sum(dim=1)
+        d_x = None
+        if ctx.needs_input_grad[0]:
+            d_x = torch.bmm(flat, w_ih).view(m, t, n, x.shape[3]).transpose(1, 2)
+            d_x = d_x.to(x.dtype)
+        return (d_x, d_w_ih.to(w_ih.dtype), d_w_hh.to(w_hh.dtype), d_b.to(w_ih.dtype),
+                d_b.to(w_ih.dtype), None)
