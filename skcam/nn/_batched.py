@@ -146,9 +146,10 @@ def fit_batched(classifiers, Xs, ys):
         Unfitted members with identical parameters except ``random_state``. They
         are fitted in place.
     Xs : list of array-like of shape (n_windows, n_timesteps, n_channels)
-        Each member's training windows; all members need the same number of
-        windows and the same class counts (as the members of a
-        :class:`~skcam.ensemble.BalancedEnsembleClassifier` have).
+        Each member's training windows; all members need the same shape, the
+        same number of classes and (with early stopping) all or none of them a
+        validation split, as the members of a
+        :class:`~skcam.ensemble.BalancedEnsembleClassifier` have.
     ys : list of array-like of shape (n_windows,)
         Each member's labels.
 
@@ -216,11 +217,14 @@ def fit_batched(classifiers, Xs, ys):
     classifiers = list(classifiers)
     _check_members(classifiers, Xs, ys)
     preps = [_prepare(clf, X, y) for clf, X, y in zip(classifiers, Xs, ys, strict=True)]
-    shapes = {(p[0].shape, tuple(np.bincount(p[1])), len(p[5])) for p in preps}
+    shapes = {
+        (p[0].shape, len(clf.classes_), len(p[5]), None if p[6] is None else len(p[6]))
+        for clf, p in zip(classifiers, preps, strict=True)
+    }
     if len(shapes) > 1:
         raise ValueError(
-            "Batched training needs members with equally shaped data (windows, class counts); "
-            f"got {sorted(shapes)}."
+            "Batched training needs members with equally shaped data: (X shape, classes, "
+            f"training windows, validation windows) differ: {sorted(shapes, key=str)}."
         )
     clf0 = classifiers[0]
     device = resolve_device(clf0.device)
