@@ -190,11 +190,26 @@ def rate_at(points, fwd):
     return float(np.interp(np.log(fwd), xs, [p[1] for p in points]))
 
 
-def project(points, n_channels, n_pos):
+def project(points, n_channels, n_pos, peaks):
     rows = paper_workload(n_pos)
     valid = 0.9 + 0.1 / 3  # 10 % held out, validated (forward only) every epoch
+    work_core = work_search = member_epochs_search = fits_core = 0.0
+    for arch, T, windows, fits, epochs in rows:
+        flop = 3 * forward_flops(n_channels, arch, T) * windows * valid * fits
+        if epochs is None:
+            work_core, fits_core = work_core + flop, fits_core + fits
+        else:
+            work_search += flop * epochs
+            member_epochs_search += fits * epochs
     print(f"Paper preset projection ({len(study_cells(PRESETS['paper']))} cells, "
-          f"{n_pos} positives; epochs of early-stopped fits assumed):")
+          f"{n_pos} positives in the built-in data):")
+    print(f"  work: cells {fits_core:.0f} member fits, {work_core / 1e15:.2f} PFLOP per epoch "
+          f"of each; search {member_epochs_search / 1e6:.1f} M member-epochs at its halving "
+          f"resources (upper bound), {work_search / 1e15:.0f} PFLOP")
+    total30 = work_search + 30 * work_core
+    for name, peak in peaks.items():
+        print(f"  floor at 100 % of the {name} matmul peak ({peak:.0f} GFLOP/s), 30 epochs "
+              f"per cell fit: {total30 / (peak * 1e9) / 3600:.1f} h")
     for mode, pts in points.items():
         core = search = 0.0
         for arch, T, windows, fits, epochs in rows:
@@ -204,7 +219,7 @@ def project(points, n_channels, n_pos):
                 core += seconds
             else:
                 search += seconds * epochs
-        print(f"  {mode:10s} search (halving resources) {search / 3600:9.1f} h; cells: "
+        print(f"  {mode:10s} at the calibrated rates: search {search / 3600:.1f} h; cells: "
               + ", ".join(f"{e} epochs {core * e / 3600:.1f} h" for e in (10, 30, 100))
               + f"; total at 30 epochs {(search + 30 * core) / 3600:.1f} h = "
               f"{(search + 30 * core) / 86400:.1f} days")
@@ -236,12 +251,13 @@ def main(argv=None):
     n_paper = args.paper_positives or (n_all // 2 if cuda else 8)
     name = torch.cuda.get_device_name(device) if cuda else f"CPU, {args.threads} thread(s)"
     peak = device_peak(device)
-    print(f"device: {device} ({name}); torch {torch.__version__}")
-    print(f"matmul peak: float32 {peak:.0f} GFLOP/s", end="")
+    peaks = {"float32": peak}
     if cuda:
-        print(f", bfloat16 {device_peak(device, torch.bfloat16):.0f}, "
-              f"float16 {device_peak(device, torch.float16):.0f}", end="")
-    print(f"\ndata: {len(y)} windows of {X.shape[1]} steps x {X.shape[2]} channels, "
+        peaks.update(bfloat16=device_peak(device, torch.bfloat16),
+                     float16=device_peak(device, torch.float16))
+    print(f"device: {device} ({name}); torch {torch.__version__}")
+    print("matmul peak: " + ", ".join(f"{k} {v:.0f} GFLOP/s" for k, v in peaks.items()))
+    print(f"data: {len(y)} windows of {X.shape[1]} steps x {X.shape[2]} channels, "
           f"{n_all} positives")
     base = {"device": device, "n_threads": None}
     rng = np.random.default_rng(0)
@@ -262,7 +278,7 @@ def main(argv=None):
                     max(epochs, 3), ["bfloat16", "float16"] if cuda else ["bfloat16"], device)
     if not args.no_projection:
         points = calibrate(X, y, n_paper, paper_epochs, peak, base, measured)
-        project(points, X.shape[2], n_all)
+        project(points, X.shape[2], n_all, peaks)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ import pytest
 import torch
 from sklearn.base import clone
 from sklearn.tree import DecisionTreeClassifier
+from sklearn.utils.estimator_checks import parametrize_with_checks
 from skorch.callbacks import EpochTimer
 
 from skcam.ensemble import BalancedEnsembleClassifier
@@ -153,6 +154,18 @@ def test_batched_members_are_ordinary_fitted_classifiers(fitted_pairs):
         assert b.predict(X[:5]).shape == (5,)
     refit = clone(bat.estimators_[0]).fit(X, (X[:, -1, 0] > 0).astype(int))
     assert refit.n_iter_ >= 1
+
+
+# --- sklearn's estimator checks, batched ----------------------------------------------------
+
+
+@pytest.mark.filterwarnings("ignore:Too few windows")
+@parametrize_with_checks([BalancedEnsembleClassifier(
+    LSTMClassifier(hidden_sizes=(4,), lr=0.05, max_epochs=3, batch_size=32, n_threads=1),
+    n_estimators=3, random_state=0, member_training="batched",
+)])
+def test_batched_ensemble_is_sklearn_compatible(estimator, check):
+    check(estimator)
 
 
 # --- validation ----------------------------------------------------------------------------
