@@ -12,6 +12,10 @@ measured in this run, on this device:
   other) and batched (``"batched"``, :func:`skcam.nn.fit_batched`), for the default
   :class:`~skcam.nn.LSTMClassifier` (32 units) and ``LSTMClassifier.paper()`` (1100 ->
   300 units), with the achieved training GFLOP/s (3x the forward FLOPs) against the peak;
+* one LSTM layer of 15 members, forward + backward, by implementation: ``nn.LSTM``
+  members in turn, the stacked ``bmm`` layer through autograd and with its hand-written
+  backward, ``torch.func.vmap`` over a matmul LSTM cell, and ``vmap`` over ``nn.LSTM``
+  with ``stack_module_state`` (no batching rule for ``aten::lstm``: reported, not timed);
 * mixed precision (bfloat16, and float16 on CUDA): speed-up over float32 and the change
   in held-out balanced accuracy and in probabilities;
 * the projected wall time of the study's ``paper`` preset on this device, from a short
@@ -130,6 +134,77 @@ def mixed_precision(params, X, y, X_test, y_test, epochs, precisions, device):
             print(f"  {mode:10s} {precision:9s} {t:7.2f} s  speed-up {t_ref / t:5.2f}x  "
                   f"balanced accuracy {acc:.3f} ({acc - acc_ref:+.3f})  "
                   f"member max|dp| {member_p:.4f}  vote-fraction max|d| {votes:.3f}")
+
+
+def _cell_loop(x, w_ih, w_hh, b_ih, b_hh):
+    """One member's LSTM layer written with plain matrix products (for ``vmap``)."""
+    n, t, _ = x.shape
+    hidden = w_hh.shape[1]
+    gates_x = (x.reshape(n * t, -1) @ w_ih.T + b_ih + b_hh).reshape(n, t, 4 * hidden)
+    h = x.new_zeros(n, hidden)
+    c = x.new_zeros(n, hidden)
+    for gx in gates_x.unbind(1):
+        i, f, g, o = (gx + h @ w_hh.T).chunk(4, dim=1)
+        c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
+        h = torch.sigmoid(o) * torch.tanh(c)
+    return h
+
+
+def _layer_candidates(lstms, x):
+    """The implementations compared by :func:`implementations`, as callables."""
+    from torch.func import functional_call, stack_module_state, vmap
+
+    from skcam.nn import _stacked  # the two paths of StackedLSTMNetwork
+
+    params, _ = stack_module_state(lstms)
+    w = [params[f"{name}_l0"].detach().requires_grad_()
+         for name in ("weight_ih", "weight_hh", "bias_ih", "bias_hh")]
+
+    def sequential():
+        for i, lstm in enumerate(lstms):
+            lstm(x[i])[0][:, -1].sum().backward()
+
+    def vmap_lstm():
+        def one(p, xi):
+            return functional_call(lstms[0], p, (xi,))[0]
+        vmap(one)(params, x).sum().backward()
+
+    return {
+        "nn.LSTM, members in turn": sequential,
+        "stacked bmm, autograd": lambda: _stacked._lstm_autograd(x, *w, True).sum().backward(),
+        "stacked bmm, hand-written backward": lambda: _stacked._StackedLSTMLayer.apply(
+            x, *w, True).sum().backward(),
+        "vmap over a matmul cell": lambda: vmap(_cell_loop)(x, *w).sum().backward(),
+        "vmap over nn.LSTM (stack_module_state)": vmap_lstm,
+    }
+
+
+def implementations(device, n=64, t=50, c=21, rounds=3):
+    """Forward + backward of one LSTM layer for k = 15 members, by implementation."""
+    print(f"One LSTM layer, k = {K} members x {n} windows x {t} steps x {c} channels, "
+          f"forward + backward (best of {rounds}):")
+    for hidden in (32, 300):
+        lstms = [torch.nn.LSTM(c, hidden, batch_first=True).to(device) for _ in range(K)]
+        candidates = _layer_candidates(lstms, torch.randn(K, n, t, c, device=device))
+        best = {}
+        for _ in range(rounds):
+            for name, fn in candidates.items():
+                if best.get(name) == "unsupported":
+                    continue
+                try:
+                    start = time.perf_counter()
+                    fn()
+                    if device.startswith("cuda"):
+                        torch.cuda.synchronize()
+                    best[name] = min(best.get(name, math.inf), time.perf_counter() - start)
+                except RuntimeError as exc:
+                    best[name] = "unsupported"
+                    print(f"  {hidden:4d} units  {name}: {str(exc).splitlines()[0]}")
+        ref = best["nn.LSTM, members in turn"]
+        for name, value in best.items():
+            if value != "unsupported":
+                print(f"  {hidden:4d} units  {name:38s} {value * 1e3:9.1f} ms  "
+                      f"speed vs nn.LSTM in turn {ref / value:5.2f}x")
 
 
 def paper_workload(n_pos):
@@ -268,6 +343,7 @@ def main(argv=None):
     fit_ensemble({**LSTMClassifier().get_params(), **base}, Xd[:60], yd[:60], "sequential", 1)
     measured = [member_epoch("Default LSTMClassifier (32 units)",
                              {**LSTMClassifier().get_params(), **base}, Xd, yd, epochs, peak)]
+    implementations(device)
     Xp, yp = subset(X, y, n_paper, 4 * n_paper)
     paper_epochs = epochs if cuda else 1
     measured.append(member_epoch("LSTMClassifier.paper() (1100 -> 300 units)",

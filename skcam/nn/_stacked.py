@@ -13,9 +13,10 @@ from torch.nn import functional as F
 __all__ = ["StackedLSTMNetwork"]
 
 #: Smallest hidden size whose layers use the hand-written backward when
-#: ``fused_backward`` is None. Measured on the 2-core CPU (15 members, 64 windows x 50
-#: steps, forward + backward): 300 units 2.61 s hand-written vs 3.76 s autograd; 32 units
-#: 0.32 s vs 0.22 s (per-step elementwise kernels dominate small layers).
+#: ``fused_backward`` is None. Measured on the shared 2-core CPU, 1 thread (15 members,
+#: 64 windows x 50 steps, forward + backward, hand-written vs autograd): 1100 units
+#: 52-62 s vs 75-124 s; 300 units a tie within the load's noise (2.6-6.0 s vs 3.8-5.9 s);
+#: 32 units 0.24-0.32 s vs 0.21-0.22 s (per-step elementwise kernels dominate).
 _FUSED_MIN_HIDDEN = 128
 
 
@@ -36,8 +37,9 @@ class StackedLSTMNetwork(nn.Module):
     The LSTM layers have a hand-written backward pass (as fused LSTM kernels do):
     back-propagation through time computes the gate gradients step by step, then
     the weight gradients of all steps in one ``bmm`` each, instead of autograd's
-    per-step weight-gradient products and accumulations. Small layers (under 128
-    units) use plain autograd instead, which measured faster for them
+    per-step weight-gradient products and accumulations (1.2-2.4x faster at 1100
+    units on the CPU). Small layers (under 128 units) use plain autograd instead,
+    which measured faster for them
     (``unbind`` over time; slicing ``x[:, t]`` would make backward build a
     full-size zero gradient per step).
 
