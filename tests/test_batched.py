@@ -261,6 +261,21 @@ def test_hand_written_lstm_backward_is_the_true_gradient(last_only):
         torch.testing.assert_close(a, b)
 
 
+def test_hand_written_lstm_backward_under_bfloat16_autocast():
+    # products in bfloat16 (8 mantissa bits: ~4e-3 relative error each), states in float32:
+    # gradients stay within a few percent of float32's and come back in float32
+    torch.manual_seed(0)
+    args = [torch.randn(2, 6, 5, 3, requires_grad=True),
+            *(torch.randn(2, 16, w).mul_(0.3).requires_grad_() for w in (3, 4)),
+            *(torch.zeros(2, 16, requires_grad=True) for _ in range(2))]
+    full = torch.autograd.grad(_StackedLSTMLayer.apply(*args, False).sum(), args)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        half = torch.autograd.grad(_StackedLSTMLayer.apply(*args, False).sum(), args)
+    for a, b in zip(full, half, strict=True):
+        assert b.dtype == torch.float32
+        assert 0 < (a - b).abs().max() <= 0.05 * a.abs().max()
+
+
 def test_batched_with_hand_written_backward_equals_sequential(monkeypatch):
     # the small test nets use autograd by default; force the large-layer path
     monkeypatch.setattr(stacked_module, "_FUSED_MIN_HIDDEN", 1)
