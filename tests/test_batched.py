@@ -23,6 +23,7 @@ from skcam.nn import LSTMClassifier, LSTMNetwork, StackedLSTMNetwork, fit_batche
 from skcam.nn import _stacked as stacked_module
 from skcam.nn._precision import resolve_device
 from skcam.nn._stacked import _lstm_autograd, _StackedLSTMLayer
+from skcam.persistence import load_model, save_model
 
 ATOL = 1e-5
 CUDA = torch.cuda.is_available()
@@ -154,6 +155,15 @@ def test_batched_members_are_ordinary_fitted_classifiers(fitted_pairs):
         assert b.predict(X[:5]).shape == (5,)
     refit = clone(bat.estimators_[0]).fit(X, (X[:, -1, 0] > 0).astype(int))
     assert refit.n_iter_ >= 1
+
+
+def test_batched_ensemble_round_trips_through_persistence(fitted_pairs, tmp_path):
+    X, pairs = fitted_pairs
+    _, bat = pairs["paper-like"]
+    save_model(bat, tmp_path / "model")
+    loaded = load_model(tmp_path / "model")
+    np.testing.assert_array_equal(loaded.predict_proba(X), bat.predict_proba(X))
+    assert loaded.member_training == "batched"
 
 
 # --- sklearn's estimator checks, batched ----------------------------------------------------

@@ -166,8 +166,9 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         Precision of the forward passes (training, validation and prediction).
         "bfloat16" and "float16" run them under ``torch.autocast`` (matrix
         products in that dtype, weights and optimizer in float32); "float16" also
-        scales the loss (``torch.amp.GradScaler``). Mixed precision is meant for
-        GPUs; on the CPU it changes results without a reliable speed-up.
+        scales the loss (``torch.amp.GradScaler``) and needs CUDA. Results change
+        slightly (member probabilities by ~1e-3 to 6e-3 in the benchmark); on a CPU
+        with bfloat16 units (AMX) bfloat16 trained 1.1-1.3x faster.
     verbose : int, default=0
         skorch's per-epoch log when > 0.
     callbacks : list of skorch callbacks or (name, callback) tuples, default=None
