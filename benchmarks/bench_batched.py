@@ -25,7 +25,8 @@ measured in this run, on this device:
   so the projection is printed for 10, 30 and 100 (``max_epochs``, the upper bound)
   epochs per member fit; the search's epochs are its halving resources (upper bound).
 
-Timings on a shared machine are noisy; compare ratios within one run.
+Timings on a shared machine are noisy: the compared implementations are alternated and the
+best of ``--rounds`` is reported; compare ratios within one run.
 """
 
 import argparse
@@ -95,16 +96,18 @@ def fit_ensemble(params, X, y, mode, epochs, precision="float32"):
     return ens, time.perf_counter() - start
 
 
-def member_epoch(name, params, X, y, epochs, peak):
-    """Sequential vs batched member-epoch time of a k = 15 ensemble, and GFLOP/s."""
+def member_epoch(name, params, X, y, epochs, peak, rounds):
+    """Sequential vs batched member-epoch time of a k = 15 ensemble (alternated, best of
+    ``rounds``), and GFLOP/s."""
     windows = 2 * int(y.sum())
     gflop = 3 * forward_flops(X.shape[2], params["hidden_sizes"], X.shape[1]) * windows / 1e9
-    times = {}
-    for mode in ("sequential", "batched"):
-        _, seconds = fit_ensemble(params, X, y, mode, epochs)
-        times[mode] = seconds / (K * epochs)
+    times = {"sequential": math.inf, "batched": math.inf}
+    for _ in range(rounds):
+        for mode in times:
+            _, seconds = fit_ensemble(params, X, y, mode, epochs)
+            times[mode] = min(times[mode], seconds / (K * epochs))
     print(f"{name}: k = {K} members x {windows} windows x {X.shape[1]} steps x "
-          f"{X.shape[2]} channels, {epochs} epoch(s), float32")
+          f"{X.shape[2]} channels, {epochs} epoch(s), float32, best of {rounds}")
     for mode, t in times.items():
         print(f"  {mode:10s} {t * 1e3:9.1f} ms per member-epoch  {gflop / t:8.1f} GFLOP/s = "
               f"{gflop / t / peak:6.1%} of the float32 matmul peak")
@@ -114,17 +117,24 @@ def member_epoch(name, params, X, y, epochs, peak):
     return {mode: (fwd, gflop / t) for mode, t in times.items()}
 
 
-def mixed_precision(params, X, y, X_test, y_test, epochs, precisions, device):
-    """Speed-up and accuracy change of mixed precision, sequential and batched."""
+def mixed_precision(params, X, y, X_test, y_test, epochs, precisions, rounds):
+    """Speed-up and accuracy change of mixed precision, sequential and batched (precisions
+    alternated, best time of ``rounds``)."""
     print(f"Mixed precision, default network, k = {K}, {epochs} epoch(s), "
-          f"{2 * int(y.sum())} windows per member, {len(y_test)} held-out windows:")
+          f"{2 * int(y.sum())} windows per member, {len(y_test)} held-out windows, "
+          f"best of {rounds}:")
     for mode in ("sequential", "batched"):
-        ref, t_ref = fit_ensemble(params, X, y, mode, epochs)
+        fits, best = {}, {}
+        for _ in range(rounds):
+            for precision in ["float32", *precisions]:
+                fits[precision], t = fit_ensemble(params, X, y, mode, epochs, precision)
+                best[precision] = min(best.get(precision, math.inf), t)
+        ref, t_ref = fits["float32"], best["float32"]
         p_ref = ref.predict_proba(X_test)[:, 1]
         acc_ref = balanced_accuracy_score(y_test, ref.predict(X_test))
         print(f"  {mode:10s} float32   {t_ref:7.2f} s  balanced accuracy {acc_ref:.3f}")
         for precision in precisions:
-            ens, t = fit_ensemble(params, X, y, mode, epochs, precision)
+            ens, t = fits[precision], best[precision]
             acc = balanced_accuracy_score(y_test, ens.predict(X_test))
             member_p = np.mean([np.abs(a.predict_proba(X_test)[:, 1]
                                        - b.predict_proba(X_test)[:, 1]).max()
@@ -310,6 +320,9 @@ def main(argv=None):
     parser.add_argument("--paper-positives", type=int, default=None,
                         help="positives per member for the paper network (CPU: 8)")
     parser.add_argument("--epochs", type=int, default=None, help="default: 3 CUDA, 2 CPU")
+    parser.add_argument("--rounds", type=int, default=2,
+                        help="alternated repetitions of the default-network timings (best of)")
+    parser.add_argument("--paper-rounds", type=int, default=None, help="default: 2 CUDA, 1 CPU")
     parser.add_argument("--no-projection", action="store_true")
     args = parser.parse_args(argv)
     device = "cuda" if args.device == "auto" and torch.cuda.is_available() else (
@@ -342,16 +355,18 @@ def main(argv=None):
     fit_ensemble({**LSTMClassifier().get_params(), **base}, Xd[:60], yd[:60], "batched", 1)
     fit_ensemble({**LSTMClassifier().get_params(), **base}, Xd[:60], yd[:60], "sequential", 1)
     measured = [member_epoch("Default LSTMClassifier (32 units)",
-                             {**LSTMClassifier().get_params(), **base}, Xd, yd, epochs, peak)]
+                             {**LSTMClassifier().get_params(), **base}, Xd, yd, epochs, peak,
+                             args.rounds)]
     implementations(device)
     Xp, yp = subset(X, y, n_paper, 4 * n_paper)
     paper_epochs = epochs if cuda else 1
     measured.append(member_epoch("LSTMClassifier.paper() (1100 -> 300 units)",
                                  {**LSTMClassifier.paper().get_params(), **base}, Xp, yp,
-                                 paper_epochs, peak))
+                                 paper_epochs, peak, args.paper_rounds or (2 if cuda else 1)))
     Xt, yt = subset(X_test, y_test, 300, 300, seed=2)
     mixed_precision({**LSTMClassifier().get_params(), **base}, Xd, yd, Xt, yt,
-                    max(epochs, 3), ["bfloat16", "float16"] if cuda else ["bfloat16"], device)
+                    max(epochs, 3), ["bfloat16", "float16"] if cuda else ["bfloat16"],
+                    args.rounds)
     if not args.no_projection:
         points = calibrate(X, y, n_paper, paper_epochs, peak, base, measured)
         project(points, X.shape[2], n_all, peaks)
