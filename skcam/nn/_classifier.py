@@ -167,8 +167,9 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         "bfloat16" and "float16" run them under ``torch.autocast`` (matrix
         products in that dtype, weights and optimizer in float32); "float16" also
         scales the loss (``torch.amp.GradScaler``) and needs CUDA. Results change
-        slightly (member probabilities by ~1e-3 to 6e-3 in the benchmark); on a CPU
-        with bfloat16 units (AMX) bfloat16 trained 1.1-1.3x faster.
+        slightly (member probabilities by ~1e-3 to 6e-3 in the benchmark). Meant for
+        GPUs: on the development CPU (with AMX bfloat16 units) bfloat16 measured
+        0.8-1.3x the float32 speed, within the shared machine's noise.
     verbose : int, default=0
         skorch's per-epoch log when > 0.
     callbacks : list of skorch callbacks or (name, callback) tuples, default=None
