@@ -44,11 +44,11 @@ class StackedLSTMNetwork(nn.Module):
     full-size zero gradient per step).
 
     Dropout draws each member's mask from that member's own
-    :class:`torch.Generator` with the shape, memory layout and dtype the
-    member's network draws (``bernoulli_(1 - p)`` on a tensor like the member's
-    LSTM output, as ``torch.nn.functional.dropout`` does), so a generator
-    carrying a member's random state replays that member's dropout masks
-    exactly.
+    :class:`torch.Generator`, by the op the member's network uses
+    (``torch.nn.functional.dropout``) on a tensor of the shape, memory layout and
+    dtype of the member's LSTM output, with the member's generator installed as
+    the device's default one for the call: a generator carrying a member's random
+    state replays that member's dropout masks exactly.
 
     Parameters
     ----------
@@ -142,18 +142,28 @@ class StackedLSTMNetwork(nn.Module):
             return x
         if self.generators is None:
             raise RuntimeError("set `generators` (one per member) before training.")
-        # nn.LSTM(batch_first=True) returns a time-major (T, n, H) buffer seen as (n, T, H),
-        # and dropout fills its mask in memory order: draw (T, n, H) and transpose.
-        shape = x.shape[1:] if x.dim() == 3 else (x.shape[2], x.shape[1], x.shape[3])
-        masks = torch.stack([
-            torch.empty(shape, dtype=x.dtype, device=x.device).bernoulli_(
-                1.0 - self.p, generator=g
-            )
-            for g in self.generators
-        ])
+        # The member's own network drops out nn.LSTM(batch_first=True)'s output: a time-major
+        # (T, n, H) buffer seen as (n, T, H), or its last step. Each mask is drawn by the same
+        # op (F.dropout) on a template with that layout, from the member's generator installed
+        # as the device's default one: the kernel, its random stream and the mask's layout
+        # are then those of the sequential fit, on the CPU and on CUDA alike.
         if x.dim() == 4:
-            masks = masks.transpose(1, 2)
-        return x * masks * (1.0 / (1.0 - self.p))  # native_dropout's arithmetic
+            template = torch.ones(x.shape[2], x.shape[1], x.shape[3], dtype=x.dtype,
+                                  device=x.device).transpose(0, 1)
+        else:
+            template = torch.ones(x.shape[1:], dtype=x.dtype, device=x.device)
+        default = (torch.cuda.default_generators[x.device.index or 0] if x.is_cuda
+                   else torch.default_generator)
+        saved = default.get_state()
+        masks = []
+        try:
+            for g in self.generators:
+                default.set_state(g.get_state())
+                masks.append(F.dropout(template, self.p, training=True))  # 0 or 1 / (1 - p)
+                g.set_state(default.get_state())
+        finally:
+            default.set_state(saved)
+        return x * torch.stack(masks)
 
     def _batchnorm(self, k, x):
         """Each member's batch norm over every axis but the last (``_FeatureBatchNorm``)."""
