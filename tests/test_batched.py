@@ -47,9 +47,21 @@ CONFIGS = {
     # members stop at different epochs, so the batch shrinks while others train on
     "paper-like": dict(hidden_sizes=(8, 6), n_batchnorm=1, dropout=0.3, l2=1e-3,
                        lr_decay=0.9, patience=1),
-    # batch norm on the input and before the head, no early stopping; 80 windows in batches
-    # of 79 leave a last batch of one window (batch norm falls back to running statistics)
-    "bn2-no-es": dict(hidden_sizes=(6,), n_batchnorm=2, early_stopping=False, batch_size=79),
+    # batch norm on the input and before the head, no early stopping; 68 windows per member
+    # (40 positives less the 6 of the shared validation set, twice) in batches of 67 leave a
+    # last batch of one window (batch norm falls back to running statistics)
+    "bn2-no-es": dict(hidden_sizes=(6,), n_batchnorm=2, early_stopping=False, batch_size=67),
+}
+# name -> (member parameters, ensemble parameters, whether fit gets groups). The ensemble's
+# default validation="shared" gives every member one fixed validation set (the CONFIGS
+# cases); "member" lets each member split its own; class weights with members of twice as
+# many negatives as positives (weights 0.75 and 1.5, so the weighting is not a no-op)
+CASES = {
+    **{name: (params, {}, False) for name, params in CONFIGS.items()},
+    "shared-groups": (CONFIGS["paper-like"], {}, True),
+    "member-split": (CONFIGS["paper-like"], {"validation": "member"}, False),
+    "class-weight": ({**CONFIGS["paper-like"], "class_weight": "balanced"},
+                     {"majority_per_member": 2.0}, False),
 }
 
 
@@ -69,10 +81,12 @@ def _max_weight_diff(a, b):
 @pytest.fixture(scope="module")
 def fitted_pairs():
     X, y = _windows()
+    groups = np.arange(len(y)) % 3  # e.g. three recordings
     pairs = {}
-    for name, params in CONFIGS.items():
-        seq = _ensemble("sequential", params).fit(X, y)
-        bat = _ensemble("batched", params).fit(X, y)
+    for name, (params, kwargs, with_groups) in CASES.items():
+        fit_kwargs = {"groups": groups} if with_groups else {}
+        seq = _ensemble("sequential", params, **kwargs).fit(X, y, **fit_kwargs)
+        bat = _ensemble("batched", params, **kwargs).fit(X, y, **fit_kwargs)
         pairs[name] = (seq, bat)
     return X, pairs
 
@@ -80,7 +94,7 @@ def fitted_pairs():
 # --- equal to sequential training -----------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", list(CONFIGS))
+@pytest.mark.parametrize("name", list(CASES))
 def test_batched_members_equal_sequential_members(fitted_pairs, name):
     X, pairs = fitted_pairs
     seq, bat = pairs[name]
@@ -91,7 +105,7 @@ def test_batched_members_equal_sequential_members(fitted_pairs, name):
     np.testing.assert_array_equal(bat.predict(X), seq.predict(X))
 
 
-@pytest.mark.parametrize("name", list(CONFIGS))
+@pytest.mark.parametrize("name", list(CASES))
 def test_batched_history_equals_sequential_history(fitted_pairs, name):
     _, pairs = fitted_pairs
     seq, bat = pairs[name]
@@ -104,6 +118,54 @@ def test_batched_history_equals_sequential_history(fitted_pairs, name):
         for key in ("epoch", "train_batch_count", "valid_loss_best", "event_lr"):
             if key in ha[0]:
                 assert hb[:, key] == ha[:, key]
+
+
+def test_batched_members_early_stop_on_the_shared_validation_set(fitted_pairs):
+    # every member validates on the ensemble's one set and trains on all of its own samples
+    _, pairs = fitted_pairs
+    for name in ("lstm8", "shared-groups"):
+        _, bat = pairs[name]
+        n_valid = bat.validation_samples_.size
+        assert n_valid > 0
+        for member, samples in zip(bat.estimators_, bat.estimators_samples_, strict=True):
+            assert np.intersect1d(samples, bat.validation_samples_).size == 0
+            first = member.net_.history[0]
+            assert sum(b["valid_batch_size"] for b in first["batches"]
+                       if "valid_batch_size" in b) == n_valid
+            assert sum(b["train_batch_size"] for b in first["batches"]
+                       if "train_batch_size" in b) == samples.size
+    _, member_split = pairs["member-split"]
+    assert member_split.validation_samples_.size == 0
+
+
+def test_batched_members_use_the_class_weights(fitted_pairs):
+    _, pairs = fitted_pairs
+    seq, bat = pairs["class-weight"]
+    for a, b in zip(seq.estimators_, bat.estimators_, strict=True):
+        weight = b.net_.criterion_.weight
+        torch.testing.assert_close(weight, a.net_.criterion_.weight, rtol=0, atol=0)
+        # n / (2 n_c) with twice as many negatives as positives: 0.75 and 1.5
+        torch.testing.assert_close(weight, torch.tensor([0.75, 1.5]))
+    # negative control: the same members trained unweighted differ
+    params, kwargs, _ = CASES["class-weight"]
+    plain = _ensemble("batched", {**params, "class_weight": None}, **kwargs).fit(*_windows())
+    members = zip(plain.estimators_, bat.estimators_, strict=True)
+    assert min(_max_weight_diff(m, n) for m, n in members) > 1e-3
+
+
+def test_fit_batched_with_a_fixed_validation_set_equals_fit():
+    X, y = _windows(n=90, n_pos=30)
+    Xv, yv = _windows(n=24, n_pos=8, seed=1)
+    params = {**BASE, **CONFIGS["paper-like"], "class_weight": {1: 2.0}}
+    members = [LSTMClassifier(**params, random_state=s) for s in range(2)]
+    fit_batched(members, [X, X[::-1]], [y, y[::-1]], X_valid=Xv, y_valid=yv)
+    for member, (Xm, ym), s in zip(members, [(X, y), (X[::-1], y[::-1])], range(2),
+                                   strict=True):
+        alone = LSTMClassifier(**params, random_state=s).fit(Xm, ym, X_valid=Xv, y_valid=yv)
+        assert member.n_iter_ == alone.n_iter_
+        assert _max_weight_diff(member, alone) < ATOL
+        np.testing.assert_allclose(member.net_.history[:, "valid_loss"],
+                                   alone.net_.history[:, "valid_loss"], rtol=0, atol=ATOL)
 
 
 def test_members_stop_at_different_epochs_and_keep_their_best(fitted_pairs):
@@ -209,6 +271,12 @@ def test_fit_batched_rejects_members_that_differ():
         fit_batched([LSTMClassifier(), LSTMClassifier()], [X, X[:30]], [y, y[:30]])
     with pytest.raises(ValueError, match="one X and one y per classifier"):
         fit_batched([LSTMClassifier()], [X, X], [y])
+    with pytest.raises(ValueError, match="both X_valid and y_valid"):
+        fit_batched([LSTMClassifier()], [X], [y], X_valid=X)
+    with pytest.raises(ValueError, match=r"y_valid has classes \[7\]"):
+        fit_batched([LSTMClassifier()], [X], [y], X_valid=X[:4], y_valid=[0, 1, 7, 0])
+    with pytest.raises(ValueError, match="class_weight names classes"):
+        fit_batched([LSTMClassifier(class_weight={3: 2.0})], [X], [y])
 
 
 # --- the stacked module ----------------------------------------------------------------

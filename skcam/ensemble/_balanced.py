@@ -417,7 +417,9 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
                     f"{type(estimator).__name__}. Use member_training='sequential'."
                 )
             idx = self.estimators_samples_
-            self.estimators_ = fit_batched(members, [X[i] for i in idx], [y[i] for i in idx])
+            self.estimators_ = fit_batched(
+                members, [X[i] for i in idx], [y[i] for i in idx], **fit_params
+            )
             return self
         self.estimators_ = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
             delayed(_fit_member)(member, X[idx], y[idx], fit_params)

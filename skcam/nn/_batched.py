@@ -9,7 +9,8 @@ import torch
 from sklearn.preprocessing import LabelEncoder
 from sklearn.utils import check_random_state
 from sklearn.utils.multiclass import check_classification_targets
-from skorch.dataset import ValidSplit
+from skorch.dataset import Dataset, ValidSplit
+from skorch.helper import predefined_split
 from skorch.history import History
 from torch.nn import functional as F
 
@@ -63,8 +64,13 @@ def _same(a, b):
     return type(a) is type(b) and a == b
 
 
-def _prepare(clf, X, y):
-    """What ``LSTMClassifier.fit`` computes before training, in the same order."""
+def _prepare(clf, X, y, X_valid=None, y_valid=None):
+    """What ``LSTMClassifier.fit`` computes before training, in the same order.
+
+    Returns the member's windows, encoded labels, seeds, skorch ``train_split``,
+    training data ``(X, y)``, validation data ``(X, y)`` or None, and the class
+    weights of the training loss (None: unweighted).
+    """
     clf._validate_params()
     clf._check_hidden_sizes()
     X, y = validate_sequences(clf, X, y, reset=True)
@@ -80,8 +86,19 @@ def _prepare(clf, X, y):
     torch_seed, shuffle_seed, split_seed = (
         int(s) for s in check_random_state(clf.random_state).randint(_MAX_SEED, size=3)
     )
-    train_split = None
-    if clf.early_stopping:
+    train_split = valid = None
+    if (X_valid is None) != (y_valid is None):
+        raise ValueError("Pass both X_valid and y_valid, or neither.")
+    if clf.early_stopping and X_valid is not None:
+        # the fixed validation set: skorch's predefined_split, all of X is trained on
+        X_valid = validate_sequences(clf, X_valid, reset=False)
+        unknown = np.setdiff1d(np.asarray(y_valid), clf.classes_)
+        if unknown.size:
+            raise ValueError(f"y_valid has classes {unknown.tolist()} absent from y.")
+        valid = (np.ascontiguousarray(X_valid, dtype=np.float32),
+                 encoder.transform(np.asarray(y_valid)).astype(np.int64))
+        train_split = predefined_split(Dataset(*valid))
+    elif clf.early_stopping:
         if _stratified_split_feasible(y_enc, clf.validation_fraction):
             train_split = ValidSplit(
                 clf.validation_fraction, stratified=True, random_state=split_seed
@@ -94,12 +111,13 @@ def _prepare(clf, X, y):
                 UserWarning, stacklevel=3,
             )
     X = np.ascontiguousarray(X, dtype=np.float32)
-    if train_split is None:
-        idx_train, idx_valid = np.arange(len(y_enc)), None
-    else:
+    train = (X, y_enc)
+    if isinstance(train_split, ValidSplit):
         subsets = train_split(X, y_enc)
         idx_train, idx_valid = (np.asarray(s.indices) for s in subsets)
-    return X, y_enc, torch_seed, shuffle_seed, train_split, idx_train, idx_valid
+        train, valid = (X[idx_train], y_enc[idx_train]), (X[idx_valid], y_enc[idx_valid])
+    weights = clf._class_weights(y_enc)  # of all of y, as fit computes them
+    return X, y_enc, torch_seed, shuffle_seed, train_split, train, valid, weights
 
 
 def _epoch_order(n, batch_size, generator):
@@ -115,8 +133,8 @@ def _replay_valid_loader(generator):
     iter(torch.utils.data.DataLoader(range(1), generator=generator))
 
 
-def _stack_data(arrays, index_sets, device):
-    stacked = np.stack([a[idx] for a, idx in zip(arrays, index_sets, strict=True)])
+def _stack_data(arrays, device):
+    stacked = np.stack(arrays)
     tensor = torch.from_numpy(stacked)
     if device.startswith("cuda"):
         tensor = tensor.pin_memory()
@@ -128,7 +146,7 @@ def _weighted_mean(batch_values, sizes):
     return np.average(batch_values, weights=sizes, axis=0)
 
 
-def fit_batched(classifiers, Xs, ys):
+def fit_batched(classifiers, Xs, ys, X_valid=None, y_valid=None):
     """Train LSTMClassifier members of one architecture together, as one batched network.
 
     The members' weights are stacked into a :class:`StackedLSTMNetwork`, so one
@@ -152,6 +170,11 @@ def fit_batched(classifiers, Xs, ys):
         :class:`~skcam.ensemble.BalancedEnsembleClassifier` have.
     ys : list of array-like of shape (n_windows,)
         Each member's labels.
+    X_valid, y_valid : array-like, default=None
+        One fixed validation set for early stopping, shared by all members: each
+        member is trained as by ``clf.fit(X, y, X_valid=X_valid, y_valid=y_valid)``
+        (all of its ``X`` is trained on). None: each member's own random
+        ``validation_fraction`` split.
 
     Returns
     -------
@@ -176,7 +199,8 @@ def fit_batched(classifiers, Xs, ys):
     **Equal to sequential training.** Each member's seeds are drawn from its
     ``random_state`` as :meth:`LSTMClassifier.fit` draws them; its network is
     built and initialised by the same code under the same torch seed; its
-    validation split is the same :class:`skorch.dataset.ValidSplit`; its
+    validation set is the same (the fixed ``X_valid``, or the same
+    :class:`skorch.dataset.ValidSplit`), and so are its class weights; its
     training order is drawn by the same shuffled ``DataLoader`` on its own
     generator; its dropout masks come from a :class:`torch.Generator` holding the
     global random state the sequential fit would have at that point (on CUDA:
@@ -216,9 +240,10 @@ def fit_batched(classifiers, Xs, ys):
     """
     classifiers = list(classifiers)
     _check_members(classifiers, Xs, ys)
-    preps = [_prepare(clf, X, y) for clf, X, y in zip(classifiers, Xs, ys, strict=True)]
+    preps = [_prepare(clf, X, y, X_valid, y_valid)
+             for clf, X, y in zip(classifiers, Xs, ys, strict=True)]
     shapes = {
-        (p[0].shape, len(clf.classes_), len(p[5]), None if p[6] is None else len(p[6]))
+        (p[0].shape, len(clf.classes_), len(p[5][1]), None if p[6] is None else len(p[6][1]))
         for clf, p in zip(classifiers, preps, strict=True)
     }
     if len(shapes) > 1:
@@ -232,11 +257,12 @@ def fit_batched(classifiers, Xs, ys):
     fork_devices = None if on_cuda else []
     with _torch_threads(clf0.n_threads), torch.random.fork_rng(devices=fork_devices):
         nets, dropout_gens = [], []
-        for clf, (X, _, torch_seed, shuffle_seed, train_split, _, _) in zip(
+        for clf, (X, _, torch_seed, shuffle_seed, train_split, _, _, weights) in zip(
             classifiers, preps, strict=True
         ):
             torch.manual_seed(torch_seed)  # as LSTMClassifier.fit: init under this seed
-            net = clf._build_net(X.shape[2], len(clf.classes_), train_split, shuffle_seed)
+            net = clf._build_net(X.shape[2], len(clf.classes_), train_split, shuffle_seed,
+                                 weights)
             net.initialize()
             if on_cuda:  # dropout draws from the CUDA generator, untouched by the CPU init
                 gen = torch.Generator(device=device).manual_seed(torch_seed)
@@ -260,11 +286,16 @@ def _train(classifiers, nets, preps, dropout_gens, device):
     n_classes = len(clf0.classes_)
     bs = clf0.batch_size
     has_valid = preps[0][6] is not None
-    x_train = _stack_data([p[0] for p in preps], [p[5] for p in preps], device)
-    y_train = _stack_data([p[1] for p in preps], [p[5] for p in preps], device)
+    x_train = _stack_data([p[5][0] for p in preps], device)
+    y_train = _stack_data([p[5][1] for p in preps], device)
     if has_valid:
-        x_valid = _stack_data([p[0] for p in preps], [p[6] for p in preps], device)
-        y_valid = _stack_data([p[1] for p in preps], [p[6] for p in preps], device)
+        x_valid = _stack_data([p[6][0] for p in preps], device)
+        y_valid = _stack_data([p[6][1] for p in preps], device)
+    weighted = preps[0][7] is not None
+    if weighted:  # CrossEntropyLoss(weight=w): sum(w[y] * loss) / sum(w[y]) per batch
+        class_weights = torch.as_tensor(
+            np.stack([p[7] for p in preps]), dtype=torch.float32
+        ).to(device)
     n_train = x_train.shape[1]
     n_valid = x_valid.shape[1] if has_valid else 0
     shuffle_gens = [net.iterator_train__generator for net in nets]
@@ -300,7 +331,12 @@ def _train(classifiers, nets, preps, dropout_gens, device):
                 logits = model(xb).float()
             loss = F.cross_entropy(
                 logits.reshape(-1, n_classes), yb.reshape(-1), reduction="none"
-            ).view(a, -1).mean(dim=1)
+            ).view(a, -1)
+            if weighted:
+                w = class_weights[rows, yb]
+                loss = (loss * w).sum(dim=1) / w.sum(dim=1)
+            else:
+                loss = loss.mean(dim=1)
             if clf0.l2 > 0:
                 loss = loss + clf0.l2 * model.l2_terms()
             optimizer.zero_grad()
@@ -379,6 +415,8 @@ def _train(classifiers, nets, preps, dropout_gens, device):
             x_train, y_train = x_train[keep], y_train[keep]
             if has_valid:
                 x_valid, y_valid = x_valid[keep], y_valid[keep]
+            if weighted:
+                class_weights = class_weights[keep]
             active = [active[pos] for pos in keep]
 
     for pos, m in enumerate(active):
