@@ -2,10 +2,11 @@
 
 Tolerances: every comparison of batched against sequential training is float32 on the
 CPU. The two differ only in float rounding (the hand-written batched LSTM sums in another
-order than nn.LSTM's fused kernel): measured at most 4.5e-7 on weights and 1.6e-7 on
-probabilities for these nets and epochs. ``ATOL = 1e-5`` leaves 20x headroom, while a
-member that drew any random stream differently (another seed, another shuffle or dropout
-mask) differs by more than 1e-3 after one epoch (asserted by the negative controls).
+order than nn.LSTM's fused kernel): measured at most 2.1e-6 on weights (validation="member")
+and 2.8e-6 on probabilities (class weights) over the CASES below (/tmp/b2_meas.py in
+notes/batched2.md). ``ATOL = 1e-5`` leaves >= 3.5x headroom, while a member that drew any
+random stream differently (another seed, another shuffle or dropout mask) or dropped its
+class weights differs by more than 1e-3 after one epoch (asserted by the negative controls).
 """
 
 import copy
@@ -231,11 +232,20 @@ def test_batched_ensemble_round_trips_through_persistence(fitted_pairs, tmp_path
 # --- sklearn's estimator checks, batched ----------------------------------------------------
 
 
+# the sequential hard-vote LSTM ensemble's expected failures (tests/test_ensemble.py): a
+# hard-vote predict follows the majority, which can disagree with the argmax of
+# decision_function (the mean probability) on borderline samples. Batched members equal
+# sequential ones, so the batched ensemble fails the same checks, by the same design.
+_HARD_VOTE = "hard-vote predict is not argmax of decision_function"
+
+
 @pytest.mark.filterwarnings("ignore:Too few windows")
 @parametrize_with_checks([BalancedEnsembleClassifier(
     LSTMClassifier(hidden_sizes=(4,), lr=0.05, max_epochs=3, batch_size=32, n_threads=1),
     n_estimators=3, random_state=0, member_training="batched",
-)])
+)], expected_failed_checks=lambda estimator: {
+    "check_classifiers_train": _HARD_VOTE, "check_classifiers_classes": _HARD_VOTE,
+})
 def test_batched_ensemble_is_sklearn_compatible(estimator, check):
     check(estimator)
 
