@@ -13,7 +13,7 @@ from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ..nn import LSTMClassifier
+from ..nn import LSTMClassifier, fit_batched
 from ..utils import check_layout
 
 __all__ = ["BalancedEnsembleClassifier"]
@@ -124,6 +124,13 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         whose ``fit`` takes no validation set ignore this.
     validation_fraction : float, default=0.15
         Fraction of the minority samples (per group) in the shared validation set.
+    member_training : {"sequential", "batched"}, default="sequential"
+        "sequential": each member is fitted on its own (``n_jobs`` of them in
+        parallel). "batched": all members are trained together as one batched
+        network (:func:`skcam.nn.fit_batched`), which equals sequential training
+        to float rounding; it needs :class:`~skcam.nn.LSTMClassifier` members and
+        ignores ``n_jobs``. It is for GPUs (``LSTMClassifier(device="auto")``); on
+        the CPU it measured slower than sequential members. See :ref:`gpu`.
 
     Attributes
     ----------
@@ -218,6 +225,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         "verbose": ["verbose"],
         "validation": [StrOptions({"shared", "member"})],
         "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
+        "member_training": [StrOptions({"sequential", "batched"})],
     }
 
     def __init__(
@@ -232,6 +240,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         verbose=0,
         validation="shared",
         validation_fraction=0.15,
+        member_training="sequential",
     ):
         self.estimator = estimator
         self.n_estimators = n_estimators
@@ -243,6 +252,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         self.verbose = verbose
         self.validation = validation
         self.validation_fraction = validation_fraction
+        self.member_training = member_training
 
     def _get_estimator(self):
         return LSTMClassifier() if self.estimator is None else self.estimator
@@ -400,6 +410,17 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
             _set_member_params(clone(estimator), int(seed), single_thread)
             for seed in member_seeds
         ]
+        if self.member_training == "batched":
+            if type(estimator) is not LSTMClassifier:
+                raise ValueError(
+                    f"member_training='batched' needs LSTMClassifier members; got "
+                    f"{type(estimator).__name__}. Use member_training='sequential'."
+                )
+            idx = self.estimators_samples_
+            self.estimators_ = fit_batched(
+                members, [X[i] for i in idx], [y[i] for i in idx], **fit_params
+            )
+            return self
         self.estimators_ = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
             delayed(_fit_member)(member, X[idx], y[idx], fit_params)
             for member, idx in zip(members, self.estimators_samples_, strict=True)
