@@ -325,3 +325,91 @@ def test_default_is_small():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         LSTMClassifier(**TINY).fit(*_separable(n=60))
+
+
+# --- fitted state as plain data (module_, get_fitted_state, from_fitted_state) ------------
+
+
+@pytest.fixture(scope="module")
+def fitted_deep():
+    X, y = _separable(n=80)
+    labels = np.where(y == 1, "move", "still")  # string classes survive the round trip
+    return X, LSTMClassifier(**TINY_DEEP).fit(X, labels)
+
+
+def test_fitted_state_is_plain_data_and_rebuilds_identical_predictions(fitted_deep):
+    import json
+
+    X, clf = fitted_deep
+    state = clf.get_fitted_state()
+    text = json.dumps({"params": state["params"], "attributes": state["attributes"]})
+    assert all(isinstance(a, np.ndarray) for a in state["arrays"].values())
+    # through JSON text, as a file would carry it
+    plain = json.loads(text)
+    rebuilt = LSTMClassifier.from_fitted_state({**plain, "arrays": state["arrays"]})
+    np.testing.assert_array_equal(rebuilt.predict_proba(X), clf.predict_proba(X))
+    np.testing.assert_array_equal(rebuilt.predict(X), clf.predict(X))
+    assert rebuilt.get_params() == clf.get_params()
+    assert rebuilt.classes_.tolist() == ["move", "still"] and rebuilt.n_iter_ == clf.n_iter_
+
+
+def test_module_is_the_fitted_torch_network(fitted_deep):
+    X, clf = fitted_deep
+    assert isinstance(clf.module_, torch.nn.Module) and clf.module_ is clf.net_.module_
+    clf.module_.eval()
+    with torch.no_grad():
+        logits = clf.module_(torch.from_numpy(X[:5].astype(np.float32)))
+    np.testing.assert_allclose(torch.softmax(logits, 1).numpy(), clf.predict_proba(X[:5]),
+                               rtol=1e-5, atol=1e-6)
+
+
+def test_unfitted_classifier_has_no_module_or_state():
+    from sklearn.exceptions import NotFittedError
+
+    with pytest.raises(NotFittedError):
+        _ = LSTMClassifier().module_
+    with pytest.raises(NotFittedError):
+        LSTMClassifier().get_fitted_state()
+
+
+def test_fitted_state_refuses_parameters_that_are_not_plain_data():
+    X, y = _separable(n=60)
+    clf = LSTMClassifier(**dict(TINY, callbacks=[("probe", _Probe())])).fit(X, y)
+    with pytest.raises(ValueError, match="callbacks"):
+        clf.get_fitted_state()
+    clf = LSTMClassifier(**dict(TINY, random_state=np.random.RandomState(0))).fit(X, y)
+    with pytest.raises(ValueError, match="random_state"):
+        clf.get_fitted_state()
+
+
+def _tamper(state, *, params=None, attributes=None, arrays=None):
+    return {"params": {**state["params"], **(params or {})},
+            "attributes": {**state["attributes"], **(attributes or {})},
+            "arrays": {**state["arrays"], **(arrays or {})}}
+
+
+@pytest.mark.parametrize("change, match", [
+    # a 20000-unit layer would make torch allocate GBs: refused from the shapes alone
+    (dict(params={"hidden_sizes": [20000, 3]}), "shape"),
+    (dict(params={"no_such": 1}), "unknown parameters"),
+    (dict(params={"dropout": 2.0}), "dropout"),
+    (dict(attributes={"n_channels_in_": 10**9}), "shape"),
+    (dict(attributes={"n_channels_in_": True}), "n_channels_in_"),
+    (dict(attributes={"classes_": ["a"]}), "classes_"),
+    (dict(attributes={"classes_": ["a", "a"]}), "repeated"),
+    (dict(arrays={"head.weight": np.zeros((2, 2), np.float32)}), "head.weight"),
+    (dict(arrays={"head.bias": np.array([np.nan, 0], np.float32)}), "finite"),
+    (dict(arrays={"extra": np.zeros(1)}), "not the parameters"),
+])
+def test_malformed_fitted_state_is_refused_before_allocating(fitted_deep, change, match):
+    _, clf = fitted_deep
+    with pytest.raises(ValueError, match=match):
+        LSTMClassifier.from_fitted_state(_tamper(clf.get_fitted_state(), **change))
+
+
+def test_rebuilding_leaves_torch_random_state_alone(fitted_deep):
+    _, clf = fitted_deep
+    state = clf.get_fitted_state()
+    before = torch.random.get_rng_state()
+    LSTMClassifier.from_fitted_state(state)
+    assert torch.equal(torch.random.get_rng_state(), before)

@@ -91,6 +91,22 @@ def _stratified_split_feasible(y, fraction):
     return counts.min() >= 2 and n_valid >= n_classes and len(y) - n_valid >= n_classes
 
 
+def _json_plain(value):
+    """JSON-able copy of nested lists/dicts of numbers and strings (non-finite -> None)."""
+    if isinstance(value, dict):
+        return {str(k): _json_plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_plain(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (Integral, np.integer)):
+        return int(value)
+    if isinstance(value, (Real, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    return value if value is None or isinstance(value, str) else str(value)
+
+
 class LSTMClassifier(ClassifierMixin, BaseEstimator):
     """The paper's LSTM network as a scikit-learn classifier.
 
@@ -293,6 +309,197 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         0.0001
         """
         return cls(**{**PAPER_PARAMS, **overrides})
+
+    @property
+    def module_(self):
+        """The fitted :class:`~skcam.nn.LSTMNetwork` (a :class:`torch.nn.Module`).
+
+        It maps float32 windows ``(n, n_timesteps, n_channels)`` to logits
+        ``(n, n_classes)``; same object as ``net_.module_``.
+        """
+        check_is_fitted(self)
+        return self.net_.module_
+
+    def get_fitted_state(self):
+        """The fitted classifier as plain data: JSON-able values and numpy arrays.
+
+        :meth:`from_fitted_state` rebuilds a classifier predicting identically
+        from it; :func:`skcam.persistence.save_model` stores it without pickle.
+
+        Returns
+        -------
+        state : dict
+            ``"params"``: ``get_params(deep=False)`` as JSON values (tuples become
+            lists); ``"attributes"``: the fitted attributes ``classes_``,
+            ``n_features_in_``, ``n_channels_in_``, ``n_iter_`` and the training
+            ``history`` as JSON values; ``"arrays"``: the network's ``state_dict``
+            as float numpy arrays keyed by parameter name.
+
+        Raises
+        ------
+        ValueError
+            When a parameter is not plain data (a RandomState instance as
+            ``random_state``, skorch objects in ``callbacks``).
+
+        Examples
+        --------
+        >>> import json
+        >>> import numpy as np
+        >>> rng = np.random.default_rng(0)
+        >>> X, y = rng.normal(size=(40, 6, 2)), np.arange(40) % 2
+        >>> clf = LSTMClassifier(hidden_sizes=(4,), max_epochs=2, random_state=0).fit(X, y)
+        >>> state = clf.get_fitted_state()
+        >>> _ = json.dumps([state["params"], state["attributes"]])  # plain data
+        >>> clone = LSTMClassifier.from_fitted_state(state)
+        >>> bool(np.array_equal(clone.predict_proba(X), clf.predict_proba(X)))
+        True
+        """
+        check_is_fitted(self)
+        params = self.get_params(deep=False)
+        if self.callbacks:
+            raise ValueError("Cannot export the fitted state of an LSTMClassifier with "
+                             "callbacks (skorch objects are not plain data); set callbacks=None.")
+        if not (params["random_state"] is None or isinstance(params["random_state"], Integral)):
+            raise ValueError(f"Cannot export random_state={params['random_state']!r}: only an "
+                             "int or None is plain data.")
+        params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in params.items()}
+        params["hidden_sizes"] = [int(h) for h in params["hidden_sizes"]]
+        if params["random_state"] is not None:
+            params["random_state"] = int(params["random_state"])
+        classes = np.asarray(self.classes_)
+        if classes.dtype.kind not in "biufUO":
+            raise ValueError(f"Cannot export classes_ of dtype {classes.dtype}.")
+        attributes = {
+            "classes_": _json_plain(classes.tolist()),
+            "n_features_in_": int(self.n_features_in_),
+            "n_channels_in_": int(self.n_channels_in_),
+            "n_iter_": int(self.n_iter_),
+            "history": _json_plain(list(self.net_.history)),
+        }
+        arrays = {k: v.detach().cpu().numpy().copy() for k, v in self.module_.state_dict().items()}
+        return {"params": params, "attributes": attributes, "arrays": arrays}
+
+    @classmethod
+    def from_fitted_state(cls, state):
+        """A fitted classifier rebuilt from :meth:`get_fitted_state`'s plain data.
+
+        Everything is checked before the network is allocated: parameters against
+        their constraints, attributes against their types, and the shape of every
+        array against the network the parameters describe (computed on torch's
+        ``meta`` device, which allocates nothing), so a hostile state cannot make
+        torch allocate more than the arrays it brings.
+
+        Parameters
+        ----------
+        state : dict
+            ``{"params": ..., "attributes": ..., "arrays": ...}`` as returned by
+            :meth:`get_fitted_state`.
+
+        Returns
+        -------
+        clf : LSTMClassifier
+            Fitted, predicting identically to the classifier that gave ``state``.
+
+        Raises
+        ------
+        ValueError
+            For a malformed state: unknown or invalid parameters, missing or
+            ill-typed attributes, missing, extra, mis-shaped or non-finite arrays.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> rng = np.random.default_rng(0)
+        >>> X, y = rng.normal(size=(40, 6, 2)), np.arange(40) % 2
+        >>> clf = LSTMClassifier(hidden_sizes=(4,), max_epochs=2, random_state=0).fit(X, y)
+        >>> LSTMClassifier.from_fitted_state(clf.get_fitted_state()).n_channels_in_
+        2
+        """
+        from skorch.history import History
+
+        if not isinstance(state, dict) or not {"params", "attributes", "arrays"} <= set(state):
+            raise ValueError("The fitted state must be a dict with 'params', 'attributes' and "
+                             "'arrays'.")
+        params, attributes, arrays = state["params"], state["attributes"], state["arrays"]
+        if not (isinstance(params, dict) and isinstance(attributes, dict)
+                and isinstance(arrays, dict)):
+            raise ValueError("The fitted state's params, attributes and arrays must be dicts.")
+        unknown = sorted(set(params) - set(cls._get_param_names()))
+        if unknown:
+            raise ValueError(f"The fitted state gives LSTMClassifier unknown parameters "
+                             f"{unknown} (an incompatible version).")
+        params = dict(params)
+        if isinstance(params.get("hidden_sizes"), list):
+            params["hidden_sizes"] = tuple(params["hidden_sizes"])
+        if params.get("callbacks"):
+            raise ValueError("The fitted state must not hold callbacks.")
+        clf = cls(**params)
+        try:
+            clf._validate_params()
+            sizes = clf._check_hidden_sizes()
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"Invalid parameters in the fitted state: {exc}") from exc
+
+        def positive_int(name):
+            value = attributes.get(name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"The fitted state's {name} must be a positive int; "
+                                 f"got {value!r}.")
+            return value
+
+        n_features, n_channels = positive_int("n_features_in_"), positive_int("n_channels_in_")
+        n_iter = attributes.get("n_iter_", 0)
+        if not isinstance(n_iter, int) or isinstance(n_iter, bool) or n_iter < 0:
+            raise ValueError(f"The fitted state's n_iter_ must be an int >= 0; got {n_iter!r}.")
+        classes = attributes.get("classes_")
+        if not isinstance(classes, list) or len(classes) < 2 or not all(
+                isinstance(c, (int, float, str)) for c in classes):
+            raise ValueError("The fitted state's classes_ must be a list of at least 2 labels.")
+        classes = np.asarray(classes)
+        if len(np.unique(classes)) != len(classes):
+            raise ValueError("The fitted state's classes_ has repeated labels.")
+        history = attributes.get("history", [])
+        if not isinstance(history, list) or not all(isinstance(h, dict) for h in history):
+            raise ValueError("The fitted state's history must be a list of dicts.")
+
+        # The shapes the parameters imply, without allocating (meta device).
+        with torch.device("meta"):
+            expected = LSTMNetwork(n_channels, sizes, clf.dropout, clf.n_batchnorm,
+                                   len(classes)).state_dict()
+        if set(arrays) != set(expected):
+            raise ValueError(
+                f"The fitted state's arrays {sorted(arrays)} are not the parameters of the "
+                f"network its params describe ({sorted(expected)})."
+            )
+        weights = {}
+        for name, ref in expected.items():
+            arr = arrays[name]
+            if not isinstance(arr, np.ndarray) or tuple(arr.shape) != tuple(ref.shape):
+                shape = getattr(arr, "shape", type(arr).__name__)
+                raise ValueError(f"The fitted state's array {name!r} has shape {shape}; the "
+                                 f"network needs {tuple(ref.shape)}.")
+            if ref.dtype.is_floating_point:
+                if arr.dtype.kind != "f" or not np.isfinite(arr).all():
+                    raise ValueError(f"The fitted state's array {name!r} must be finite "
+                                     f"floats; got dtype {arr.dtype}.")
+            elif arr.dtype.kind not in "iu":
+                raise ValueError(f"The fitted state's array {name!r} must be integers; got "
+                                 f"dtype {arr.dtype}.")
+            dtype = str(ref.dtype).removeprefix("torch.")  # e.g. "float32"
+            weights[name] = torch.from_numpy(np.array(arr, dtype=dtype))
+
+        # fork_rng: initialize() draws random weights; leave the caller's torch RNG alone.
+        with torch.random.fork_rng(devices=[]):
+            net = clf._build_net(n_channels, len(classes), train_split=None, shuffle_seed=0)
+            net.initialize()
+        net.module_.load_state_dict(weights, strict=True)
+        net.history = History(history)
+        clf.classes_ = classes
+        clf.n_features_in_ = n_features
+        clf.n_channels_in_ = n_channels
+        clf.net_ = net
+        clf.n_iter_ = n_iter
+        return clf
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
