@@ -1,17 +1,20 @@
-"""Fitted models saved and loaded without pickle: identical predictions, versions, tampering."""
+"""Fitted models saved and loaded without pickle: identical predictions, versions, tampering,
+and hostile files refused with bounded memory before anything is parsed or allocated."""
 
 import io
 import json
 import pickle
 import sys
-import zipfile
+import tracemalloc
 
 import numpy as np
 import pytest
 import torch
+from _hostile import find, forge, raw_zip, read_inner, read_outer, zeros_bomb, zip_bytes
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.ensemble import HistGradientBoostingClassifier
 from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import make_pipeline
-from sklearn.tree import DecisionTreeClassifier
 
 from skcam import (
     BalancedEnsembleClassifier,
@@ -21,7 +24,8 @@ from skcam import (
     Windower,
     ZScore,
 )
-from skcam.persistence import FORMAT_VERSION, load_model, model_info, save_model
+from skcam.baselines import TrackingRule, WindowFeatures
+from skcam.persistence import FORMAT_VERSION, LIMITS, load_model, model_info, save_model
 
 
 @pytest.fixture(scope="module")
@@ -47,26 +51,15 @@ def saved_pipeline(lstm_pipeline, tmp_path_factory):
     return save_model(lstm_pipeline, tmp_path_factory.mktemp("model") / "pipe.skcam")
 
 
-def _rewrite(src, dst, *, manifest=None, member=None, resign=True):
-    """Copy a model file, changing the manifest (a function of its dict) or a member's bytes."""
-    with zipfile.ZipFile(src) as archive:
-        data = {name: archive.read(name) for name in archive.namelist()}
-    if manifest is not None:
-        tree = json.loads(data["manifest.json"])
-        manifest(tree)
-        data["manifest.json"] = json.dumps(tree).encode()
-        if resign:  # recompute the digest: only the change itself can be detected
-            import hashlib
-            signature = json.loads(data["signature.json"])
-            signature["manifest_sha256"] = hashlib.sha256(data["manifest.json"]).hexdigest()
-            data["signature.json"] = json.dumps(signature).encode()
-    if member is not None:
-        name, change = member
-        data[name] = change(data[name])
-    with zipfile.ZipFile(dst, "w") as archive:
-        for name, blob in data.items():
-            archive.writestr(name, blob)
-    return dst
+@pytest.fixture(scope="module")
+def small_model(windows, tmp_path_factory):
+    """A quick Windower + ZScore pipeline, the target of the hostile edits."""
+    X, y = windows
+    model = make_pipeline(Windower(duration=1.0), ZScore()).fit(X, y)
+    return model, save_model(model, tmp_path_factory.mktemp("small") / "small.skcam")
+
+
+# --- round trips ---------------------------------------------------------------------------
 
 
 def test_lstm_pipeline_round_trip_gives_identical_predictions(windows, lstm_pipeline,
@@ -80,8 +73,8 @@ def test_lstm_pipeline_round_trip_gives_identical_predictions(windows, lstm_pipe
         assert a.n_iter_ == b.n_iter_ and a.get_params() == b.get_params()
         assert [h["valid_loss"] for h in a.net_.history] == pytest.approx(
             [h["valid_loss"] for h in b.net_.history])
-        for (ka, va), (kb, vb) in zip(a.net_.module_.state_dict().items(),
-                                      b.net_.module_.state_dict().items(), strict=True):
+        for (ka, va), (kb, vb) in zip(a.module_.state_dict().items(),
+                                      b.module_.state_dict().items(), strict=True):
             assert ka == kb
             torch.testing.assert_close(va, vb, rtol=0, atol=0)
     for a, b in zip(ens.estimators_samples_, orig.estimators_samples_, strict=True):
@@ -104,6 +97,42 @@ def test_logistic_regression_ensemble_on_2d_data_round_trips(tmp_path):
     assert loaded.minority_class_ == model.minority_class_ == "move"
 
 
+def test_window_features_with_hist_gradient_boosting_round_trips(windows, tmp_path):
+    # the study's best baseline could not be saved at all before skops
+    X, y = windows
+    model = make_pipeline(
+        WindowFeatures(),
+        BalancedEnsembleClassifier(HistGradientBoostingClassifier(max_iter=5, random_state=0),
+                                   n_estimators=2, random_state=0),
+    ).fit(X, y)
+    loaded = load_model(save_model(model, tmp_path / "hgb.skcam"))
+    np.testing.assert_array_equal(loaded.predict_proba(X), model.predict_proba(X))
+    single = make_pipeline(WindowFeatures(), HistGradientBoostingClassifier(max_iter=3)).fit(X, y)
+    np.testing.assert_array_equal(
+        load_model(save_model(single, tmp_path / "h1.skcam")).predict_proba(X),
+        single.predict_proba(X))
+
+
+def test_tracking_rule_round_trips(windows, tmp_path):
+    X, y = windows
+    model = TrackingRule().fit(X, y)
+    loaded = load_model(save_model(model, tmp_path / "rule.skcam"))
+    np.testing.assert_array_equal(loaded.predict_proba(X), model.predict_proba(X))
+
+
+def test_minirocket_pipeline_round_trips(windows, tmp_path):
+    pytest.importorskip("aeon")
+    from aeon.transformations.collection.convolution_based import MiniRocket
+    from sklearn.linear_model import RidgeClassifierCV
+
+    X, y = windows
+    X = np.ascontiguousarray(np.transpose(X[:, ::4], (0, 2, 1)))  # aeon: (n, channels, T)
+    model = make_pipeline(MiniRocket(n_kernels=84, random_state=0), RidgeClassifierCV())
+    model.fit(X, y)
+    loaded = load_model(save_model(model, tmp_path / "rocket.skcam"))
+    np.testing.assert_array_equal(loaded.decision_function(X), model.decision_function(X))
+
+
 def test_loading_never_unpickles(saved_pipeline, windows, lstm_pipeline, monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("pickle was called while loading")
@@ -111,72 +140,92 @@ def test_loading_never_unpickles(saved_pipeline, windows, lstm_pipeline, monkeyp
     for module, name in ((pickle, "loads"), (pickle, "load"), (pickle, "Unpickler"),
                          (torch, "load")):
         monkeypatch.setattr(module, name, forbidden)
-    monkeypatch.setattr(np, "load", _no_pickle_np_load(np.load))
+    original = np.load
+
+    def no_pickle_np_load(*args, **kwargs):
+        assert kwargs.get("allow_pickle") is False, "np.load without allow_pickle=False"
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(np, "load", no_pickle_np_load)
     loaded = load_model(saved_pipeline)
     X, _ = windows
     np.testing.assert_array_equal(loaded.predict_proba(X[:20]), lstm_pipeline.predict_proba(X[:20]))
 
 
-def _no_pickle_np_load(original):
-    def load(*args, **kwargs):
-        assert kwargs.get("allow_pickle") is False, "np.load without allow_pickle=False"
-        return original(*args, **kwargs)
-    return load
-
-
 def test_the_file_holds_no_pickle(saved_pipeline):
-    with zipfile.ZipFile(saved_pipeline) as archive:
-        assert sorted(archive.namelist()) == ["arrays.npz", "manifest.json", "signature.json",
-                                              "tensors.safetensors"]
-        npz = np.load(io.BytesIO(archive.read("arrays.npz")), allow_pickle=False)
-        assert all(npz[name].dtype != object for name in npz.files)
-        assert b"\x80\x04" not in archive.read("manifest.json")  # no pickle protocol marker
+    assert sorted(read_outer(saved_pipeline)) == ["manifest.json", "model.skops",
+                                                  "signature.json"]
+    inner = read_inner(saved_pipeline)
+    assert "schema.json" in inner and all(n.endswith(".npy") for n in inner if
+                                          n != "schema.json")
+    for name, blob in inner.items():
+        if name.endswith(".npy"):
+            assert np.load(io.BytesIO(blob), allow_pickle=False).dtype != object
+    schema = json.loads(inner["schema.json"])
+    stand_ins = find(schema, lambda d: d.get("__class__") == "_FittedState")
+    assert len(stand_ins) == 3  # the three LSTM members, weights as plain .npy arrays
 
 
 def test_version_stamp_and_info(saved_pipeline):
     info = model_info(saved_pipeline)
-    assert info["format"] == "skcam-model" and info["format_version"] == FORMAT_VERSION
-    assert {"skcam", "scikit-learn", "numpy", "torch", "skorch"} <= set(info["versions"])
+    assert info["format"] == "skcam-model" and info["format_version"] == FORMAT_VERSION == 2
+    assert {"skcam", "scikit-learn", "numpy", "torch", "skorch", "skops"} <= set(
+        info["versions"])
     assert info["model"]["class"] == "sklearn.pipeline.Pipeline"
+    steps = info["model"]["params"]["steps"]
+    assert [s[1]["class"] for s in steps] == [
+        "skcam.preprocessing.KinematicFilter", "skcam.preprocessing.Windower",
+        "skcam.preprocessing.ZScore", "skcam.ensemble.BalancedEnsembleClassifier"]
 
 
-def test_newer_format_version_is_refused(saved_pipeline, tmp_path):
-    bad = _rewrite(saved_pipeline, tmp_path / "v99.skcam",
-                   manifest=lambda m: m.update(format_version=99))
-    with pytest.raises(ValueError, match=r"format version 99.*reads format versions up to 1"):
+def test_loading_leaves_the_torch_random_state_alone(saved_pipeline):
+    torch.manual_seed(123)
+    expected = torch.rand(3)
+    torch.manual_seed(123)
+    load_model(saved_pipeline)
+    torch.testing.assert_close(torch.rand(3), expected)
+
+
+# --- versions, digests, signatures, allowlist ----------------------------------------------
+
+
+def test_other_format_versions_are_refused(small_model, tmp_path):
+    _, path = small_model
+    bad = forge(path, tmp_path / "v99.skcam", manifest=lambda m: m.update(format_version=99))
+    with pytest.raises(ValueError, match=r"format version 99.*reads format version 2"):
         load_model(bad)
-    bad = _rewrite(saved_pipeline, tmp_path / "other.skcam",
-                   manifest=lambda m: m.update(format="other"))
+    old = forge(path, tmp_path / "v1.skcam", manifest=lambda m: m.update(format_version=1))
+    with pytest.raises(ValueError, match="pre-release model format version 1"):
+        load_model(old)
+    other = forge(path, tmp_path / "other.skcam", manifest=lambda m: m.update(format="other"))
     with pytest.raises(ValueError, match="not a skcam model file"):
-        load_model(bad)
+        load_model(other)
 
 
-def test_other_library_versions_warn(saved_pipeline, tmp_path, windows):
+def test_other_library_versions_warn(small_model, tmp_path):
+    _, path = small_model
+
     def older(m):
         m["versions"]["scikit-learn"] = "1.0.0"
 
     with pytest.warns(UserWarning, match=r"saved with scikit-learn 1.0.0 \(now"):
-        load_model(_rewrite(saved_pipeline, tmp_path / "old.skcam", manifest=older))
+        load_model(forge(path, tmp_path / "old.skcam", manifest=older))
 
 
-def test_tampered_files_are_detected(saved_pipeline, tmp_path):
-    def edit_param(m):  # e.g. a different window duration, digest not recomputed
-        m["model"]["params"]["steps"][1]["__tuple__"][1]["__estimator__"]["params"][
-            "duration"] = 0.5
-
+def test_tampered_files_are_detected(small_model, tmp_path):
+    _, path = small_model
+    outer = read_outer(path)
+    edited = dict(outer, **{"manifest.json": outer["manifest.json"].replace(b"1.0", b"0.5")})
+    (tmp_path / "t1.skcam").write_bytes(zip_bytes(edited))  # digest not recomputed
     with pytest.raises(ValueError, match="manifest does not match its SHA-256"):
-        load_model(_rewrite(saved_pipeline, tmp_path / "t1.skcam", manifest=edit_param,
-                            resign=False))
+        load_model(tmp_path / "t1.skcam")
 
-    def flip(blob):
-        blob = bytearray(blob)
-        blob[len(blob) // 2] ^= 0xFF
-        return bytes(blob)
-
-    for member in ("arrays.npz", "tensors.safetensors"):
-        with pytest.raises(ValueError, match=f"member {member} does not match"):
-            load_model(_rewrite(saved_pipeline, tmp_path / "t2.skcam", member=(member, flip)))
-    raw = bytearray(saved_pipeline.read_bytes())
+    blob = bytearray(outer["model.skops"])
+    blob[len(blob) // 2] ^= 0xFF
+    (tmp_path / "t2.skcam").write_bytes(zip_bytes({**outer, "model.skops": bytes(blob)}))
+    with pytest.raises(ValueError, match="model.skops does not match its SHA-256"):
+        load_model(tmp_path / "t2.skcam")
+    raw = bytearray(path.read_bytes())
     for offset in (len(raw) // 3, len(raw) // 2):  # corruption of the archive itself
         corrupt = raw.copy()
         corrupt[offset] ^= 0xFF
@@ -188,9 +237,9 @@ def test_tampered_files_are_detected(saved_pipeline, tmp_path):
         load_model(tmp_path / "junk.skcam")
 
 
-def test_hmac_signature_detects_re_signed_files(tmp_path, windows):
-    X, y = windows
-    model = make_pipeline(Windower(duration=1.0), ZScore()).fit(X, y)
+def test_hmac_signature_detects_re_signed_files(small_model, tmp_path, windows):
+    X, _ = windows
+    model, _ = small_model
     path = save_model(model, tmp_path / "signed.skcam", key="secret")
     np.testing.assert_array_equal(load_model(path, key="secret").transform(X), model.transform(X))
     with pytest.raises(ValueError, match="does not match this key"):
@@ -198,81 +247,284 @@ def test_hmac_signature_detects_re_signed_files(tmp_path, windows):
     with pytest.warns(UserWarning, match="is signed; pass its key"):
         load_model(path)
 
-    def edit(m):
-        m["model"]["params"]["steps"][0]["__tuple__"][1]["__estimator__"]["params"][
-            "duration"] = 0.5
+    def edit(tree):  # a different window duration, every digest recomputed
+        for node in find(tree, lambda d: "duration" in d.get("content", {})):
+            node["content"]["duration"]["content"] = "0.5"
 
-    forged = _rewrite(path, tmp_path / "forged.skcam", manifest=edit)  # digest recomputed
+    forged = forge(path, tmp_path / "forged.skcam", schema=edit, key="attacker")
     with pytest.raises(ValueError, match="does not match this key"):
         load_model(forged, key="secret")
+    with pytest.warns(UserWarning, match="is signed"):  # the edit itself works
+        assert load_model(forged).steps[0][1].duration == 0.5
     unsigned = save_model(model, tmp_path / "unsigned.skcam")
     with pytest.raises(ValueError, match="not signed"):
         load_model(unsigned, key="secret")
 
 
-def test_classes_off_the_allowlist_are_refused_before_import(saved_pipeline, tmp_path):
-    def evil(m):
-        m["model"]["params"]["steps"][0]["__tuple__"][1]["__estimator__"]["class"] = (
-            "evil_module_skcam_test.Payload")
+def test_hmac_is_verified_before_the_manifest_is_parsed(small_model, tmp_path):
+    _, path = small_model
+    signed = save_model(small_model[0], tmp_path / "s.skcam", key="secret")
+    outer = read_outer(signed)
+    deep = b"[" * 100_000 + b"]" * 100_000  # parsing it would raise RecursionError
+    bad = {**outer, "manifest.json": deep}
+    from _hostile import sign
+    bad["signature.json"] = sign(deep)  # digest right, HMAC absent/wrong
+    (tmp_path / "deep.skcam").write_bytes(zip_bytes(bad))
+    with pytest.raises(ValueError, match="not signed, but a key was given"):
+        load_model(tmp_path / "deep.skcam", key="secret")
+    bad["signature.json"] = sign(deep, key="attacker")
+    (tmp_path / "deep2.skcam").write_bytes(zip_bytes(bad))
+    with pytest.raises(ValueError, match="does not match this key"):
+        load_model(tmp_path / "deep2.skcam", key="secret")
+    with pytest.warns(UserWarning, match="is signed"), pytest.raises(
+            ValueError, match=r"manifest.json nests 100000 levels deep"):
+        load_model(tmp_path / "deep2.skcam")  # reading without the key: the depth limit
 
-    crafted = _rewrite(saved_pipeline, tmp_path / "evil.skcam", manifest=evil)
-    with pytest.raises(ValueError, match="'evil_module_skcam_test.Payload', which is not on "
+
+def test_classes_off_the_allowlist_are_refused_before_import(small_model, tmp_path):
+    _, path = small_model
+
+    def evil(tree):
+        for node in find(tree, lambda d: d.get("__class__") == "ZScore"):
+            node["__module__"] = "evil_module_skcam_test"
+
+    crafted = forge(path, tmp_path / "evil.skcam", schema=evil)
+    with pytest.raises(ValueError, match=r"evil_module_skcam_test.ZScore'\], which are not on "
                                          "the allowlist"):
         load_model(crafted)
     assert "evil_module_skcam_test" not in sys.modules
 
-    def builtin(m):
-        m["model"]["class"] = "os.system"
+    def builtin(tree):
+        tree["__module__"], tree["__class__"] = "os", "system"
 
     with pytest.raises(ValueError, match="not on the allowlist"):
-        load_model(_rewrite(saved_pipeline, tmp_path / "os.skcam", manifest=builtin))
+        load_model(forge(path, tmp_path / "os.skcam", schema=builtin))
 
 
-def test_incompatible_parameters_and_malformed_entries(saved_pipeline, tmp_path):
-    def renamed(m):
-        m["model"]["params"]["steps"][1]["__tuple__"][1]["__estimator__"]["params"][
-            "window_s"] = 1.0
+class _Plain(ClassifierMixin, BaseEstimator):
+    """A classifier outside the allowlist whose state is plain data."""
 
-    with pytest.raises(ValueError, match=r"parameters \['window_s'\].*incompatible version"):
-        load_model(_rewrite(saved_pipeline, tmp_path / "p.skcam", manifest=renamed))
+    def fit(self, X, y):
+        self.classes_ = np.unique(y)
+        return self
 
-    def dunder(m):
-        m["model"]["params"]["steps"][2]["__tuple__"][1]["__estimator__"]["state"][
-            "__class__"] = "x"
-
-    with pytest.raises(ValueError, match="attribute name '__class__'"):
-        load_model(_rewrite(saved_pipeline, tmp_path / "d.skcam", manifest=dunder))
+    def predict(self, X):
+        return np.full(len(X), self.classes_[0])
 
 
-def test_unsupported_models_are_refused_at_save_time(tmp_path, windows):
-    X, y = windows
-    tree = DecisionTreeClassifier().fit(X[:, -1], y)
-    with pytest.raises(ValueError, match="DecisionTreeClassifier: only classes on the allowlist"):
-        save_model(tree, tmp_path / "tree.skcam")
-    with pytest.raises(ValueError, match="RandomState are not supported"):
-        save_model(BalancedEnsembleClassifier(LogisticRegression(),
-                                              random_state=np.random.RandomState(0)),
-                   tmp_path / "rs.skcam")
+def test_unsupported_models_are_refused_at_save_time(tmp_path):
+    X, y = np.zeros((4, 2)), np.array([0, 1, 0, 1])
+    with pytest.raises(ValueError, match=r"_Plain'\]: they are not on the allowlist"):
+        save_model(_Plain().fit(X, y), tmp_path / "plain.skcam")
     with pytest.raises(ValueError, match="save_model saves estimators"):
         save_model([1, 2], tmp_path / "list.skcam")
+    rs = LSTMClassifier(hidden_sizes=(2,), max_epochs=1, early_stopping=False,
+                        random_state=np.random.RandomState(0))
+    with pytest.raises(ValueError, match="random_state"):
+        save_model(rs.fit(np.zeros((8, 3, 1)), np.arange(8) % 2), tmp_path / "rs.skcam")
 
 
 def test_trusted_extends_the_allowlist(tmp_path):
-    rng = np.random.default_rng(0)
-    X, y = rng.normal(size=(50, 3)), np.arange(50) % 2
-    from sklearn.naive_bayes import GaussianNB
-
-    model = GaussianNB().fit(X, y)
-    path = save_model(model, tmp_path / "nb.skcam", trusted=["sklearn.naive_bayes.GaussianNB"])
+    X, y = np.zeros((4, 2)), np.array([0, 1, 0, 1])
+    name = f"{_Plain.__module__}._Plain"
+    path = save_model(_Plain().fit(X, y), tmp_path / "plain.skcam", trusted=[name])
     with pytest.raises(ValueError, match="not on the allowlist"):
         load_model(path)
-    loaded = load_model(path, trusted=["sklearn.naive_bayes.GaussianNB"])
-    np.testing.assert_array_equal(loaded.predict_proba(X), model.predict_proba(X))
+    np.testing.assert_array_equal(load_model(path, trusted=[name]).predict(X), np.zeros(4))
 
 
-def test_loading_leaves_the_torch_random_state_alone(saved_pipeline):
-    torch.manual_seed(123)
-    expected = torch.rand(3)
-    torch.manual_seed(123)
-    load_model(saved_pipeline)
-    torch.testing.assert_close(torch.rand(3), expected)
+# --- hostile files: bounded resources, restored state checked at load --------------------
+
+
+def _outer_with_model(path, blob, method=8, crc=None, size=None):
+    """An outer file whose model.skops entry holds raw (pre-compressed) ``blob``."""
+    outer = read_outer(path)
+    entries = [{"name": n, "data": outer[n], "method": 0, "crc": _crc(outer[n]),
+                "size": len(outer[n])} for n in ("manifest.json", "signature.json")]
+    entries.append({"name": "model.skops", "data": blob, "method": method,
+                    "crc": crc if crc is not None else _crc(blob), "size": size})
+    return raw_zip(entries)
+
+
+def _crc(data):
+    import zlib
+    return zlib.crc32(data)
+
+
+@pytest.fixture(scope="module")
+def bomb():
+    return zeros_bomb(1024)  # 1 GiB of zeros in about 1 MiB
+
+
+def _peak_mib(fn):
+    tracemalloc.start()
+    try:
+        fn()
+    finally:
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    return peak / 2**20
+
+
+@pytest.mark.parametrize("declared", ["honest", "lying"])
+@pytest.mark.parametrize("key", [None, "secret"])
+def test_a_1mb_decompression_bomb_is_refused_in_bounded_memory(small_model, tmp_path, bomb,
+                                                               declared, key):
+    _, path = small_model
+    signed = save_model(small_model[0], tmp_path / "s.skcam", key=key)
+    stream, crc = bomb
+    size = 2**30 if declared == "honest" else 2**20  # lying: claims 1 MiB, inflates to 1 GiB
+    hostile = tmp_path / "bomb.skcam"
+    hostile.write_bytes(_outer_with_model(signed, stream, crc=crc, size=size))
+    assert hostile.stat().st_size < 1.1 * 2**20
+
+    def load():
+        with pytest.raises(ValueError, match="compression ratio|inflates beyond|CRC|corrupted"):
+            load_model(hostile, key=key)
+
+    assert _peak_mib(load) < 100  # before: 2.4 GB, then MemoryError
+
+
+def test_a_bomb_inside_the_skops_archive_is_refused_in_bounded_memory(small_model, tmp_path,
+                                                                      bomb):
+    _, path = small_model
+    stream, crc = bomb
+    inner = read_inner(path)
+    entries = [{"name": n, "data": _deflate(b), "method": 8, "crc": _crc(b), "size": len(b)}
+               for n, b in inner.items()]
+    entries.append({"name": "payload.npy", "data": stream, "method": 8, "crc": crc,
+                    "size": 2**20})  # lies about its size
+    hostile = forge(path, tmp_path / "inner.skcam", inner=raw_zip(entries))
+
+    def load():
+        with pytest.raises(ValueError, match="inflates beyond|CRC|corrupted"):
+            load_model(hostile)
+
+    assert _peak_mib(load) < 100
+
+
+def _deflate(data):
+    import zlib
+    comp = zlib.compressobj(6, zlib.DEFLATED, -15)
+    return comp.compress(data) + comp.flush()
+
+
+def test_limits_are_enforced_and_adjustable(small_model, tmp_path):
+    model, path = small_model
+    with pytest.raises(ValueError, match="has 3 entries, more than the limit 1"):
+        load_model(path, limits={"max_members": 1})
+    with pytest.raises(ValueError, match="more than the limit 10"):
+        load_model(path, limits={"max_json_bytes": 10})
+    with pytest.raises(ValueError, match="Unknown limit"):
+        load_model(path, limits={"max_everything": 1})
+    assert LIMITS["max_ratio"] == 100.0 and LIMITS["max_json_depth"] == 200
+    load_model(path, limits={"max_total_bytes": 10**9})
+
+
+def test_an_npy_header_declaring_a_huge_shape_is_refused_before_allocating(small_model,
+                                                                           tmp_path):
+    _, path = small_model
+
+    def huge(entries):
+        name = next(n for n in entries if n.endswith(".npy"))
+        buffer = io.BytesIO()
+        np.lib.format.write_array_header_1_0(buffer, {"descr": "<f8", "fortran_order": False,
+                                                      "shape": (10**10,)})
+        entries[name] = buffer.getvalue() + bytes(64)
+        return entries
+
+    hostile = forge(path, tmp_path / "shape.skcam", inner=huge)
+
+    def load():
+        with pytest.raises(ValueError, match=r"declares shape \(10000000000,\)"):
+            load_model(hostile)
+
+    assert _peak_mib(load) < 100  # before: MemoryError (74.5 GiB)
+
+
+def test_an_object_dtype_array_is_refused(small_model, tmp_path):
+    _, path = small_model
+
+    def objects(entries):
+        name = next(n for n in entries if n.endswith(".npy"))
+        buffer = io.BytesIO()
+        np.lib.format.write_array_header_1_0(buffer, {"descr": "|O", "fortran_order": False,
+                                                      "shape": (1,)})
+        entries[name] = buffer.getvalue() + pickle.dumps([1])
+        return entries
+
+    with pytest.raises(ValueError, match="would need pickle"):
+        load_model(forge(path, tmp_path / "obj.skcam", inner=objects))
+
+
+def test_a_network_larger_than_its_weights_is_refused_before_allocating(saved_pipeline,
+                                                                        tmp_path):
+    def wide(tree):  # hidden_sizes=(20000,): torch would allocate 6.4 GB for the network
+        for node in find(tree, lambda d: "hidden_sizes" in d.get("content", {})):
+            node["content"]["hidden_sizes"]["content"][0]["content"] = "20000"
+
+    hostile = forge(saved_pipeline, tmp_path / "wide.skcam", schema=wide)
+
+    def load():
+        with pytest.raises(ValueError, match=r"has shape .*the network needs"):
+            load_model(hostile)
+
+    assert _peak_mib(load) < 100
+
+
+def test_deeply_nested_json_is_refused_without_recursion_error(small_model, tmp_path):
+    _, path = small_model
+
+    def deep(entries):
+        entries["schema.json"] = b"[" * 100_000 + b"]" * 100_000
+        return entries
+
+    with pytest.raises(ValueError, match="schema.json nests 100000 levels deep"):
+        load_model(forge(path, tmp_path / "deep.skcam", inner=deep))
+
+
+def test_a_bare_npy_instead_of_the_archive_is_refused_clearly(small_model, tmp_path):
+    _, path = small_model
+    buffer = io.BytesIO()
+    np.save(buffer, np.zeros(10))
+    with pytest.raises(ValueError, match=r"model.skops\) is corrupted"):
+        load_model(forge(path, tmp_path / "npy.skcam", inner=buffer.getvalue()))
+
+
+def test_duplicate_entries_are_refused(small_model, tmp_path):
+    _, path = small_model
+
+    def twice(members):
+        return [*members.items(), ("manifest.json", members["manifest.json"])]
+
+    with pytest.raises(ValueError, match=r"duplicate entries \['manifest.json'\]"):
+        load_model(forge(path, tmp_path / "dup.skcam", outer=twice))
+
+    def twice_inner(entries):
+        return [*entries.items(), ("schema.json", entries["schema.json"])]
+
+    with pytest.raises(ValueError, match=r"duplicate entries \['schema.json'\]"):
+        load_model(forge(path, tmp_path / "dup2.skcam", inner=twice_inner))
+
+
+def test_state_shadowing_a_method_is_refused_at_load(small_model, tmp_path):
+    _, path = small_model
+
+    def shadow(tree):
+        node = find(tree, lambda d: d.get("__class__") == "ZScore")[0]
+        node["content"]["key_types"]["content"].append(node["content"]["key_types"]["content"][0])
+        node["content"]["content"]["transform"] = {"__class__": "str", "__module__": "builtins",
+                              "__loader__": "JsonNode", "content": '"x"', "is_json": True,
+                              "__id__": 1}
+
+    with pytest.raises(ValueError, match="attribute 'transform', which would shadow a method"):
+        load_model(forge(path, tmp_path / "shadow.skcam", schema=shadow))
+
+
+@pytest.mark.parametrize("scale", [0.0, np.inf, np.nan])
+def test_zero_or_non_finite_scales_are_refused_at_load(windows, tmp_path, scale):
+    X, y = windows
+    zscore = ZScore().fit(X)
+    zscore.scale_ = np.full_like(zscore.scale_, scale)
+    with pytest.raises(ValueError, match="scale_ must be finite and positive|non-finite"):
+        load_model(save_model(zscore, tmp_path / "z.skcam"))  # before: inf at predict

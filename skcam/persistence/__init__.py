@@ -1,23 +1,25 @@
 """Saving fitted models without pickle: loading a model file cannot run code.
 
-:func:`save_model` writes a zip archive: the model's structure, parameters and scalar
-fitted attributes as JSON (classes named from an allowlist, :data:`TRUSTED_CLASSES`),
-arrays as ``.npz`` read with ``allow_pickle=False``, torch weights as safetensors,
-SHA-256 digests of every member, an optional HMAC signature, and a format version.
-:func:`load_model` checks all of it and rebuilds the estimators from their classes.
+:func:`save_model` writes the model with :mod:`skops.io` (a JSON schema plus ``.npy``
+arrays; types audited against an allowlist, :data:`TRUSTED_CLASSES` beyond skops'
+defaults) inside a zip with a manifest (format version, library versions, SHA-256
+digests) and an optional HMAC signature. Networks are stored through their plain-data
+``get_fitted_state()``. :func:`load_model` checks member counts, sizes, compression
+ratios, JSON size and depth, array headers and the signature within :data:`LIMITS`
+before anything is parsed or allocated, then rebuilds the model and checks its state.
 
-safetensors is an optional dependency (``pip install skcam[persist]``), needed for
-models with torch networks.
+skops is an optional dependency (``pip install skcam[persist]``).
 """
 
 from ._format import (
     FORMAT_NAME,
     FORMAT_VERSION,
+    LIMITS,
     TRUSTED_CLASSES,
     load_model,
     model_info,
     save_model,
 )
 
-__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "TRUSTED_CLASSES", "load_model", "model_info",
-           "save_model"]
+__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "LIMITS", "TRUSTED_CLASSES", "load_model",
+           "model_info", "save_model"]
