@@ -413,3 +413,21 @@ def test_rebuilding_leaves_torch_random_state_alone(fitted_deep):
     before = torch.random.get_rng_state()
     LSTMClassifier.from_fitted_state(state)
     assert torch.equal(torch.random.get_rng_state(), before)
+
+
+@pytest.mark.parametrize("method", ["predict_proba", "predict"])
+def test_values_beyond_float32_are_refused_not_nan(fitted_deep, method):
+    # 1e39 is finite in float64 but inf in float32, the network's dtype: before, NaN / class 0
+    X, clf = fitted_deep
+    X = X[:5].copy()
+    X[3, 2, 1] = 1e39
+    with pytest.raises(ValueError, match=r"window 3 holds 1e\+39, which is not finite in "
+                                         "float32"):
+        getattr(clf, method)(X)
+
+
+def test_values_beyond_float32_are_refused_at_fit():
+    X, y = _separable(n=60)
+    X[7, 0, 0] = -1e300
+    with pytest.raises(ValueError, match="window 7 holds -1e\\+300"):
+        LSTMClassifier(**TINY).fit(X, y)

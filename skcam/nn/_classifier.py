@@ -19,7 +19,7 @@ from skorch.callbacks import EarlyStopping, LRScheduler
 from skorch.dataset import ValidSplit
 from skorch.utils import noop
 
-from ..utils import validate_sequences
+from ..utils import check_finite_in_dtype, validate_sequences
 from ._module import LSTMNetwork
 
 __all__ = ["LSTMClassifier", "PAPER_PARAMS"]
@@ -597,7 +597,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
                     f"{len(y_enc)} windows for max_epochs={self.max_epochs} epochs instead.",
                     UserWarning, stacklevel=3,  # past _fit_context to the caller
                 )
-        X = np.ascontiguousarray(X, dtype=np.float32)  # RNNs need float32
+        X = check_finite_in_dtype(X, np.float32, axis_name="window")  # RNNs need float32
 
         # fork_rng: seed init and dropout without touching the caller's torch random state
         fork_devices = [] if not str(self.device).startswith("cuda") else None
@@ -623,9 +623,16 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_sequences(self, X, reset=False)
-        X = np.ascontiguousarray(X, dtype=np.float32)
+        X = check_finite_in_dtype(X, np.float32, axis_name="window")  # the network's dtype
         with _torch_threads(self.n_threads):
             proba = self.net_.predict_proba(X).astype(np.float64)
+        if not np.isfinite(proba).all():  # finite float32 input can still overflow inside
+            bad = int(np.flatnonzero(~np.isfinite(proba).all(axis=1))[0])
+            raise ValueError(
+                f"The network gives non-finite probabilities for window {bad} (max |x| = "
+                f"{float(np.abs(X[bad]).max()):g}): its values overflow float32 inside the "
+                "network. Check the input's units and preprocessing."
+            )
         return proba / proba.sum(axis=1, keepdims=True)  # sum to 1 in float64
 
     def predict(self, X):

@@ -79,3 +79,66 @@ def validate_sequences(estimator, X, y="no_validation", *, reset, dtype=(np.floa
             f"{estimator.n_channels_in_} channels."
         )
     return X if y_out is None else (X, y_out)
+
+
+def check_finite_in_dtype(X, dtype, *, what="X", first_index=0, axis_name="row"):
+    """``X`` converted to ``dtype``, refusing values that are not finite *in that dtype*.
+
+    A float64 value such as ``1e39`` is finite, but becomes ``inf`` in float32, the
+    dtype torch networks run in: checking finiteness before the conversion lets it
+    through, and the network then returns NaN. This checks after converting.
+
+    Parameters
+    ----------
+    X : array-like
+        Values (any shape; rows along the first axis).
+    dtype : dtype
+        The dtype the values will be used in (e.g. ``np.float32``).
+    what : str, default="X"
+        Name of the input in the error message.
+    first_index : int, default=0
+        Index of ``X[0]`` in a longer stream, for the message.
+    axis_name : str, default="row"
+        What a row of ``X`` is, for the message ("sample", "window", ...).
+
+    Returns
+    -------
+    X : ndarray of dtype ``dtype``
+        C-contiguous.
+
+    Raises
+    ------
+    ValueError
+        Naming the first offending row, the value and the dtype: NaN or infinite, or
+        finite only in a wider dtype.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skcam.utils import check_finite_in_dtype
+    >>> check_finite_in_dtype(np.array([1.0, 2.0]), np.float32).dtype
+    dtype('float32')
+    >>> check_finite_in_dtype(np.array([1.0, 1e39]), np.float32)
+    Traceback (most recent call last):
+    ...
+    ValueError: X row 1 holds 1e+39, which is not finite in float32 (the dtype it is used in).
+    """
+    original = np.asarray(X)
+    if original.dtype.kind == "c":
+        raise ValueError(f"{what} is complex; expected real values.")
+    with np.errstate(over="ignore", invalid="ignore"):
+        converted = np.ascontiguousarray(original, dtype=dtype)
+    finite = np.isfinite(converted)
+    if finite.all():
+        return converted
+    rows = finite.reshape(finite.shape[0], -1).all(axis=1) if finite.ndim else finite[None]
+    bad = int(np.flatnonzero(~rows)[0])
+    flat_bad = np.asarray(original if original.ndim else original[None])[bad].ravel()
+    flat_conv = np.asarray(converted if converted.ndim else converted[None])[bad].ravel()
+    value = flat_bad[~np.isfinite(flat_conv)][0]
+    if np.isfinite(float(value)):
+        detail = (f"{float(value):g}, which is not finite in {np.dtype(dtype).name} (the dtype "
+                  "it is used in)")
+    else:
+        detail = "NaN or infinite values"
+    raise ValueError(f"{what} {axis_name} {first_index + bad} holds {detail}.")
