@@ -269,3 +269,107 @@ def test_non_lstm_classifier_runs_on_sklearn_backend(labelled, small_recordings)
     anchors, offline = _offline(labeller, X, pipe, small_recordings[0])
     got = stream.predict_recording(small_recordings[0].raw_channels()[:N_STREAMED])
     np.testing.assert_allclose(got.proba[anchors - 100], offline, rtol=0, atol=1e-6)
+
+
+# --- glitches: never wedge, nothing dropped silently ---------------------------------------
+
+
+@pytest.fixture(scope="module")
+def raw_stream(small_recordings):
+    return small_recordings[0].raw_channels()[:400]
+
+
+def _feed(stream, raw, chunk=7, timestamps=None):
+    """Stream ``raw`` in chunks; anchors and probabilities of every update."""
+    anchors, proba = [], []
+    for s in range(0, len(raw), chunk):
+        t = None if timestamps is None else timestamps[s:s + chunk]
+        out = stream.update(raw[s:s + chunk], timestamps=t)
+        anchors.append(out.anchor_index)
+        proba.append(out.proba)
+    return np.concatenate(anchors), np.concatenate(proba)
+
+
+def test_value_beyond_float32_is_rejected_and_the_stream_never_wedges(fitted_soft, raw_stream):
+    # before: 1e39 passed the float64 check, stayed in the buffer, and every later
+    # update raised until reset() (336 of 339 updates)
+    stream = StreamingPredictor(fitted_soft, hop=10, backend="torch")
+    reference = _feed(StreamingPredictor(fitted_soft, hop=10, backend="torch"), raw_stream)
+    stream.update(raw_stream[:98])
+    glitch = raw_stream[98:103].copy()
+    glitch[2, 4] = 1e39
+    with pytest.raises(ValueError, match=r"Sample 100 .*1e\+39, which is not finite in float32"):
+        stream.update(glitch)
+    assert stream.n_samples_seen_ == 98  # state unchanged: nothing of the chunk used
+    rest = _feed(stream, raw_stream[98:])
+    np.testing.assert_array_equal(rest[0], reference[0])  # every later anchor is emitted
+    np.testing.assert_allclose(rest[1], reference[1], rtol=0, atol=1e-6)
+    with pytest.raises(ValueError, match="beyond max_abs=1e"):
+        stream.update(np.full(12, 5e7))
+
+
+def test_hold_replaces_bad_samples_by_the_last_good_one_and_counts(fitted_soft, raw_stream):
+    bad = raw_stream.copy()
+    bad[[120, 121, 250], 3] = [np.nan, 1e39, -np.inf]
+    bad[300] = 1e9  # out of range
+    repaired = bad.copy()
+    for i in (120, 121, 250, 300):  # in order: 121 holds the repaired 120, i.e. 119
+        repaired[i] = repaired[i - 1]
+    held = StreamingPredictor(fitted_soft, hop=10, backend="torch", glitch="hold")
+    got = _feed(held, bad)
+    want = _feed(StreamingPredictor(fitted_soft, hop=10, backend="torch"), repaired)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-6)
+    assert held.glitches_["held"] == 4 and held.n_samples_seen_ == len(raw_stream)
+    assert np.isfinite(got[1]).all()
+
+
+def test_hold_counts_bad_samples_before_any_good_one_as_dropped(fitted_soft, raw_stream):
+    held = StreamingPredictor(fitted_soft, hop=10, backend="torch", glitch="hold")
+    held.update(np.full((3, 12), np.nan))
+    assert held.glitches_["dropped"] == 3 and held.n_samples_seen_ == 0
+    held.update(raw_stream[:5])
+    assert held.n_samples_seen_ == 5
+
+
+def test_timestamps_reveal_repeats_gaps_and_clock_jumps(fitted_soft, raw_stream):
+    t = np.arange(len(raw_stream)) / 50.0
+    stream = StreamingPredictor(fitted_soft, hop=10, backend="torch")
+    stream.update(raw_stream[:50], timestamps=t[:50])
+    for times, match in [(t[[49, 50]], "repeated sample"), (t[[52, 53]], "gap of 2 missing"),
+                         (t[[10, 11]], "clock jump backwards")]:
+        with pytest.raises(ValueError, match=match):
+            stream.update(raw_stream[50:52], timestamps=times)
+        assert stream.n_samples_seen_ == 50
+    with pytest.raises(ValueError, match="timestamps must be 2 finite"):
+        stream.update(raw_stream[50:52], timestamps=[np.nan, 1.0])
+
+
+def test_hold_skips_repeats_fills_gaps_and_restarts_after_clock_jumps(fitted_soft, raw_stream):
+    t = np.arange(len(raw_stream)) / 50.0
+    # a repeated sample (index 60 sent twice) and 3 samples lost (150-152)
+    keep = np.r_[0:61, 60, 61:150, 153:len(raw_stream)]
+    held = StreamingPredictor(fitted_soft, hop=10, backend="torch", glitch="hold")
+    got = _feed(held, raw_stream[keep], timestamps=t[keep])
+    filled = raw_stream.copy()
+    filled[150:153] = raw_stream[149]
+    want = _feed(StreamingPredictor(fitted_soft, hop=10, backend="torch"), filled)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-6)
+    assert held.glitches_ == {"held": 0, "dropped": 0, "repeated": 1, "filled": 3,
+                              "restarts": 0}
+    # a clock jump back by 10 s: the history restarts, the next anchor is a full one later
+    jumped = StreamingPredictor(fitted_soft, hop=10, backend="torch", glitch="hold")
+    jumped.update(raw_stream[:120], timestamps=t[:120])
+    out = jumped.update(raw_stream[120:260], timestamps=t[120:260] - 10.0)
+    assert jumped.glitches_["restarts"] == 1
+    assert out.anchor_index[0] == 120 + 100 and np.isfinite(out.proba).all()
+
+
+def test_glitch_parameters_are_validated(fitted_soft):
+    for kwargs, match in [({"glitch": "ignore"}, "glitch"), ({"max_abs": 0}, "max_abs"),
+                          ({"max_abs": 1e30}, "max_abs")]:
+        with pytest.raises(ValueError, match=match):
+            StreamingPredictor(fitted_soft, **kwargs)
+    with pytest.raises(ValueError, match="real-valued"):
+        StreamingPredictor(fitted_soft, backend="torch").update(np.zeros(12, dtype=complex))

@@ -92,6 +92,21 @@ class StreamingPredictor:
         made the training data (its default is float32), for identical preprocessing.
     pos_label : int, default=1
         The class whose probability is emitted (1 = "Before Camera Movement").
+    glitch : {"reject", "hold"}, default="reject"
+        What :meth:`update` does with a glitch. A glitch is a sample that is not finite
+        in ``dtype`` (``1e39`` is finite in float64, not in float32) or whose magnitude
+        exceeds ``max_abs``, and, when ``timestamps`` are given, a repeated sample, a
+        gap or a clock jump. ``"reject"``: the chunk raises a ValueError naming the
+        sample and the problem, and the state is left unchanged (nothing of the chunk is
+        used; send it again repaired). ``"hold"``: a bad sample is replaced by the last
+        good one, a repeated timestamp is skipped, a gap of up to ``n_history_`` samples
+        is filled by holding the last sample, and a clock jump (backwards, or a gap
+        longer than ``n_history_``) restarts the history; every repair is counted in
+        ``glitches_``.
+    max_abs : float, default=1e6
+        Largest plausible magnitude of a raw value (positions in m, angles in rad): a
+        larger one is a glitch. It keeps every value far from float32 overflow in the
+        filters.
 
     Attributes
     ----------
@@ -106,7 +121,14 @@ class StreamingPredictor:
     preprocessing_ : {"affine", "pipeline", "none"}
         How the preprocessing runs ("none": the pipeline is a bare classifier).
     n_samples_seen_ : int
-        Samples received since construction or :meth:`reset`.
+        Samples received since construction or :meth:`reset` (with ``glitch="hold"``,
+        the samples of the repaired stream: filled gaps count, skipped repeats do not).
+    glitches_ : dict
+        Repairs made with ``glitch="hold"`` since :meth:`reset`: ``"held"`` (bad samples
+        replaced by the last good one), ``"dropped"`` (bad samples before any good one:
+        nothing to hold), ``"repeated"`` (repeated timestamps skipped), ``"filled"``
+        (samples inserted into gaps), ``"restarts"`` (clock jumps that restarted the
+        history).
 
     See Also
     --------
@@ -146,7 +168,8 @@ class StreamingPredictor:
     """
 
     def __init__(self, pipeline, *, hop=1, fs=None, backend="auto", preprocessing="auto",
-                 n_threads=1, batch_size=256, dtype="float32", pos_label=1):
+                 n_threads=1, batch_size=256, dtype="float32", pos_label=1, glitch="reject",
+                 max_abs=1e6):
         self.pipeline = pipeline
         self.hop = hop
         self.fs = fs
@@ -156,6 +179,8 @@ class StreamingPredictor:
         self.batch_size = batch_size
         self.dtype = dtype
         self.pos_label = pos_label
+        self.glitch = glitch
+        self.max_abs = max_abs
         self._setup()
         self.reset()
 
@@ -167,6 +192,12 @@ class StreamingPredictor:
             raise ValueError(f"batch_size must be a positive int; got {self.batch_size!r}.")
         if self.dtype not in ("float32", "float64"):
             raise ValueError(f"dtype must be 'float32' or 'float64'; got {self.dtype!r}.")
+        if self.glitch not in ("reject", "hold"):
+            raise ValueError(f"glitch must be 'reject' or 'hold'; got {self.glitch!r}.")
+        if (not isinstance(self.max_abs, Real) or isinstance(self.max_abs, bool)
+                or not 0 < self.max_abs <= np.finfo(np.float32).max ** 0.5):
+            raise ValueError(f"max_abs must be a positive float up to 1e19; got "
+                             f"{self.max_abs!r}.")
         check_is_fitted(self.pipeline)
         preprocessing, classifier = _split_pipeline(self.pipeline)
         if not hasattr(classifier, "predict_proba"):
@@ -242,6 +273,10 @@ class StreamingPredictor:
         """
         self._tail = np.empty((0, self.n_channels_))
         self.n_samples_seen_ = 0
+        self._origin = 0  # stream index where the current contiguous history began
+        self._last_time = None
+        self._last_good = None
+        self.glitches_ = dict.fromkeys(("held", "dropped", "repeated", "filled", "restarts"), 0)
         return self
 
     # -- prediction -------------------------------------------------------------------------
@@ -274,8 +309,11 @@ class StreamingPredictor:
                 :, self._pos_index]
         return out
 
-    def _check_samples(self, samples, first_index):
-        x = np.asarray(samples, dtype=np.float64)
+    def _check_shape(self, samples):
+        x = np.asarray(samples)
+        if x.dtype.kind not in "biuf":
+            raise ValueError(f"Expected real-valued samples; got dtype {x.dtype}.")
+        x = x.astype(np.float64)
         if x.ndim == 1:
             x = x[np.newaxis]
         if x.ndim != 2 or x.shape[1] != self.n_channels_:
@@ -284,32 +322,76 @@ class StreamingPredictor:
                 f"({self.n_channels_},) or a chunk of shape (n, {self.n_channels_}), channels "
                 f"as Recording.raw_channels()); got shape {np.shape(samples)}."
             )
-        finite = np.isfinite(x).all(axis=1)
-        if not finite.all():
-            bad = int(np.flatnonzero(~finite)[0])
+        return x
+
+    def _bad_rows(self, x):
+        """Rows not finite in the model's dtype, or beyond ``max_abs``."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = np.isfinite(x.astype(self.dtype)).all(axis=1)
+            return ~finite | ~(np.abs(np.where(np.isfinite(x), x, 0)) <= self.max_abs).all(
+                axis=1)
+
+    def _check_samples(self, samples, first_index):
+        """The chunk as float64, or a ValueError naming its first bad sample."""
+        x = self._check_shape(samples)
+        bad = self._bad_rows(x)
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            values = x[row]
+            if not np.isfinite(values).all():
+                what = "NaN or infinite values"
+            else:
+                value = float(values[np.argmax(np.abs(values))])
+                what = (f"{value:g}, which is not finite in {self.dtype}, the dtype the "
+                        "pipeline runs in" if not np.isfinite(np.asarray(value, self.dtype))
+                        else f"{value:g}, beyond max_abs={self.max_abs:g}")
             raise ValueError(
-                f"Sample {first_index + bad} (row {bad} of this chunk) contains NaN or "
-                "infinite values; interpolate or hold the last value before streaming it."
+                f"Sample {first_index + row} (row {row} of this chunk) holds {what}. The chunk "
+                "was not used and the stream's state is unchanged; repair it (e.g. hold the "
+                "last value) or use glitch='hold'."
             )
         return x
 
-    def _anchors(self, first, last):
-        """Emitted anchors ``a`` with ``first <= a <= last``."""
-        k0 = max(0, -(-(first - self.n_history_) // self.hop))
-        k1 = (last - self.n_history_) // self.hop
-        return self.n_history_ + self.hop * np.arange(k0, k1 + 1) if k1 >= k0 else \
+    def _check_times(self, timestamps, n):
+        t = np.asarray(timestamps, dtype=np.float64).reshape(-1)
+        if t.shape[0] != n or not np.isfinite(t).all():
+            raise ValueError(f"timestamps must be {n} finite times in s, one per sample; got "
+                             f"shape {np.shape(timestamps)}.")
+        return t
+
+    def _time_steps(self, t):
+        """Each sample's time step from the previous one, in sampling periods."""
+        previous = np.concatenate([[self._last_time if self._last_time is not None
+                                    else t[0] - 1 / self.fs_], t[:-1]])
+        return (t - previous) * self.fs_
+
+    def _anchors(self, first, last, origin=0):
+        """Emitted anchors ``a`` with ``first <= a <= last``, histories starting at ``origin``."""
+        start = origin + self.n_history_
+        k0 = max(0, -(-(first - start) // self.hop))
+        k1 = (last - start) // self.hop
+        return start + self.hop * np.arange(k0, k1 + 1) if k1 >= k0 else \
             np.empty(0, dtype=int)
 
     def _result(self, anchors, proba):
         return Bunch(anchor_index=anchors, time=anchors / self.fs_, proba=proba)
 
-    def update(self, samples):
+    def update(self, samples, timestamps=None):
         """Feed the next sample(s); get the probabilities of the anchors they complete.
+
+        Glitches (see ``glitch``) never wedge the stream: with ``glitch="reject"`` a
+        chunk holding one raises a ValueError and leaves the state unchanged, so the
+        next chunk is used as if the bad one had not been sent; with ``"hold"`` they are
+        repaired and counted in ``glitches_``.
 
         Parameters
         ----------
         samples : array-like of shape (n_channels_,) or (n, n_channels_)
             One raw sample, or a chunk of consecutive samples.
+        timestamps : array-like of shape (n,), default=None
+            Time of each sample in s (any origin). When given, repeated samples, gaps
+            and clock jumps are detected from them (a step more than half a sampling
+            period away from ``1 / fs_``).
 
         Returns
         -------
@@ -319,21 +401,99 @@ class StreamingPredictor:
             and ``proba`` (probability of ``pos_label``), one entry per anchor the
             samples complete; empty until the first full history.
         """
+        x = self._check_shape(samples)
+        t = None if timestamps is None else self._check_times(timestamps, x.shape[0])
+        if self.glitch == "reject":
+            x = self._check_samples(x, self.n_samples_seen_)
+            if t is not None:
+                steps = self._time_steps(t)
+                irregular = np.flatnonzero(np.abs(steps - 1) > 0.5)
+                if irregular.size:
+                    row = int(irregular[0])
+                    kind = ("a repeated sample" if abs(steps[row]) <= 0.5 else
+                            "a clock jump backwards" if steps[row] < 0 else
+                            f"a gap of {steps[row] - 1:.0f} missing samples")
+                    raise ValueError(
+                        f"Sample {self.n_samples_seen_ + row} (row {row} of this chunk) is "
+                        f"{kind}: its time step is {steps[row] / self.fs_:.4g} s, expected "
+                        f"{1 / self.fs_:.4g} s. The chunk was not used and the stream's state "
+                        "is unchanged; use glitch='hold' to repair such streams."
+                    )
+            return self._push(x, None if t is None else t[-1])
+        return self._update_hold(x, t)
+
+    def _update_hold(self, x, t):
+        """``glitch="hold"``: repair the chunk, splitting it at clock jumps."""
+        bad = self._bad_rows(x)
+        rows, results, counts = [], [], dict.fromkeys(self.glitches_, 0)
+        last_good, last_time = self._last_good, self._last_time
+        for i in range(x.shape[0]):
+            if t is not None and last_time is not None:
+                step = (t[i] - last_time) * self.fs_
+                if abs(step) <= 0.5:
+                    counts["repeated"] += 1
+                    continue
+                if step < -0.5 or step > self.n_history_ + 1.5:  # a clock jump: restart
+                    results.append(self._push_rows(rows, last_time, counts))
+                    rows, counts = [], dict.fromkeys(self.glitches_, 0)
+                    self._restart()
+                    self.glitches_["restarts"] += 1
+                elif step > 1.5 and last_good is not None:
+                    n_fill = round(step) - 1
+                    rows.extend([last_good] * n_fill)
+                    counts["filled"] += n_fill
+            if bad[i]:
+                if last_good is None:
+                    counts["dropped"] += 1
+                    last_time = t[i] if t is not None else last_time
+                    continue
+                rows.append(last_good)
+                counts["held"] += 1
+            else:
+                last_good = x[i]
+                rows.append(last_good)
+            last_time = t[i] if t is not None else last_time
+        results.append(self._push_rows(rows, last_time, counts))
+        self._last_good = last_good
+        anchors = np.concatenate([r.anchor_index for r in results])
+        return self._result(anchors, np.concatenate([r.proba for r in results]))
+
+    def _push_rows(self, rows, last_time, counts):
+        x = np.array(rows, dtype=np.float64).reshape(-1, self.n_channels_)
+        result = self._push(x, last_time)
+        for name, n in counts.items():
+            self.glitches_[name] += n
+        return result
+
+    def _restart(self):
+        """A clock jump: the next history starts at the next sample."""
+        self._tail = np.empty((0, self.n_channels_))
+        self._origin = self.n_samples_seen_
+
+    def _push(self, x, last_time):
+        """Append checked samples; predict the anchors they complete. State changes last."""
         start = self.n_samples_seen_
-        x = self._check_samples(samples, start)
         stop = start + x.shape[0]
-        anchors = self._anchors(start + 1, stop)
+        anchors = self._anchors(start + 1, stop, self._origin)
         buffer = np.concatenate([self._tail, x]) if self._tail.shape[0] else x
         base = start - self._tail.shape[0]  # stream index of buffer[0]
         if anchors.size:
             windows = sliding_window_view(buffer, self.n_history_, axis=0)
             histories = windows[anchors - self.n_history_ - base].transpose(0, 2, 1)
             proba = self.predict_histories(histories)
+            if not np.isfinite(proba).all():  # refuse rather than emit NaN; state unchanged
+                raise ValueError(
+                    "The pipeline gives non-finite probabilities for the histories ending at "
+                    f"samples {anchors[~np.isfinite(proba)].tolist()}; the chunk was not used."
+                )
         else:
             proba = np.empty(0)
         keep = min(self.n_history_ - 1, buffer.shape[0])
         self._tail = buffer[buffer.shape[0] - keep:].copy()
         self.n_samples_seen_ = stop
+        if x.shape[0]:
+            self._last_good = x[-1]
+            self._last_time = last_time if last_time is not None else self._last_time
         return self._result(anchors, proba)
 
     def predict_recording(self, recording):
