@@ -252,3 +252,16 @@ def test_rosbag_goes_through_labeller_pipeline_and_report(tmp_path, small_record
     table = confusion_table(y[test], pipe.predict(X[test]))
     assert table.sum() == test.sum()
     assert "Before Camera Movement" in format_confusion_table(table, decimals=0)
+
+
+def test_a_corrupted_bag_is_a_value_error_naming_the_file(tmp_path):
+    # before: rosbags' AnyReaderError ("Invalid string length ... at offset 12"), no file
+    path = _write_bag(tmp_path / "bag.bag", ros=1, duration=2.0)
+    raw = bytearray(path.read_bytes())
+    raw[13:17] = b"\xff\xff\xff\x7f"
+    (tmp_path / "bad.bag").write_bytes(bytes(raw))
+    with pytest.raises(ValueError, match=r"bad.bag: cannot read the bag \(.*corrupted"):
+        read_rosbag(tmp_path / "bad.bag")
+    (tmp_path / "junk.bag").write_bytes(b"not a bag at all")
+    with pytest.raises(ValueError, match="junk.bag: cannot read the bag"):
+        read_rosbag(tmp_path / "junk.bag")

@@ -362,3 +362,87 @@ def test_folder_of_tables_goes_through_labeller_pipeline_and_report(tmp_path, sm
     assert "Before Camera Movement" in report
     assert 0.0 <= true_positive_rate(y[test], y_pred) <= 1.0
     assert "uterine_horn_dissection" in lab.summary_table()
+
+
+# --- hardening: units, rates, types, confinement ---------------------------------------------
+
+
+def test_time_in_the_wrong_unit_is_refused_naming_the_likely_unit(tmp_path):
+    rec = _recording(n=200)
+    frame = _frame(rec)
+    frame["time"] *= 1000.0  # milliseconds, read with the default time_unit="s"
+    frame.to_csv(tmp_path / "ms.csv", index=False)
+    with pytest.raises(ValueError, match=r"0.05 Hz.*look like ms \(50 Hz\): pass "
+                                         r"time_unit='ms'"):
+        read_table(tmp_path / "ms.csv")
+    assert read_table(tmp_path / "ms.csv", time_unit="ms")[0].fs == 50.0
+    _frame(rec).to_csv(tmp_path / "s.csv", index=False)  # seconds read as milliseconds
+    with pytest.raises(ValueError, match=r"50000 Hz.*look like s \(50 Hz\)"):
+        read_table(tmp_path / "s.csv", time_unit="ms")
+
+
+def test_datetime_time_columns_are_accepted(tmp_path):
+    rec = _recording(n=200)
+    frame = _frame(rec)
+    frame["time"] = pd.Timestamp("2024-05-01 10:00", tz="Europe/Berlin") + pd.to_timedelta(
+        frame["time"], unit="s")
+    frame.to_parquet(tmp_path / "dt.parquet")
+    frame.to_csv(tmp_path / "dt.csv", index=False)  # ISO 8601 strings
+    for name in ("dt.parquet", "dt.csv"):
+        [back] = read_table(tmp_path / name)
+        assert back.fs == 50.0 and back.n_samples == 200
+        np.testing.assert_allclose(back.position, rec.position)
+
+
+def test_boolean_and_complex_columns_are_refused(tmp_path):
+    frame = _frame(_recording(n=100))
+    frame["psm1_gripper"] = frame["psm1_gripper"] > 0
+    frame.to_csv(tmp_path / "bool.csv", index=False)  # "True"/"False": read as bool
+    with pytest.raises(ValueError, match="'psm1_gripper' holds booleans"):
+        read_table(tmp_path / "bool.csv")
+    frame = _frame(_recording(n=100))
+    frame["psm1_x"] = frame["psm1_x"] + 1j  # written as "(0.05+1j)"
+    frame.to_csv(tmp_path / "complex.csv", index=False)
+    with pytest.raises(ValueError, match="'psm1_x' is not numeric"):
+        read_table(tmp_path / "complex.csv")
+
+
+def test_one_column_feeding_two_channels_is_refused(tmp_path):
+    _frame(_recording(n=100)).rename(columns={"psm1_x": "x"}).to_csv(tmp_path / "t.csv",
+                                                                       index=False)
+    with pytest.raises(ValueError, match=r"feeds the file's column\(s\) \['x'\] into more "
+                                         r"than one channel \(\['psm1_x', 'psm1_y'\]\)"):
+        read_table(tmp_path / "t.csv", column_map={"psm1_x": "x", "psm1_y": "x"})
+
+
+@pytest.mark.parametrize("fs", [1e9, 0.01, 0.0])
+def test_implausible_sampling_rates_are_refused(tmp_path, fs):
+    rec = _recording(n=100)
+    write_folder([rec], tmp_path)
+    manifest = (tmp_path / "manifest.csv").read_text().splitlines()
+    header, row = manifest[0].split(","), manifest[1].split(",")
+    row[header.index("fs")] = repr(fs)
+    (tmp_path / "manifest.csv").write_text("\n".join([manifest[0], ",".join(row)]))
+    with pytest.raises(ValueError, match="outside the plausible range 1-2000 Hz"):
+        read_folder(tmp_path)  # before: 1e9 -> MemoryError, 0.01 -> "no segment ..."
+    with pytest.raises(ValueError, match="outside the plausible range"):
+        read_table(next(tmp_path.glob("*_*.csv")), fs=fs)
+
+
+@pytest.mark.parametrize("target", ["../outside/secret.csv", "ABSOLUTE", "../../../../etc/passwd",
+                                    "link.csv"])
+def test_manifest_paths_must_stay_inside_the_folder(tmp_path, target, monkeypatch):
+    folder, outside = tmp_path / "data", tmp_path / "outside"
+    folder.mkdir()
+    outside.mkdir()
+    write_table(_recording(n=100), outside / "secret.csv")
+    if target == "ABSOLUTE":
+        target = str(outside / "secret.csv")
+    if target == "link.csv":  # a symbolic link inside the folder, pointing outside
+        (folder / "link.csv").symlink_to(outside / "secret.csv")
+    (folder / "manifest.csv").write_text(f"file\n{target}\n")
+    opened = []
+    monkeypatch.setattr(pd, "read_csv", lambda *a, **k: opened.append(a) or 1 / 0)
+    with pytest.raises(ValueError, match="lists files outside"):
+        read_folder(folder)
+    assert not opened  # refused before anything is opened or parsed

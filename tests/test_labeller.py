@@ -207,3 +207,40 @@ def test_movements_from_metadata_replace_detection(small_recordings):
     bare = make_recording([600])
     with pytest.raises(ValueError, match="no metadata\\['camera_movements'\\]"):
         HorizonLabeller(movements="metadata").fit_resample(bare)
+
+
+# --- movement metadata: explicit units, no silent truncation --------------------------------
+
+
+def _with_movements(rec, movements, unit=None):
+    from skcam.datasets import Recording
+
+    meta = {**rec.metadata, "camera_movements": movements}
+    if unit is not None:
+        meta["camera_movements_unit"] = unit
+    return Recording(position=rec.position, gripper=rec.gripper, camera=rec.camera, fs=rec.fs,
+                     surgeon=rec.surgeon, task=rec.task, name=rec.name, metadata=meta)
+
+
+def test_movement_metadata_in_seconds_needs_its_unit(small_recordings):
+    rec = small_recordings[0]
+    samples = np.asarray(rec.metadata["camera_movements"])
+    seconds = samples / rec.fs + 0.001  # times, not indices
+    lab = HorizonLabeller(movements="metadata", history=1.0)
+    with pytest.raises(ValueError, match="fractional values .*camera_movements_unit"):
+        lab.fit([_with_movements(rec, seconds)])  # before: truncated to samples silently
+    lab.fit([_with_movements(rec, seconds, unit="seconds")])
+    np.testing.assert_array_equal(lab.movements_[rec.name], samples)
+    lab.fit([_with_movements(rec, samples.astype(float), unit="samples")])
+    np.testing.assert_array_equal(lab.movements_[rec.name], samples)
+
+
+@pytest.mark.parametrize("movements, unit, match", [
+    ([[10, np.nan]], None, "NaN or infinite"),  # before: "cannot convert float NaN to integer"
+    ([[10, 20]], "minutes", "camera_movements_unit'\\] must be one of"),
+    ([["a", "b"]], None, "must be an \\(n, 2\\) array"),
+])
+def test_movement_metadata_errors_are_clear(small_recordings, movements, unit, match):
+    rec = _with_movements(small_recordings[0], movements, unit)
+    with pytest.raises(ValueError, match=match):
+        HorizonLabeller(movements="metadata", history=1.0).fit([rec])

@@ -64,3 +64,29 @@ def test_recording_copies_metadata_and_stores_float64():
     meta["source"] = "changed"
     assert rec.metadata["source"] == "x"
     assert rec.position.dtype == np.float64
+
+
+# --- hardening: copies, read-only arrays, clear refusals ------------------------------------
+
+
+def test_arrays_are_read_only_copies_of_the_callers():
+    arrays = _arrays(n=20, arms=1)
+    rec = Recording(**arrays)
+    arrays["position"][0, 0, 0] = np.nan  # the caller's array changes afterwards
+    assert np.isfinite(rec.position).all()
+    for name in ("position", "gripper", "camera"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(rec, name)[0] = 1.0  # validation cannot be bypassed after construction
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("fs", True, "real number in Hz; got True"),
+    ("fs", 50 + 0j, "real number in Hz"),
+    ("position", np.zeros((20, 1, 3), dtype=complex), "complex"),
+    ("gripper", np.zeros((20, 1), dtype=bool), "boolean"),
+    ("camera", [[1j, 0, 0]] * 20, "complex"),
+    ("metadata", [1, 2], "metadata must be a dict; got list"),
+])
+def test_ambiguous_types_are_refused_clearly(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        Recording(**{**_arrays(n=20, arms=1), field: value})

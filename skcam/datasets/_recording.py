@@ -1,5 +1,6 @@
 """One recorded surgical task: instrument kinematics and the camera arm's trajectory."""
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,8 +31,17 @@ def raw_channel_names(n_arms):
 
 
 def _as_float_array(name, value, ndim):
+    """A read-only float64 copy of ``value``: the caller's array cannot change it later."""
+    raw = np.asarray(value)
+    if raw.dtype.kind == "b":
+        raise ValueError(f"Recording.{name} is boolean; expected positions in m or angles in "
+                         "rad.")
+    if raw.dtype.kind == "c" or (raw.dtype == object and any(
+            isinstance(v, complex) for v in raw.ravel()[:1000])):
+        raise ValueError(f"Recording.{name} is complex; expected real values (the imaginary "
+                         "part would be dropped).")
     try:
-        arr = np.asarray(value, dtype=np.float64)
+        arr = np.array(raw, dtype=np.float64, copy=True)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"Recording.{name} must be numeric: {exc}") from exc
     if arr.ndim != ndim:
@@ -42,6 +52,7 @@ def _as_float_array(name, value, ndim):
             f"Recording.{name} contains NaN or infinite values (first at index {tuple(bad)}); "
             "interpolate or drop them before building a Recording."
         )
+    arr.setflags(write=False)
     return arr
 
 
@@ -76,6 +87,10 @@ class Recording:
         Identifier of the recording; ``"{surgeon}/{task}"`` when omitted.
     metadata : dict, default={}
         Anything else worth keeping (source file, simulator parameters, ...).
+
+    The arrays are validated float64 *copies*, made read-only: changing the
+    caller's arrays, or writing into ``rec.position``, cannot bypass the
+    validation. Boolean or complex arrays and ``fs=True`` are refused.
 
     Attributes
     ----------
@@ -114,6 +129,8 @@ class Recording:
 
     def __post_init__(self):
         set_ = object.__setattr__  # frozen dataclass: validated copies replace the inputs
+        if isinstance(self.fs, (bool, np.bool_)) or np.iscomplexobj(self.fs):
+            raise ValueError(f"Recording.fs must be a real number in Hz; got {self.fs!r}.")
         try:
             fs = float(self.fs)
         except (TypeError, ValueError) as exc:
@@ -158,6 +175,9 @@ class Recording:
         set_(self, "camera", camera)
         if self.name is None:
             set_(self, "name", f"{self.surgeon}/{self.task}")
+        if not isinstance(self.metadata, Mapping):
+            raise ValueError(f"Recording.metadata must be a dict; got "
+                             f"{type(self.metadata).__name__} {self.metadata!r:.80}.")
         set_(self, "metadata", dict(self.metadata))
 
     @property

@@ -89,6 +89,15 @@ def _intervals(events, t0, t1):
     return [[float(max(a, t0) - t0), float(min(b, t1) - t0)] for a, b in out if b > t0 and a < t1]
 
 
+def _is_reader_error(exc):
+    """An exception of rosbags, or of the bytes it parses (truncated, corrupted files)."""
+    import struct
+
+    return (type(exc).__module__.split(".")[0] == "rosbags"
+            or isinstance(exc, (struct.error, UnicodeDecodeError, EOFError, OSError,
+                                KeyError, IndexError)))
+
+
 def read_rosbag(path, *, arms=("PSM1", "PSM2"), pose_topic="/{arm}/setpoint_cp",
                 jaw_topic="/{arm}/jaw/setpoint_js", ecm_topic="/ECM/setpoint_cp",
                 pedal_topic="/pedals/camera", psm_frame="camera", fs=None,
@@ -209,26 +218,32 @@ def read_rosbag(path, *, arms=("PSM1", "PSM2"), pose_topic="/{arm}/setpoint_cp",
         raise ValueError(f"Topics {sorted({t for t in topics if topics.count(t) > 1})} are used "
                          "for more than one role (arm pose, jaw, ECM, pedal).")
     data = {t: [] for t in wanted}
-    with AnyReader(paths, default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
-        available = sorted(reader.topics)
-        required = pose_topics + jaw_topics
-        absent = [t for t in required if t not in reader.topics]
-        if absent:
-            raise ValueError(
-                f"{source}: topics {absent} are not in the bag. Its topics are {available}; "
-                "set arms, pose_topic or jaw_topic (jaw_topic=None when no jaw is recorded)."
-            )
-        connections = [c for c in reader.connections if c.topic in wanted]
-        for conn, log_ns, raw in reader.messages(connections=connections):
-            msg = reader.deserialize(raw, conn.msgtype)
-            kind = wanted[conn.topic]
-            ns = _stamp(msg, log_ns, time_source)
-            if kind == "pose":
-                data[conn.topic].append((ns, *_pose(msg, conn.topic, conn.msgtype)))
-            elif kind == "jaw":
-                data[conn.topic].append((ns, _jaw(msg, conn.topic, conn.msgtype)))
-            else:
-                data[conn.topic].append((ns, _pressed(msg, conn.topic, conn.msgtype)))
+    try:
+        with AnyReader(paths, default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+            available = sorted(reader.topics)
+            required = pose_topics + jaw_topics
+            absent = [t for t in required if t not in reader.topics]
+            if absent:
+                raise ValueError(
+                    f"{source}: topics {absent} are not in the bag. Its topics are {available}; "
+                    "set arms, pose_topic or jaw_topic (jaw_topic=None when no jaw is recorded)."
+                )
+            connections = [c for c in reader.connections if c.topic in wanted]
+            for conn, log_ns, raw in reader.messages(connections=connections):
+                msg = reader.deserialize(raw, conn.msgtype)
+                kind = wanted[conn.topic]
+                ns = _stamp(msg, log_ns, time_source)
+                if kind == "pose":
+                    data[conn.topic].append((ns, *_pose(msg, conn.topic, conn.msgtype)))
+                elif kind == "jaw":
+                    data[conn.topic].append((ns, _jaw(msg, conn.topic, conn.msgtype)))
+                else:
+                    data[conn.topic].append((ns, _pressed(msg, conn.topic, conn.msgtype)))
+    except Exception as exc:  # rosbags' own errors name no file and no fix: name both
+        if not _is_reader_error(exc):
+            raise
+        raise ValueError(f"{source}: cannot read the bag ({type(exc).__name__}: {exc}); it is "
+                         "corrupted, truncated or not a ROS 1/ROS 2 bag.") from exc
 
     has_ecm = ecm_topic is not None and len(data.get(ecm_topic, [])) >= 2
     if psm_frame == "base" and not has_ecm:

@@ -61,6 +61,72 @@ def table_columns(n_arms, *, velocity=False, camera=True):
     return columns + (list(_CAMERA) if camera else [])
 
 
+#: Plausible sampling rates of surgical-robot kinematics, in Hz.
+FS_RANGE = (1.0, 2000.0)
+
+
+def check_fs(fs, where):
+    """``fs`` as a float inside :data:`FS_RANGE`, or a ValueError naming ``where``."""
+    if isinstance(fs, (bool, np.bool_)):
+        raise ValueError(f"{where}: fs must be a sampling rate in Hz; got {fs!r}.")
+    try:
+        value = float(fs)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: fs must be a sampling rate in Hz; got {fs!r}.") from exc
+    lo, hi = FS_RANGE
+    if not lo <= value <= hi:
+        raise ValueError(f"{where}: fs={value:g} Hz is outside the plausible range {lo:g}-"
+                         f"{hi:g} Hz of robot kinematics; is it in Hz?")
+    return value
+
+
+def _datetime_seconds(series):
+    """A datetime or timedelta column as float seconds; None for any other column."""
+    pd = _import_optional("pandas")
+    dtype = series.dtype
+    if isinstance(dtype, pd.DatetimeTZDtype):
+        series = series.dt.tz_convert(None)
+    elif (pd.api.types.is_string_dtype(dtype) or pd.api.types.is_object_dtype(dtype)) and len(
+            series) and isinstance(series.iloc[0], str):
+        try:  # ISO 8601 strings in a CSV
+            series = pd.to_datetime(series, format="ISO8601", utc=True).dt.tz_convert(None)
+        except (ValueError, TypeError):
+            return None
+    if pd.api.types.is_datetime64_dtype(series.dtype):
+        ns = series.to_numpy(dtype="datetime64[ns]")
+        seconds = (ns - ns[0]).astype("timedelta64[ns]").astype(np.int64) / 1e9
+        seconds[np.isnat(ns)] = np.nan
+        return seconds
+    if pd.api.types.is_timedelta64_dtype(series.dtype):
+        ns = series.to_numpy(dtype="timedelta64[ns]")
+        seconds = ns.astype(np.int64) / 1e9
+        seconds[np.isnat(ns)] = np.nan
+        return seconds
+    return None
+
+
+def _check_time_unit(time, time_unit, source):
+    """Refuse a time column whose rate, in the given unit, is implausible; name the unit."""
+    steps = np.diff(time[np.isfinite(time)])
+    steps = steps[steps > 0]
+    if steps.size == 0:
+        return
+    rate = 1.0 / float(np.median(steps))
+    lo, hi = FS_RANGE
+    if lo <= rate <= hi:
+        return
+    factor = TIME_UNITS[time_unit]
+    # the file's numbers in unit u: times = raw * TIME_UNITS[u], so the rate scales by factor / f
+    likely = [u for u, f in TIME_UNITS.items() if lo <= rate * factor / f <= hi]
+    hint = (f" The times look like {likely[0]} ({rate * factor / TIME_UNITS[likely[0]]:.4g} Hz):"
+            f" pass time_unit={likely[0]!r}." if likely else "")
+    raise ValueError(
+        f"{source}: the time column, read in {time_unit!r}, gives a sampling rate of "
+        f"{rate:.6g} Hz, outside the plausible {lo:g}-{hi:g} Hz.{hint}"
+    )
+
+
+
 def _is_manifest(path):
     return Path(path).stem.lower().endswith("manifest")
 
@@ -109,6 +175,14 @@ def _apply_column_map(columns, column_map, source):
             f"columns are {columns}."
         )
     mapped = {str(k): str(v) for k, v in column_map.items()}
+    sources = list(mapped.values())
+    shared = sorted({v for v in sources if sources.count(v) > 1})
+    if shared:
+        raise ValueError(
+            f"{source}: column_map feeds the file's column(s) {shared} into more than one "
+            f"channel ({sorted(k for k, v in mapped.items() if v in shared)}); each channel "
+            "needs its own column."
+        )
     taken = set(mapped.values())
     for c in columns:
         if _is_canonical(c) and c not in mapped and c not in taken:
@@ -265,6 +339,8 @@ def read_table(path, *, column_map=None, fs=None, length_unit="m", angle_unit="r
     lscale = _unit(length_unit, LENGTH_UNITS, "length_unit")
     ascale = _unit(angle_unit, ANGLE_UNITS, "angle_unit")
     tscale = _unit(time_unit, TIME_UNITS, "time_unit")
+    if fs is not None:
+        fs = check_fs(fs, source)
     frame = _read_frame(path, fmt)
     mapped = _apply_column_map(frame.columns, column_map, source)
     n_arms, has_velocity, has_camera = _layout(mapped, source)
@@ -273,15 +349,26 @@ def read_table(path, *, column_map=None, fs=None, length_unit="m", angle_unit="r
         raise ValueError(f"{source}: {n} rows; a recording needs at least 2 samples.")
 
     def col(canonical, scale=1.0):
+        series = frame[mapped[canonical]]
+        kind = series.dtype.kind if isinstance(series.dtype, np.dtype) else None
+        if kind == "b" or str(series.dtype).lower() == "boolean":
+            raise ValueError(f"{source}: column {mapped[canonical]!r} holds booleans, not "
+                             f"{'times' if canonical == 'time' else 'measurements'}.")
+        if kind == "c":
+            raise ValueError(f"{source}: column {mapped[canonical]!r} is complex; expected "
+                             "real values.")
         try:
-            values = frame[mapped[canonical]].to_numpy(dtype=np.float64, na_value=np.nan)
+            values = series.to_numpy(dtype=np.float64, na_value=np.nan)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{source}: column {mapped[canonical]!r} is not numeric: "
                              f"{exc}") from exc
         return values * scale
 
     if "time" in mapped:
-        time = col("time", tscale)
+        time = _datetime_seconds(frame[mapped["time"]])
+        if time is None:
+            time = col("time", tscale)
+            _check_time_unit(time, time_unit, source)
     elif fs is not None:
         time = np.arange(n) / float(fs)
     else:
@@ -489,6 +576,14 @@ def read_folder(folder, *, manifest="manifest.csv", column_map=None, fs=None, le
                 "surgeon, expertise, task) or pass manifest=None to read every table."
             )
         rows = read_manifest(manifest_path)
+        root = folder.resolve()
+        outside = [r["file"] for r in rows if not (folder / r["file"]).resolve().is_relative_to(
+            root)]
+        if outside:  # checked before anything is opened
+            raise ValueError(
+                f"Manifest {str(manifest_path)!r} lists files outside {str(folder)!r}: "
+                f"{outside}. Manifest paths are relative to its folder and stay inside it."
+            )
         missing = [r["file"] for r in rows if not (folder / r["file"]).is_file()]
         if missing:
             raise ValueError(
@@ -516,6 +611,7 @@ def read_folder(folder, *, manifest="manifest.csv", column_map=None, fs=None, le
             except ValueError as exc:
                 raise ValueError(f"Manifest: fs of {row['file']!r} is not a number: "
                                  f"{row['fs']!r}.") from exc
+            file_fs = check_fs(file_fs, f"Manifest row of {row['file']!r}")
         recordings.extend(read_table(
             path, column_map=column_map, fs=file_fs,
             length_unit=row.get("length_unit", length_unit),

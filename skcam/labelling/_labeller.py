@@ -14,19 +14,51 @@ from ..datasets import Recording
 from ._movements import detect_camera_movements
 
 
+#: Units of ``metadata["camera_movements"]``, named by ``metadata["camera_movements_unit"]``.
+MOVEMENT_UNITS = ("samples", "seconds")
+
+
 def _movements_from_metadata(rec):
+    """``[onset, end)`` sample intervals from metadata, in explicit or unambiguous units.
+
+    ``metadata["camera_movements_unit"]`` says "samples" or "seconds"; without it the
+    values must be whole numbers (sample indices): fractional values are refused as
+    ambiguous rather than truncated.
+    """
+    where = f"Recording {rec.name!r}: metadata['camera_movements']"
     movements = rec.metadata.get("camera_movements")
     if movements is None:
         raise ValueError(
             f"Recording {rec.name!r} has no metadata['camera_movements']; use "
             "movements='detect' to find them on the camera trajectory."
         )
-    movements = np.asarray(movements, dtype=int).reshape(-1, 2)
+    unit = rec.metadata.get("camera_movements_unit")
+    if unit is not None and unit not in MOVEMENT_UNITS:
+        raise ValueError(f"Recording {rec.name!r}: metadata['camera_movements_unit'] must be "
+                         f"one of {MOVEMENT_UNITS}; got {unit!r}.")
+    try:
+        values = np.asarray(movements, dtype=np.float64).reshape(-1, 2)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where} must be an (n, 2) array of [onset, end) intervals: "
+                         f"{exc}") from exc
+    if not np.isfinite(values).all():
+        raise ValueError(f"{where} holds NaN or infinite values; every movement needs a "
+                         "finite onset and end.")
+    if unit == "seconds":
+        values = np.round(values * rec.fs)
+    elif not np.array_equal(values, np.round(values)):
+        example = float(values[values != np.round(values)][0])
+        raise ValueError(
+            f"{where} holds fractional values (e.g. {example:g}): sample indices are whole "
+            "numbers. Set metadata['camera_movements_unit'] = 'seconds' if they are times, "
+            "or 'samples' with whole numbers."
+        )
+    movements = values.astype(np.int64)
     if np.any(movements[:, 1] <= movements[:, 0]) or np.any(movements < 0) or np.any(
             movements[:, 1] > rec.n_samples) or np.any(np.diff(movements[:, 0]) <= 0):
         raise ValueError(
-            f"Recording {rec.name!r}: metadata['camera_movements'] must hold sorted, "
-            f"non-empty [onset, end) sample intervals inside the recording."
+            f"{where} must hold sorted, non-empty [onset, end) sample intervals inside the "
+            f"recording ({rec.n_samples} samples)."
         )
     return movements
 
@@ -73,8 +105,11 @@ class HorizonLabeller(BaseEstimator):
     movements : {"detect", "metadata"}, default="detect"
         Where camera movements come from: detected on the camera trajectory, or read
         from ``recording.metadata["camera_movements"]`` (an ``(n, 2)`` array of
-        ``[onset, end)`` sample indices: e.g. camera-pedal presses from a loader, or the
-        simulator's true movements, to measure what detection itself changes).
+        ``[onset, end)`` intervals: e.g. camera-pedal presses from a loader, or the
+        simulator's true movements, to measure what detection itself changes). Their
+        unit is ``metadata["camera_movements_unit"]``, ``"samples"`` or ``"seconds"``;
+        without it they must be whole sample indices (fractional values are refused as
+        ambiguous, not truncated).
     group_by : {"surgeon", "recording"}, default="surgeon"
         What the returned ``groups`` identify, for grouped cross-validation.
     fs : float or None, default=None
