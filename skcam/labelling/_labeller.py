@@ -13,7 +13,6 @@ from sklearn.utils.validation import check_is_fitted
 from ..datasets import Recording
 from ._movements import detect_camera_movements
 
-
 #: Units of ``metadata["camera_movements"]``, named by ``metadata["camera_movements_unit"]``.
 MOVEMENT_UNITS = ("samples", "seconds")
 
