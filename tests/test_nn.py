@@ -431,3 +431,11 @@ def test_values_beyond_float32_are_refused_at_fit():
     X[7, 0, 0] = -1e300
     with pytest.raises(ValueError, match="window 7 holds -1e\\+300"):
         LSTMClassifier(**TINY).fit(X, y)
+
+
+def test_a_changed_window_length_is_named_as_such(fitted_deep):
+    # before: only "X has 10 features, but ... expecting 12 features": they are time steps
+    X, clf = fitted_deep
+    with pytest.raises(ValueError, match=r"window length changed: windows of 10 time steps "
+                                         r"were given, 12 were seen in fit"):
+        clf.predict(X[:, :10])

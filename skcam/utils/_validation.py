@@ -56,6 +56,17 @@ def validate_sequences(estimator, X, y="no_validation", *, reset, dtype=(np.floa
     >>> est.n_features_in_, est.n_channels_in_
     (10, 1)
     """
+    fitted_steps = getattr(estimator, "n_features_in_", None)
+    shape = np.shape(X) if hasattr(X, "shape") or isinstance(X, (list, tuple)) else ()
+    if not reset and fitted_steps is not None and len(shape) >= 2 and shape[1] != fitted_steps:
+        # sklearn's wording first (its estimator checks match it), then what it means here
+        raise ValueError(
+            f"X has {shape[1]} features, but {type(estimator).__name__} is expecting "
+            f"{fitted_steps} features as input: for skcam's windows these are time steps. "
+            f"The window length changed: windows of {shape[1]} time steps were given, "
+            f"{fitted_steps} were seen in fit (check the history duration, the Windower and "
+            "the sampling rate)."
+        )
     out = validate_data(estimator, X, y, reset=reset, allow_nd=True, dtype=dtype,
                         ensure_all_finite=True, **check_params)
     X, y_out = (out if not (isinstance(y, str) and y == "no_validation") else (out, None))
