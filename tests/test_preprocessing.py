@@ -555,3 +555,29 @@ def test_grid_search_over_window_duration():
     too_long = clone(pipe).set_params(windower__duration=5.0)
     with pytest.raises(ValueError, match="last 250 samples, but the windows have only 200"):
         too_long.fit(X, y)
+
+
+# --- the sampling rate travels with the data and is checked at fit ---------------------------
+
+
+def test_histories_carry_their_sampling_rate_and_steps_check_it(small_recordings):
+    import pickle
+
+    from skcam import HorizonLabeller
+    from skcam.utils import SampledArray
+
+    X, y, _ = HorizonLabeller(history=1.0, random_state=0).fit_resample(small_recordings[:1])
+    assert isinstance(X, SampledArray) and X.fs == 50.0 and X[:3].fs == 50.0
+    assert pickle.loads(pickle.dumps(X)).fs == 50.0 and isinstance(float(X.mean()), float)
+    fast = SampledArray(np.asarray(X), fs=100.0)  # 100 Hz histories
+    with pytest.raises(ValueError, match=r"sampled at 100 Hz .*KinematicFilter has fs=50 Hz"):
+        KinematicFilter().fit(fast)  # before: 50 Hz filters on 100 Hz data, silently
+    with pytest.raises(ValueError, match=r"sampled at 100 Hz .*Windower has fs=50 Hz"):
+        Windower(duration=0.5).fit(fast)  # before: kept 0.25 s instead of 0.5 s
+    mixed = make_pipeline(KinematicFilter(fs=50.0), Windower(duration=0.5, fs=100.0), ZScore())
+    with pytest.raises(ValueError, match=r"sampled at 50 Hz .*Windower has fs=100 Hz"):
+        mixed.fit(X)  # before: fitted
+    fitted = make_pipeline(KinematicFilter(), Windower(duration=0.5), ZScore()).fit(X)
+    with pytest.raises(ValueError, match="sampled at 100 Hz"):
+        fitted.transform(fast)  # and at predict
+    np.testing.assert_array_equal(fitted.transform(np.asarray(X)), fitted.transform(X))

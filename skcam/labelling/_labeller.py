@@ -11,6 +11,7 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from ..datasets import Recording
+from ..utils import SampledArray
 from ._movements import detect_camera_movements
 
 #: Units of ``metadata["camera_movements"]``, named by ``metadata["camera_movements_unit"]``.
@@ -372,8 +373,10 @@ class HorizonLabeller(BaseEstimator):
 
         Returns
         -------
-        X : ndarray of shape (n_anchors, history * fs, 4 * n_arms)
-            Raw instrument channels (``channel_names_``) of the window ending at each anchor.
+        X : SampledArray of shape (n_anchors, history * fs, 4 * n_arms)
+            Raw instrument channels (``channel_names_``) of the window ending at each anchor:
+            an ndarray carrying ``X.fs`` (Hz), checked by the steps with an ``fs``
+            (:class:`skcam.utils.SampledArray`).
         y : ndarray of shape (n_anchors,), dtype int
             1 for "before camera movement", 0 otherwise.
         groups : ndarray of shape (n_anchors,), dtype object
@@ -411,7 +414,7 @@ class HorizonLabeller(BaseEstimator):
         self.anchors_ = Bunch(**anchors_)
         y = anchors_["label"].copy()
         groups = anchors_[self.group_by].copy()
-        return X, y, groups
+        return SampledArray(X, self.fs_), y, groups  # X carries fs: the steps check it
 
     def summary_table(self):
         """The per-recording counts of :attr:`summary_` as aligned text.

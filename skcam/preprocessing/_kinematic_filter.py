@@ -9,7 +9,7 @@ from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
-from ..utils import validate_sequences
+from ..utils import SampledArray, check_sampling_rate, validate_sequences
 from ._windower import _channel_names_in, _sequence_tags
 
 FEATURES = ("position", "velocity", "gripper")
@@ -231,6 +231,7 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
         features = self._selected_features()
         position_sos = self._design(self.position_cutoff, "position_cutoff")
         velocity_sos = self._design(self.velocity_cutoff, "velocity_cutoff")
+        check_sampling_rate(self, X)
         X = validate_sequences(self, X, reset=True)
         n_windows, n_timesteps, n_channels = X.shape
 
@@ -302,6 +303,7 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
             :meth:`get_feature_names_out`.
         """
         check_is_fitted(self)
+        fs = check_sampling_rate(self, X)
         X = validate_sequences(self, X, reset=False)
         features = self._selected_features()
         # Blocks of windows keep the float64 temporaries cache-sized: on the default data
@@ -310,7 +312,8 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
         parts = [self._transform_block(X[i:i + _BLOCK], features)
                  for i in range(0, X.shape[0], _BLOCK)]
         out = parts[0] if len(parts) == 1 else np.concatenate(parts)
-        return out.astype(X.dtype, copy=False)
+        out = out.astype(X.dtype, copy=False)
+        return out if fs is None else SampledArray(out, fs)  # pass the rate on
 
     def _transform_block(self, X, features):
         n_windows, n_timesteps, _ = X.shape

@@ -7,7 +7,7 @@ from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
-from ..utils import validate_sequences
+from ..utils import SampledArray, check_sampling_rate, validate_sequences
 
 
 def _channel_names_in(estimator, input_features):
@@ -138,6 +138,7 @@ class Windower(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None):
         self : Windower
             The fitted transformer.
         """
+        check_sampling_rate(self, X)
         X = validate_sequences(self, X, reset=True)
         self.n_timesteps_out_ = self._n_keep(X.shape[1])
         return self
@@ -157,8 +158,10 @@ class Windower(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None):
             A copy of the trailing samples, in the input's dtype.
         """
         check_is_fitted(self)
+        fs = check_sampling_rate(self, X)
         X = validate_sequences(self, X, reset=False)
-        return X[:, X.shape[1] - self.n_timesteps_out_:, :].copy()
+        out = X[:, X.shape[1] - self.n_timesteps_out_:, :].copy()
+        return out if fs is None else SampledArray(out, fs)  # pass the rate on
 
     def get_feature_names_out(self, input_features=None):
         """Get the output channel names: the input channel names, unchanged.

@@ -153,3 +153,100 @@ def check_finite_in_dtype(X, dtype, *, what="X", first_index=0, axis_name="row")
     else:
         detail = "NaN or infinite values"
     raise ValueError(f"{what} {axis_name} {first_index + bad} holds {detail}.")
+
+
+class SampledArray(np.ndarray):
+    """A numpy array of windows whose time axis (axis 1) is sampled at ``fs`` Hz.
+
+    This is how the sampling rate travels with the data: :class:`~skcam.labelling.
+    HorizonLabeller` returns its histories as a ``SampledArray`` carrying the
+    recordings' rate, and every step with an ``fs`` parameter
+    (:class:`~skcam.preprocessing.KinematicFilter`, :class:`~skcam.preprocessing.
+    Windower`) checks it with :func:`check_sampling_rate` in ``fit`` and
+    ``transform`` and passes it on, so a 100 Hz history cannot run silently through
+    50 Hz filters, nor ``KinematicFilter(fs=50)`` feed ``Windower(fs=100)``. It
+    behaves as an ndarray everywhere else: slicing and arithmetic keep ``fs``,
+    ``np.asarray`` (scikit-learn's validation) drops it, reductions give plain
+    scalars.
+
+    Parameters
+    ----------
+    array : array-like
+        The windows (no copy when already an ndarray).
+    fs : float
+        Sampling rate of axis 1, in Hz.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skcam.utils import SampledArray
+    >>> X = SampledArray(np.zeros((4, 100, 2)), fs=50.0)
+    >>> X.fs, X[:2].fs, type(np.asarray(X)).__name__, float(X.sum())
+    (50.0, 50.0, 'ndarray', 0.0)
+    """
+
+    def __new__(cls, array, fs):
+        obj = np.asarray(array).view(cls)
+        obj.fs = float(fs)
+        return obj
+
+    def __array_finalize__(self, obj):
+        self.fs = getattr(obj, "fs", None)
+
+    def __array_wrap__(self, arr, context=None, return_scalar=False):
+        if return_scalar:  # reductions: a plain scalar, not a 0-d SampledArray
+            return np.asarray(arr)[()]
+        return super().__array_wrap__(arr, context, return_scalar)
+
+    def __reduce__(self):
+        constructor, args, state = super().__reduce__()
+        return constructor, args, (state, self.fs)
+
+    def __setstate__(self, state):
+        state, self.fs = state
+        super().__setstate__(state)
+
+
+def check_sampling_rate(estimator, X):
+    """Refuse windows whose carried sampling rate differs from ``estimator.fs``.
+
+    Parameters
+    ----------
+    estimator : estimator with an ``fs`` parameter (Hz)
+        The step about to use ``X``.
+    X : array-like
+        The windows; only a :class:`SampledArray` carries a rate, other input is
+        accepted as it is.
+
+    Returns
+    -------
+    fs : float or None
+        The rate ``X`` carries (None when it carries none), to pass on with the output.
+
+    Raises
+    ------
+    ValueError
+        When ``X`` carries another rate than ``estimator.fs``, naming both.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skcam.preprocessing import Windower
+    >>> from skcam.utils import SampledArray, check_sampling_rate
+    >>> check_sampling_rate(Windower(fs=50.0), SampledArray(np.zeros((2, 100, 1)), fs=50.0))
+    50.0
+    >>> check_sampling_rate(Windower(fs=50.0), SampledArray(np.zeros((2, 200, 1)), fs=100.0))
+    Traceback (most recent call last):
+    ...
+    ValueError: X is sampled at 100 Hz ... but Windower has fs=50 Hz: ...
+    """
+    carried = getattr(X, "fs", None) if isinstance(X, SampledArray) else None
+    fs = getattr(estimator, "fs", None)
+    if carried is not None and fs is not None and not np.isclose(float(fs), carried):
+        raise ValueError(
+            f"X is sampled at {carried:g} Hz (the rate it carries from its recordings or the "
+            f"step before), but {type(estimator).__name__} has fs={float(fs):g} Hz: its "
+            f"filters and durations would be wrong. Give every step fs={carried:g}, or "
+            "resample the recordings."
+        )
+    return carried
