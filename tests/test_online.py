@@ -373,3 +373,30 @@ def test_glitch_parameters_are_validated(fitted_soft):
             StreamingPredictor(fitted_soft, **kwargs)
     with pytest.raises(ValueError, match="real-valued"):
         StreamingPredictor(fitted_soft, backend="torch").update(np.zeros(12, dtype=complex))
+
+
+def test_a_short_soak_of_glitchy_stream_never_wedges_and_uses_every_good_sample(
+        fitted_soft, small_recordings):
+    # the short version of benchmarks/soak_stream.py (which streams 1 hour)
+    raw = small_recordings[0].raw_channels()[:3000].copy()
+    t = np.arange(len(raw)) / 50.0
+    raw[500:530, 2] = np.nan  # a NaN burst
+    raw[900, 5], raw[1400, 0] = 1e39, 1e9  # out of range
+    t[2000:] -= 5.0  # a clock jump backwards
+    keep = np.ones(len(raw), bool)
+    keep[[700, 701, 1800]] = False  # dropped samples
+    order = np.sort(np.r_[np.flatnonzero(keep), 1200, 1201], kind="stable")  # repeats
+    rows, times = raw[order], t[order]
+    stream = StreamingPredictor(fitted_soft, hop=10, backend="torch", glitch="hold")
+    anchors = []
+    for s in range(0, len(rows), 25):
+        out = stream.update(rows[s:s + 25], timestamps=times[s:s + 25])  # never raises
+        assert np.isfinite(out.proba).all()
+        anchors.append(out.anchor_index)
+    assert stream.glitches_ == {"held": 32, "dropped": 0, "repeated": 2, "filled": 3,
+                                "restarts": 1}
+    assert stream.n_samples_seen_ == len(raw)  # every good sample used, gaps filled
+    anchors = np.concatenate(anchors)
+    # anchors every 10 samples from the first full history, restarting after the jump
+    expected = np.r_[np.arange(100, 2001, 10), np.arange(2100, len(raw) + 1, 10)]
+    np.testing.assert_array_equal(anchors, expected)

@@ -342,8 +342,10 @@ class StreamingPredictor:
                 what = "NaN or infinite values"
             else:
                 value = float(values[np.argmax(np.abs(values))])
+                with np.errstate(over="ignore"):
+                    overflows = not np.isfinite(np.asarray(value, self.dtype))
                 what = (f"{value:g}, which is not finite in {self.dtype}, the dtype the "
-                        "pipeline runs in" if not np.isfinite(np.asarray(value, self.dtype))
+                        "pipeline runs in" if overflows
                         else f"{value:g}, beyond max_abs={self.max_abs:g}")
             raise ValueError(
                 f"Sample {first_index + row} (row {row} of this chunk) holds {what}. The chunk "
