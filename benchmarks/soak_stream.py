@@ -87,9 +87,10 @@ def glitchy_stream(n_samples, seed=0):
     bad[:5] = False  # start with good samples so that there is always one to hold
     raw[:5] = base[:5]
     # clock jumps: shift all later times back by 5 s or forward by 30 s
-    for i in np.sort(rng.choice(np.arange(1000, n_samples), size=max(2, n_samples // 40000),
-                                replace=False)):
-        if rng.random() < 0.5:
+    jumps = np.sort(rng.choice(np.arange(1000, n_samples), size=max(2, n_samples // 40000),
+                               replace=False))
+    for k, i in enumerate(jumps):
+        if k % 2 == 0:  # alternate: both kinds in every run
             t[i:] -= 5.0
             events["jumps_back"] += 1
         else:

@@ -88,10 +88,6 @@ class Recording:
     metadata : dict, default={}
         Anything else worth keeping (source file, simulator parameters, ...).
 
-    The arrays are validated float64 *copies*, made read-only: changing the
-    caller's arrays, or writing into ``rec.position``, cannot bypass the
-    validation. Boolean or complex arrays and ``fs=True`` are refused.
-
     Attributes
     ----------
     n_samples : int
@@ -103,6 +99,13 @@ class Recording:
     --------
     skcam.datasets.simulate_recordings : The built-in simulated data set.
     skcam.labelling.HorizonLabeller : Turns recordings into labelled windows.
+
+    Notes
+    -----
+    The arrays are validated float64 *copies*, made read-only: changing the
+    caller's arrays, or writing into ``rec.position``, cannot bypass the
+    validation. Boolean or complex arrays, ``fs=True`` and a ``metadata`` that is
+    not a dict are refused.
 
     Examples
     --------
