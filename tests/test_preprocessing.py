@@ -575,8 +575,9 @@ def test_histories_carry_their_sampling_rate_and_steps_check_it(small_recordings
     with pytest.raises(ValueError, match=r"sampled at 100 Hz .*Windower has fs=50 Hz"):
         Windower(duration=0.5).fit(fast)  # before: kept 0.25 s instead of 0.5 s
     mixed = make_pipeline(KinematicFilter(fs=50.0), Windower(duration=0.5, fs=100.0), ZScore())
-    with pytest.raises(ValueError, match=r"sampled at 50 Hz .*Windower has fs=100 Hz"):
-        mixed.fit(X)  # before: fitted
+    for data in (X, np.asarray(X)):  # KinematicFilter's output carries its fs either way
+        with pytest.raises(ValueError, match=r"sampled at 50 Hz .*Windower has fs=100 Hz"):
+            mixed.fit(data)  # before: fitted
     fitted = make_pipeline(KinematicFilter(), Windower(duration=0.5), ZScore()).fit(X)
     with pytest.raises(ValueError, match="sampled at 100 Hz"):
         fitted.transform(fast)  # and at predict

@@ -298,12 +298,13 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
 
         Returns
         -------
-        X_out : ndarray of shape (n_windows, n_timesteps, n_channels_out_)
+        X_out : SampledArray of shape (n_windows, n_timesteps, n_channels_out_)
             The selected features, in the input's dtype, ordered as
-            :meth:`get_feature_names_out`.
+            :meth:`get_feature_names_out`; an ndarray carrying ``fs``
+            (:class:`skcam.utils.SampledArray`), checked by the next step.
         """
         check_is_fitted(self)
-        fs = check_sampling_rate(self, X)
+        check_sampling_rate(self, X)
         X = validate_sequences(self, X, reset=False)
         features = self._selected_features()
         # Blocks of windows keep the float64 temporaries cache-sized: on the default data
@@ -313,7 +314,7 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
                  for i in range(0, X.shape[0], _BLOCK)]
         out = parts[0] if len(parts) == 1 else np.concatenate(parts)
         out = out.astype(X.dtype, copy=False)
-        return out if fs is None else SampledArray(out, fs)  # pass the rate on
+        return SampledArray(out, self.fs)  # its rate travels on to the next step
 
     def _transform_block(self, X, features):
         n_windows, n_timesteps, _ = X.shape

@@ -154,14 +154,15 @@ class Windower(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None):
 
         Returns
         -------
-        X_out : ndarray of shape (n_windows, n_timesteps_out_, n_channels)
-            A copy of the trailing samples, in the input's dtype.
+        X_out : SampledArray of shape (n_windows, n_timesteps_out_, n_channels)
+            A copy of the trailing samples, in the input's dtype; an ndarray carrying
+            ``fs`` (:class:`skcam.utils.SampledArray`), checked by the next step.
         """
         check_is_fitted(self)
-        fs = check_sampling_rate(self, X)
+        check_sampling_rate(self, X)
         X = validate_sequences(self, X, reset=False)
         out = X[:, X.shape[1] - self.n_timesteps_out_:, :].copy()
-        return out if fs is None else SampledArray(out, fs)  # pass the rate on
+        return SampledArray(out, self.fs)  # its rate travels on to the next step
 
     def get_feature_names_out(self, input_features=None):
         """Get the output channel names: the input channel names, unchanged.
