@@ -82,9 +82,9 @@ def test_arrays_are_read_only_copies_of_the_callers():
 @pytest.mark.parametrize("field, value, match", [
     ("fs", True, "real number in Hz; got True"),
     ("fs", 50 + 0j, "real number in Hz"),
-    ("position", np.zeros((20, 1, 3), dtype=complex), "complex"),
+    ("position", np.zeros((20, 1, 3), dtype=complex), "is complex; expected real"),
     ("gripper", np.zeros((20, 1), dtype=bool), "boolean"),
-    ("camera", [[1j, 0, 0]] * 20, "complex"),
+    ("camera", [[1j, 0, 0]] * 20, "is complex; expected real"),
     ("metadata", [1, 2], "metadata must be a dict; got list"),
 ])
 def test_ambiguous_types_are_refused_clearly(field, value, match):
