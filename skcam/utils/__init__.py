@@ -1,5 +1,21 @@
-"""Shared helpers: input validation for sequence arrays and layout conversion."""
+"""Shared helpers: validation of sequence arrays, their layout and the sampling rate they carry."""
 
-from ._validation import check_layout, from_aeon, to_aeon, validate_sequences
+from ._validation import (
+    SampledArray,
+    check_finite_in_dtype,
+    check_layout,
+    check_sampling_rate,
+    from_aeon,
+    to_aeon,
+    validate_sequences,
+)
 
-__all__ = ["check_layout", "from_aeon", "to_aeon", "validate_sequences"]
+__all__ = [
+    "SampledArray",
+    "check_finite_in_dtype",
+    "check_layout",
+    "check_sampling_rate",
+    "from_aeon",
+    "to_aeon",
+    "validate_sequences",
+]
