@@ -1,14 +1,23 @@
-"""Scores of the paper: accuracy, true positive / true negative rates, confusion tables.
+"""Scores: the paper's window scores (TPR, TNR, confusion tables) and event-level scores.
 
 Class 1 is "Before Camera Movement" (a camera movement begins ``horizon`` seconds
 after the window's end), class 0 is "Not Before Camera Movement".
 """
 
 from ._events import (
+    check_traces,
+    default_thresholds,
     detect_alarms,
+    event_curve,
     event_scores,
+    movement_mask,
+    onset_targets,
+    oracle_trace,
+    plot_event_curve,
     plot_probability_trace,
     pool_event_scores,
+    random_alarm_recall,
+    recall_at,
     trace_event_scores,
 )
 from ._scores import (
@@ -27,12 +36,21 @@ __all__ = [
     "CLASS_NAMES",
     "PAPER_SCORING",
     "aggregate_confusion_tables",
+    "check_traces",
     "confusion_table",
+    "default_thresholds",
     "detect_alarms",
+    "event_curve",
     "event_scores",
     "format_confusion_table",
+    "movement_mask",
+    "onset_targets",
+    "oracle_trace",
+    "plot_event_curve",
     "plot_probability_trace",
     "pool_event_scores",
+    "random_alarm_recall",
+    "recall_at",
     "tnr_scorer",
     "tpr_scorer",
     "trace_event_scores",
