@@ -18,7 +18,7 @@ from skcam import (
     ZScore,
 )
 from skcam.online import AffinePreprocessing, StreamingPredictor, compile_classifier
-from skcam.online._fast import _onnx_available
+from skcam.online import onnx_available as _onnx_available
 
 TINY = dict(hidden_sizes=(8,), max_epochs=2, lr=1e-2, batch_size=32, n_threads=1,
             early_stopping=False)

@@ -164,15 +164,17 @@ def detect_alarms(times, proba, *, threshold=0.5, min_gap=0.0, persistence=0.0, 
     alarms, last = [], -np.inf
     for s, e in zip(starts, ends, strict=True):
         earliest = max(times[s] + persistence, last + refractory)
-        while True:  # step past the blocked intervals (they may overlap)
-            i = np.searchsorted(block_start, earliest + _EPS, side="right") - 1
-            if i < 0 or earliest >= block_stop[i] - _EPS:
+        while True:  # the first tick >= earliest that is not blocked, within the run
+            k = np.searchsorted(times, earliest - _EPS, side="left")
+            if k > e:
                 break
-            earliest = block_stop[i]
-        k = np.searchsorted(times, earliest - _EPS, side="left")
-        if k <= e:
+            i = np.searchsorted(block_start, times[k] + _EPS, side="right") - 1
+            if i >= 0 and times[k] < block_stop[i] - _EPS:
+                earliest = block_stop[i]
+                continue
             last = times[k]
             alarms.append(last)
+            break
     return np.asarray(alarms, dtype=np.float64)
 
 

@@ -10,7 +10,9 @@ from sklearn.utils import Bunch
 from sklearn.utils.validation import check_is_fitted
 
 from ..datasets import Recording
-from ._fast import AffinePreprocessing, compile_classifier
+from ..metrics import movement_mask
+from ._affine import AffinePreprocessing
+from ._compile import compile_classifier
 
 __all__ = ["StreamingPredictor"]
 
@@ -92,6 +94,12 @@ class StreamingPredictor:
         made the training data (its default is float32), for identical preprocessing.
     pos_label : int, default=1
         The class whose probability is emitted (1 = "Before Camera Movement").
+    calibration : fitted BaseRateCalibrator or None, default=None
+        Applied to the emitted probability (:class:`BaseRateCalibrator`: the
+        probability at the stream's base rate).
+    policy : fitted AlarmPolicy or None, default=None
+        Turns the emitted probabilities into alarms: :meth:`update` and
+        :meth:`predict_recording` then also return ``alarm``.
 
     Attributes
     ----------
@@ -146,7 +154,8 @@ class StreamingPredictor:
     """
 
     def __init__(self, pipeline, *, hop=1, fs=None, backend="auto", preprocessing="auto",
-                 n_threads=1, batch_size=256, dtype="float32", pos_label=1):
+                 n_threads=1, batch_size=256, dtype="float32", pos_label=1, calibration=None,
+                 policy=None):
         self.pipeline = pipeline
         self.hop = hop
         self.fs = fs
@@ -156,6 +165,8 @@ class StreamingPredictor:
         self.batch_size = batch_size
         self.dtype = dtype
         self.pos_label = pos_label
+        self.calibration = calibration
+        self.policy = policy
         self._setup()
         self.reset()
 
@@ -207,6 +218,9 @@ class StreamingPredictor:
                 f"{classes.tolist()}."
             )
         self._pos_index = int(matches[0])
+        for name in ("calibration", "policy"):
+            if getattr(self, name) is not None:
+                check_is_fitted(getattr(self, name))
         self._setup_preprocessing(preprocessing)
         self.compiled_ = compile_classifier(classifier, self.backend, n_threads=self.n_threads,
                                             batch_size=self.batch_size)
@@ -242,6 +256,8 @@ class StreamingPredictor:
         """
         self._tail = np.empty((0, self.n_channels_))
         self.n_samples_seen_ = 0
+        if self.policy is not None:
+            self.policy.reset()
         return self
 
     # -- prediction -------------------------------------------------------------------------
@@ -272,6 +288,8 @@ class StreamingPredictor:
                 block = self._transform(block)
             out[start:start + block.shape[0]] = self.compiled_.predict_proba(block)[
                 :, self._pos_index]
+        if self.calibration is not None and out.size:
+            out = self.calibration.transform(out)
         return out
 
     def _check_samples(self, samples, first_index):
@@ -303,13 +321,17 @@ class StreamingPredictor:
     def _result(self, anchors, proba):
         return Bunch(anchor_index=anchors, time=anchors / self.fs_, proba=proba)
 
-    def update(self, samples):
+    def update(self, samples, *, moving=None):
         """Feed the next sample(s); get the probabilities of the anchors they complete.
 
         Parameters
         ----------
         samples : array-like of shape (n_channels_,) or (n, n_channels_)
             One raw sample, or a chunk of consecutive samples.
+        moving : bool or array-like of bool of shape (n,), default=None
+            Whether the camera moves at each sample (the controller knows); the
+            policy raises no alarm while it does (and for its ``movement_refractory``
+            after). None: not moving.
 
         Returns
         -------
@@ -317,7 +339,8 @@ class StreamingPredictor:
             ``anchor_index`` (int array: samples seen when each prediction is made, one
             past the last sample of its history), ``time`` (``anchor_index / fs_``, s)
             and ``proba`` (probability of ``pos_label``), one entry per anchor the
-            samples complete; empty until the first full history.
+            samples complete; empty until the first full history. With a ``policy``,
+            also ``alarm`` (bool per anchor).
         """
         start = self.n_samples_seen_
         x = self._check_samples(samples, start)
@@ -334,9 +357,15 @@ class StreamingPredictor:
         keep = min(self.n_history_ - 1, buffer.shape[0])
         self._tail = buffer[buffer.shape[0] - keep:].copy()
         self.n_samples_seen_ = stop
-        return self._result(anchors, proba)
+        result = self._result(anchors, proba)
+        if self.policy is not None:
+            flags = np.zeros(x.shape[0], dtype=bool) if moving is None else \
+                np.broadcast_to(np.asarray(moving, dtype=bool).ravel(), (x.shape[0],))
+            # the camera state known at anchor a is that of its last sample, a - 1
+            result.alarm = self.policy.update(result.time, proba, flags[anchors - 1 - start])
+        return result
 
-    def predict_recording(self, recording):
+    def predict_recording(self, recording, movements=None):
         """The probability trace over a whole recording, in batches (fast).
 
         Equal to streaming the recording through :meth:`update` from a fresh state;
@@ -346,12 +375,17 @@ class StreamingPredictor:
         ----------
         recording : Recording or array-like of shape (n_samples, n_channels_)
             A recording sampled at ``fs_``, or its raw channels.
+        movements : array-like of shape (n_movements, 2), default=None
+            ``[onset, end)`` of its camera movements in seconds
+            (``labeller.movements_[name] / fs``): kept in the trace, so that it can be
+            scored (:func:`skcam.metrics.event_curve`), and given to the policy.
 
         Returns
         -------
         trace : Bunch
             ``anchor_index``, ``time`` (s) and ``proba`` of every anchor
-            ``n_history_, n_history_ + hop, ...`` of the recording.
+            ``n_history_, n_history_ + hop, ...`` of the recording; ``movements`` when
+            given; ``alarm`` (bool per anchor) with a ``policy``.
         """
         if isinstance(recording, Recording):
             if recording.fs != self.fs_:
@@ -364,12 +398,19 @@ class StreamingPredictor:
             raw = recording
         raw = self._check_samples(raw, 0)
         anchors = self._anchors(1, raw.shape[0])
-        if not anchors.size:
-            return self._result(anchors, np.empty(0))
-        windows = sliding_window_view(raw, self.n_history_, axis=0)  # a view: no copy
         proba = np.empty(anchors.size)
-        for start in range(0, anchors.size, self.batch_size):
-            chosen = anchors[start:start + self.batch_size] - self.n_history_
-            proba[start:start + chosen.size] = self.predict_histories(
-                windows[chosen].transpose(0, 2, 1))
-        return self._result(anchors, proba)
+        if anchors.size:
+            windows = sliding_window_view(raw, self.n_history_, axis=0)  # a view: no copy
+            for start in range(0, anchors.size, self.batch_size):
+                chosen = anchors[start:start + self.batch_size] - self.n_history_
+                proba[start:start + chosen.size] = self.predict_histories(
+                    windows[chosen].transpose(0, 2, 1))
+        trace = self._result(anchors, proba)
+        if movements is not None:
+            trace.movements = np.asarray(movements, dtype=np.float64).reshape(-1, 2)
+        if self.policy is not None:
+            moving = None if movements is None else movement_mask(trace.time, movements)
+            trace.alarm = np.isin(trace.time, self.policy.alarms(trace.time, proba,
+                                                                 moving=moving)) \
+                if proba.size >= 1 else np.zeros(0, dtype=bool)
+        return trace

@@ -1,0 +1,648 @@
+"""`StreamingLSTMClassifier`: a recurrent net that carries its state from tick to tick.
+
+A window network re-runs its whole window at every tick; this one does one step per
+sample. It is trained on continuous stretches of recordings with a target at every
+step ("a camera movement begins within the next ``horizon`` seconds", masked while the
+camera moves), by truncated back-propagation through time over chunks of the
+recordings, each opened by a burn-in that warms the state up without a loss.
+"""
+
+from numbers import Integral, Real
+
+import numpy as np
+import torch
+from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
+from sklearn.preprocessing import LabelEncoder
+from sklearn.utils import Bunch, check_random_state
+from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_array, check_is_fitted
+from skorch import NeuralNet
+from skorch.callbacks import GradientNormClipping
+from skorch.utils import to_tensor
+from torch import nn
+
+from ..labelling import detect_camera_movements
+from ..metrics import onset_targets
+from ..utils import validate_sequences
+from ._classifier import _torch_threads
+
+__all__ = ["RecurrentStream", "StreamingLSTMClassifier", "StreamingLSTMNetwork",
+           "make_step_sequences"]
+
+_MAX_SEED = np.iinfo(np.int32).max
+MASKED = -1.0
+"""Target value of a step that carries no loss (burn-in, camera moving, padding)."""
+
+
+class StreamingLSTMNetwork(nn.Module):
+    """LSTM layers and a per-step logit, on normalised samples and their differences.
+
+    Each raw sample ``x_t`` becomes ``[(x_t - mean) / scale, (x_t - x_{t-1}) /
+    diff_scale]`` (the first difference is 0 at a stream's first sample), goes through
+    the LSTM layers, and a linear head gives the logit of "a movement begins within the
+    horizon". The state is ``(previous sample, started flag, h_1, c_1, ...)``.
+
+    Parameters
+    ----------
+    n_channels : int
+        Raw channels per sample.
+    hidden_sizes : tuple of int, default=(64,)
+        Units of each LSTM layer.
+    dropout : float, default=0.0
+        Dropout between layers and before the head (training only).
+    mean, scale, diff_scale : sequence of float or None, default=None
+        Input normalisation per channel (None: 0, 1, 1); fitted by the classifier.
+    """
+
+    def __init__(self, n_channels, hidden_sizes=(64,), dropout=0.0, mean=None, scale=None,
+                 diff_scale=None):
+        super().__init__()
+        c = int(n_channels)
+        self.n_channels = c
+        self.hidden_sizes = tuple(int(h) for h in hidden_sizes)
+
+        def buffer(values, default):
+            return torch.full((c,), default) if values is None else \
+                torch.as_tensor(np.asarray(values, dtype=np.float32).reshape(c))
+
+        self.register_buffer("mean", buffer(mean, 0.0))
+        self.register_buffer("scale", buffer(scale, 1.0))
+        self.register_buffer("diff_scale", buffer(diff_scale, 1.0))
+        sizes = (2 * c, *self.hidden_sizes)
+        self.lstms = nn.ModuleList(nn.LSTM(i, o, batch_first=True)
+                                   for i, o in zip(sizes[:-1], sizes[1:], strict=True))
+        self.dropout = nn.Dropout(dropout)
+        self.head = nn.Linear(sizes[-1], 1)
+
+    def initial_state(self, n):
+        """The state before a stream's first sample, for ``n`` streams.
+
+        Returns
+        -------
+        state : tuple of tensors
+            ``(previous sample (n, C), started (n, 1), h_1 (n, H_1), c_1, ...)``.
+        """
+        zeros = [torch.zeros(n, self.n_channels), torch.zeros(n, 1)]
+        for h in self.hidden_sizes:
+            zeros += [torch.zeros(n, h), torch.zeros(n, h)]
+        return tuple(t.to(self.mean.device) for t in zeros)
+
+    def _features(self, x, previous, started):
+        shifted = torch.cat([previous.unsqueeze(1), x[:, :-1]], dim=1)
+        # no difference at the stream's first sample (nothing came before it)
+        first = torch.cat([started, torch.ones_like(x[:, 1:, 0])], dim=1).unsqueeze(-1)
+        diff = (x - shifted) * first
+        return torch.cat([(x - self.mean) / self.scale, diff / self.diff_scale], dim=-1)
+
+    def forward_sequence(self, x, state=None):
+        """Per-step logits of sequences, and the state after their last step.
+
+        Parameters
+        ----------
+        x : tensor of shape (n, T, C)
+        state : tuple of tensors, default=None
+            From :meth:`initial_state` or a previous call; None: a fresh stream.
+
+        Returns
+        -------
+        logits : tensor of shape (n, T)
+        state : tuple of tensors
+        """
+        if state is None:
+            state = self.initial_state(x.shape[0])
+        previous, started, *hc = state
+        out = self._features(x, previous, started)
+        new_hc = []
+        for i, lstm in enumerate(self.lstms):
+            h, c = hc[2 * i], hc[2 * i + 1]
+            out, (h, c) = lstm(out, (h.unsqueeze(0), c.unsqueeze(0)))
+            out = self.dropout(out)
+            new_hc += [h.squeeze(0), c.squeeze(0)]
+        logits = self.head(out).squeeze(-1)
+        return logits, (x[:, -1], torch.ones_like(started), *new_hc)
+
+    def step(self, x, *state):
+        """One sample of each stream: ``(logit (n,), *next_state)``.
+
+        Parameters
+        ----------
+        x : tensor of shape (n, C)
+        *state : tensors
+            As :meth:`initial_state` returns.
+        """
+        logits, new_state = self.forward_sequence(x.unsqueeze(1), state)
+        return (logits[:, 0], *new_state)
+
+    def forward(self, x):
+        """The window API: logits of the two classes at each sequence's last step.
+
+        Parameters
+        ----------
+        x : tensor of shape (n, T, C)
+
+        Returns
+        -------
+        logits : tensor of shape (n, 2)
+            ``[0, z]``: their softmax is ``[1 - sigmoid(z), sigmoid(z)]``.
+        """
+        z = self.forward_sequence(x)[0][:, -1]
+        return torch.stack([torch.zeros_like(z), z], dim=-1)
+
+
+class _MaskedBCE(nn.Module):
+    """Binary cross-entropy over the steps whose target is not :data:`MASKED`."""
+
+    def __init__(self, pos_weight=1.0):
+        super().__init__()
+        self.pos_weight = float(pos_weight)
+
+    def forward(self, logits, target):
+        keep = target != MASKED
+        if not keep.any():
+            return logits.sum() * 0.0
+        weight = torch.where(target[keep] > 0.5, self.pos_weight, 1.0)
+        loss = nn.functional.binary_cross_entropy_with_logits(
+            logits[keep], target[keep], weight=weight, reduction="sum")
+        return loss / weight.sum()
+
+
+class _SequenceNet(NeuralNet):
+    """skorch net whose module's forward is the per-step ``forward_sequence``."""
+
+    def infer(self, x, **fit_params):
+        return self.module_.forward_sequence(to_tensor(x, device=self.device))[0]
+
+
+def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, stride=None,
+                        movements=None, dtype=np.float32):
+    """Continuous training sequences with a target at every step.
+
+    Each recording is cut into chunks of ``burn_in + length`` samples (starting every
+    ``stride`` samples). The target of step ``i`` (made after seeing samples up to
+    ``i``) is "a camera movement begins within the next ``horizon`` s"
+    (:func:`skcam.metrics.onset_targets` at time ``(i + 1) / fs``); it is
+    :data:`MASKED` (-1) during the burn-in and while the camera moves.
+
+    Parameters
+    ----------
+    recordings : list of Recording
+    horizon : float, default=1.0
+        Seconds ahead.
+    length : int, default=500
+        Steps with a loss per chunk: the truncation of back-propagation through time.
+    burn_in : int, default=100
+        Steps before them that only warm the state up.
+    stride : int or None, default=None
+        Samples between chunk starts; None: ``length`` (each step is scored once).
+    movements : dict of str to array, default=None
+        ``[onset, end)`` sample intervals per recording name (a fitted labeller's
+        ``movements_``); None: :func:`skcam.labelling.detect_camera_movements`.
+    dtype : dtype, default=np.float32
+
+    Returns
+    -------
+    X : ndarray of shape (n_chunks, burn_in + length, n_channels)
+        Raw channels (:meth:`Recording.raw_channels`).
+    y : ndarray of shape (n_chunks, burn_in + length)
+        Targets 0/1, or -1 where masked.
+    groups : ndarray of shape (n_chunks,)
+        The recording name of each chunk (for grouped splits).
+
+    Examples
+    --------
+    >>> from skcam import simulate_recordings
+    >>> from skcam.nn import make_step_sequences
+    >>> recs = simulate_recordings(n_experts=1, n_novices=1, duration=60.0, random_state=0)
+    >>> X, y, groups = make_step_sequences(recs, length=200, burn_in=50)
+    >>> X.shape[1:], y.shape[1], bool((y[:, :50] == -1).all())
+    ((250, 12), 250, True)
+    """
+    for name, value in (("length", length), ("burn_in", burn_in)):
+        if not isinstance(value, Integral) or value < (1 if name == "length" else 0):
+            kind = "positive" if name == "length" else "non-negative"
+            raise ValueError(f"{name} must be a {kind} int (samples); got {value!r}.")
+    stride = length if stride is None else stride
+    if not isinstance(stride, Integral) or stride < 1:
+        raise ValueError(f"stride must be a positive int (samples); got {stride!r}.")
+    total = burn_in + length
+    Xs, ys, groups = [], [], []
+    for rec in recordings:
+        found = detect_camera_movements(rec.camera, rec.fs) if movements is None else \
+            movements[rec.name]
+        seconds = np.asarray(found, dtype=np.float64).reshape(-1, 2) / rec.fs
+        times = np.arange(1, rec.n_samples + 1) / rec.fs
+        target, valid = onset_targets(times, seconds, horizon=horizon)
+        target = np.where(valid, target, MASKED).astype(dtype)
+        raw = rec.raw_channels().astype(dtype)
+        for start in range(0, rec.n_samples - total + 1, stride):
+            Xs.append(raw[start:start + total])
+            y = target[start:start + total].copy()
+            y[:burn_in] = MASKED
+            ys.append(y)
+            groups.append(rec.name)
+    if not Xs:
+        raise ValueError(f"No recording is long enough for one chunk of burn_in + length = "
+                         f"{total} samples.")
+    return np.stack(Xs), np.stack(ys), np.asarray(groups)
+
+
+class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
+    """A recurrent camera-movement predictor that does one step per sample.
+
+    Trained on continuous sequences with a target at every step
+    (:func:`make_step_sequences`: fit with ``y`` of shape ``(n_sequences, T)``,
+    targets 0/1 and -1 for steps without a loss), it predicts at every sample whether a
+    camera movement begins within the horizon, carrying its LSTM state from sample to
+    sample (:meth:`stream`, :meth:`predict_recording`): the per-tick cost is one
+    step, not one window. Given window labels instead (``y`` of shape
+    ``(n_windows,)``, e.g. from :class:`~skcam.labelling.HorizonLabeller`), only the
+    last step of each window carries the loss, so it also trains and predicts through
+    the window API (``predict_proba`` on windows = the last step's probability) and
+    runs in :func:`skcam.make_camera_pipeline`.
+
+    The input is raw channels (:meth:`Recording.raw_channels`); the network normalises
+    them and their first differences with statistics fitted here.
+
+    Parameters
+    ----------
+    hidden_sizes : tuple of int, default=(64,)
+        Units of each LSTM layer (one or more). The paper's size is ``(1100, 300)``.
+    dropout : float, default=0.0
+        Dropout between layers and before the head.
+    lr : float, default=3e-3
+        Adam's learning rate.
+    batch_size : int, default=16
+        Sequences per mini-batch.
+    max_epochs : int, default=10
+        Training epochs.
+    class_weight : {"balanced"} or None, default="balanced"
+        ``"balanced"`` weighs positive steps by ``n_negative / n_positive`` (a 1:1
+        prior, as the window members see; calibrate with
+        :class:`~skcam.online.BaseRateCalibrator`).
+    grad_clip : float, default=1.0
+        Gradient norm clipping (recurrent nets on long sequences).
+    random_state : int, RandomState instance or None, default=None
+        Seeds initialisation, dropout and shuffling (torch's global state untouched).
+    n_threads : int or None, default=None
+        torch threads during fit and predict (restored afterwards).
+    verbose : int, default=0
+        skorch's per-epoch log when > 0.
+
+    Attributes
+    ----------
+    classes_ : ndarray of shape (2,)
+    n_features_in_ : int
+        Time steps of the training sequences (the window length of the window API).
+    n_channels_in_ : int
+    net_ : skorch.NeuralNet
+        The trained net.
+    module_ : StreamingLSTMNetwork
+        The fitted torch module; ``module_(x)`` gives window logits ``(n, 2)``,
+        ``module_.step(x, *state)`` one step (see :class:`StreamingLSTMNetwork`).
+    pos_weight_ : float
+    n_iter_ : int
+
+    See Also
+    --------
+    make_step_sequences : The training sequences.
+    skcam.online.export_step_onnx : ONNX export of one step with its state.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skcam import simulate_recordings
+    >>> from skcam.nn import StreamingLSTMClassifier, make_step_sequences
+    >>> recs = simulate_recordings(n_experts=1, n_novices=1, duration=60.0, random_state=0)
+    >>> X, y, _ = make_step_sequences(recs, length=200, burn_in=50)
+    >>> net = StreamingLSTMClassifier(hidden_sizes=(8,), max_epochs=2,
+    ...                               random_state=0).fit(X, y)
+    >>> p = net.predict_sequence_proba(X[:1])                # every step
+    >>> stream = net.stream()
+    >>> live = np.concatenate([stream.update(s).proba for s in X[0]])  # one at a time
+    >>> bool(np.allclose(live, p[0], atol=1e-5))
+    True
+    >>> net.predict_proba(X[:3]).shape                       # the window API
+    (3, 2)
+    """
+
+    _parameter_constraints = {
+        "hidden_sizes": [tuple, list],
+        "dropout": [Interval(Real, 0, 1, closed="left")],
+        "lr": [Interval(Real, 0, None, closed="neither")],
+        "batch_size": [Interval(Integral, 1, None, closed="left")],
+        "max_epochs": [Interval(Integral, 1, None, closed="left")],
+        "class_weight": [StrOptions({"balanced"}), None],
+        "grad_clip": [Interval(Real, 0, None, closed="neither")],
+        "random_state": ["random_state"],
+        "n_threads": [Interval(Integral, 1, None, closed="left"), None],
+        "verbose": ["verbose"],
+    }
+
+    def __init__(self, hidden_sizes=(64,), dropout=0.0, lr=3e-3, batch_size=16, max_epochs=10,
+                 class_weight="balanced", grad_clip=1.0, random_state=None, n_threads=None,
+                 verbose=0):
+        self.hidden_sizes = hidden_sizes
+        self.dropout = dropout
+        self.lr = lr
+        self.batch_size = batch_size
+        self.max_epochs = max_epochs
+        self.class_weight = class_weight
+        self.grad_clip = grad_clip
+        self.random_state = random_state
+        self.n_threads = n_threads
+        self.verbose = verbose
+
+    @classmethod
+    def paper(cls, **overrides):
+        """The paper's network size, ``hidden_sizes=(1100, 300)``, as a streaming net.
+
+        Parameters
+        ----------
+        **overrides : dict
+            Other constructor parameters.
+
+        Returns
+        -------
+        clf : StreamingLSTMClassifier
+
+        Examples
+        --------
+        >>> from skcam.nn import StreamingLSTMClassifier
+        >>> StreamingLSTMClassifier.paper().hidden_sizes
+        (1100, 300)
+        """
+        return cls(**{"hidden_sizes": (1100, 300), "dropout": 0.2, "lr": 1e-3, **overrides})
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.three_d_array = True
+        tags.classifier_tags.multi_class = False
+        tags.target_tags.multi_output = True  # per-step targets (n_sequences, T)
+        return tags
+
+    def _sizes(self):
+        sizes = tuple(self.hidden_sizes)
+        if not sizes or not all(isinstance(h, Integral) and not isinstance(h, bool) and h >= 1
+                                for h in sizes):
+            raise ValueError(f"hidden_sizes must be a non-empty tuple of positive ints; got "
+                             f"{self.hidden_sizes!r}.")
+        return tuple(int(h) for h in sizes)
+
+    def _targets(self, y, X):
+        """Per-step float targets (n, T) with MASKED, and the classes."""
+        y = np.asarray(y)
+        if y.ndim == 2:
+            if y.shape != X.shape[:2]:
+                raise ValueError(f"Per-step targets y must have shape (n_sequences, T) = "
+                                 f"{X.shape[:2]}; got {y.shape}.")
+            if not np.isin(y, (0, 1, MASKED)).all():
+                raise ValueError("Per-step targets must be 0, 1 or -1 (masked).")
+            kept = y[y != MASKED]
+            if np.unique(kept).size != 2:
+                raise ValueError("Per-step targets need both classes (0 and 1) on some "
+                                 "unmasked step.")
+            return y.astype(np.float32), np.array([0, 1])
+        check_classification_targets(y)
+        encoder = LabelEncoder().fit(y)
+        if encoder.classes_.size != 2:
+            raise ValueError(f"Only binary classification is supported: {type(self).__name__} "
+                             f"predicts one event; y has {encoder.classes_.size} class(es).")
+        steps = np.full(X.shape[:2], MASKED, dtype=np.float32)
+        steps[:, -1] = encoder.transform(y)  # window labels: the last step only
+        return steps, encoder.classes_
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, y):
+        """Train on sequences with per-step targets, or on labelled windows.
+
+        Parameters
+        ----------
+        X : array-like of shape (n, T, n_channels) or (n, T)
+            Raw sequences (:func:`make_step_sequences`) or windows.
+        y : array-like of shape (n, T) or (n,)
+            Per-step targets (0/1, -1 masked), or one label per window (last step).
+
+        Returns
+        -------
+        self : StreamingLSTMClassifier
+        """
+        sizes = self._sizes()
+        y_arr = np.asarray(y)
+        X = validate_sequences(self, X, reset=True)
+        if y_arr.shape[0] != X.shape[0]:
+            raise ValueError(f"X and y have different numbers of samples: {X.shape[0]} and "
+                             f"{y_arr.shape[0]}.")
+        steps, self.classes_ = self._targets(y_arr, X)
+        X = np.ascontiguousarray(X, dtype=np.float32)
+        flat = X.reshape(-1, X.shape[2])
+        diffs = np.diff(X, axis=1).reshape(-1, X.shape[2]) if X.shape[1] > 1 else flat * 0
+        scale = flat.std(axis=0)
+        diff_scale = diffs.std(axis=0)
+        kept = steps[steps != MASKED]
+        n_pos = float(kept.sum())
+        self.pos_weight_ = float((kept.size - n_pos) / n_pos) \
+            if self.class_weight == "balanced" else 1.0
+        torch_seed, shuffle_seed = (
+            int(s) for s in check_random_state(self.random_state).randint(_MAX_SEED, size=2))
+        with _torch_threads(self.n_threads), torch.random.fork_rng(devices=[]):
+            torch.manual_seed(torch_seed)
+            self.net_ = _SequenceNet(
+                module=StreamingLSTMNetwork,
+                module__n_channels=X.shape[2],
+                module__hidden_sizes=sizes,
+                module__dropout=self.dropout,
+                module__mean=flat.mean(axis=0),
+                module__scale=np.where(scale > 0, scale, 1.0),
+                module__diff_scale=np.where(diff_scale > 0, diff_scale, 1.0),
+                criterion=_MaskedBCE,
+                criterion__pos_weight=self.pos_weight_,
+                optimizer=torch.optim.Adam,
+                lr=self.lr,
+                batch_size=self.batch_size,
+                max_epochs=self.max_epochs,
+                train_split=None,
+                callbacks=[("clip", GradientNormClipping(self.grad_clip))],
+                iterator_train__shuffle=True,
+                iterator_train__generator=torch.Generator().manual_seed(shuffle_seed),
+                verbose=self.verbose,
+            )
+            self.net_.fit(X, steps)
+        self.n_iter_ = len(self.net_.history)
+        return self
+
+    @property
+    def module_(self):
+        """The fitted :class:`StreamingLSTMNetwork` (eval mode is the caller's choice)."""
+        check_is_fitted(self, "net_")
+        return self.net_.module_
+
+    def _check_X(self, X, *, window):
+        check_is_fitted(self)
+        if window:
+            X = validate_sequences(self, X, reset=False)
+        else:
+            X = check_array(X, allow_nd=True, dtype=(np.float64, np.float32),
+                            ensure_all_finite=True)
+            X = X[:, :, np.newaxis] if X.ndim == 2 else X
+            if X.ndim != 3 or X.shape[2] != self.n_channels_in_:
+                raise ValueError(f"Expected sequences of shape (n, T, {self.n_channels_in_}); "
+                                 f"got shape {X.shape}.")
+        return np.ascontiguousarray(X, dtype=np.float32)
+
+    def _sequence_proba(self, X):
+        module = self.module_
+        was_training = module.training
+        module.eval()
+        try:
+            with _torch_threads(self.n_threads), torch.inference_mode():
+                logits = module.forward_sequence(torch.from_numpy(X))[0]
+        finally:
+            module.train(was_training)
+        return torch.sigmoid(logits).numpy().astype(np.float64)
+
+    def predict_sequence_proba(self, X):
+        """Probability at every step of sequences, each from a fresh state.
+
+        Parameters
+        ----------
+        X : array-like of shape (n, T, n_channels)
+            Raw sequences, any length ``T``.
+
+        Returns
+        -------
+        proba : ndarray of shape (n, T)
+            "A movement begins within the horizon", after each step.
+        """
+        return self._sequence_proba(self._check_X(X, window=False))
+
+    def predict_proba(self, X):
+        """The window API: class probabilities at each window's last step.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_windows, n_features_in_, n_channels)
+            Raw windows, each from a fresh state.
+
+        Returns
+        -------
+        proba : ndarray of shape (n_windows, 2)
+        """
+        p = self._sequence_proba(self._check_X(X, window=True))[:, -1]
+        return np.stack([1.0 - p, p], axis=1)
+
+    def predict(self, X):
+        """Class at each window's last step (probability >= 0.5).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_windows, n_features_in_, n_channels)
+
+        Returns
+        -------
+        y_pred : ndarray of shape (n_windows,)
+        """
+        return self.classes_[(self.predict_proba(X)[:, 1] >= 0.5).astype(int)]
+
+    def stream(self):
+        """A live stream: feed samples, get the probability after each.
+
+        Returns
+        -------
+        stream : RecurrentStream
+        """
+        return RecurrentStream(self)
+
+    def predict_recording(self, recording, movements=None):
+        """The probability after every sample of a recording (one pass, state carried).
+
+        Parameters
+        ----------
+        recording : Recording or array-like of shape (n_samples, n_channels)
+        movements : array-like of shape (n_movements, 2), default=None
+            ``[onset, end)`` in seconds, kept in the trace for scoring.
+
+        Returns
+        -------
+        trace : Bunch
+            ``anchor_index`` (samples seen: 1, 2, ...), ``time`` (s), ``proba``;
+            ``movements`` when given.
+        """
+        raw = recording.raw_channels() if hasattr(recording, "raw_channels") else recording
+        fs = getattr(recording, "fs", None)
+        if fs is None:
+            raise ValueError("predict_recording needs a Recording (for its sampling rate).")
+        proba = self.predict_sequence_proba(np.asarray(raw)[np.newaxis])[0]
+        anchors = np.arange(1, proba.size + 1)
+        trace = Bunch(anchor_index=anchors, time=anchors / float(fs), proba=proba)
+        if movements is not None:
+            trace.movements = np.asarray(movements, dtype=np.float64).reshape(-1, 2)
+        return trace
+
+
+class RecurrentStream:
+    """A :class:`StreamingLSTMClassifier` run live: one step per sample, state carried.
+
+    Parameters
+    ----------
+    classifier : fitted StreamingLSTMClassifier
+
+    Attributes
+    ----------
+    n_samples_seen_ : int
+    """
+
+    def __init__(self, classifier):
+        self.classifier = classifier
+        self._module = classifier.module_
+        self.reset()
+
+    def reset(self):
+        """Forget the stream.
+
+        Returns
+        -------
+        self : RecurrentStream
+        """
+        self._state = self._module.initial_state(1)
+        self.n_samples_seen_ = 0
+        return self
+
+    def update(self, samples):
+        """Feed the next sample(s); get the probability after each.
+
+        Parameters
+        ----------
+        samples : array-like of shape (n_channels,) or (n, n_channels)
+
+        Returns
+        -------
+        result : Bunch
+            ``anchor_index`` (samples seen), ``proba``.
+        """
+        x = np.asarray(samples, dtype=np.float32)
+        x = x[np.newaxis] if x.ndim == 1 else x
+        c = self.classifier.n_channels_in_
+        if x.ndim != 2 or x.shape[1] != c:
+            raise ValueError(f"Expected samples of {c} channels; got shape {np.shape(samples)}.")
+        if not np.isfinite(x).all():
+            raise ValueError("Samples must be finite (no NaN or infinite values).")
+        module = self._module
+        was_training = module.training
+        module.eval()
+        try:
+            with _torch_threads(self.classifier.n_threads), torch.inference_mode():
+                if x.shape[0] == 1:
+                    logit, *self._state = module.step(torch.from_numpy(x), *self._state)
+                    logits = logit
+                else:
+                    out, self._state = module.forward_sequence(torch.from_numpy(x)[None],
+                                                               self._state)
+                    logits = out[0]
+        finally:
+            module.train(was_training)
+        start = self.n_samples_seen_
+        self.n_samples_seen_ += x.shape[0]
+        return Bunch(anchor_index=np.arange(start + 1, self.n_samples_seen_ + 1),
+                     proba=torch.sigmoid(logits).numpy().astype(np.float64).ravel())
+
