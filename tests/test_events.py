@@ -162,3 +162,121 @@ def test_plot_draws_on_a_given_axes():
     out = plot_probability_trace([0, 1, 2], [0.1, 0.2, 0.3], np.empty((0, 2)), ax=axes[1])
     assert out is axes[1] and len(out.patches) == 0 and len(axes[0].get_lines()) == 0
     plt.close(fig)
+
+
+# --- the online objective: lead window, alarm rules, operating curve ------------------------
+
+from skcam.metrics import (  # noqa: E402
+    event_curve,
+    movement_mask,
+    onset_targets,
+    oracle_trace,
+    plot_event_curve,
+    random_alarm_recall,
+    recall_at,
+)
+
+
+def test_lead_window_separates_anticipated_late_and_false_alarms():
+    moves = [[10.0, 11.0], [30.0, 31.0]]
+    # 9.2: lead 0.8 (anticipates 10); 9.9: lead 0.1 (late); 28.0: lead 2.0 (too early: false)
+    s = event_scores([9.2, 9.9, 28.0], moves, span=(0.0, 60.0), lead_window=(0.25, 1.0))
+    assert (s.n_detected, s.n_true_alarms, s.n_late_alarms, s.n_false_alarms) == (1, 1, 1, 1)
+    assert s.lead_times.tolist() == pytest.approx([0.8])
+    with pytest.raises(ValueError, match="L_min < L_max"):
+        event_scores([1.0], moves, span=(0.0, 60.0), lead_window=(1.0, 0.5))
+
+
+def test_persistence_refractory_and_movement_block():
+    t = np.round(np.arange(0, 20, 0.1), 10)
+    p = np.zeros(t.size)
+    p[(t >= 2) & (t < 2.25)] = 0.9        # too short for persistence 0.3
+    p[(t >= 5) & (t < 6)] = 0.9           # fires at 5.3
+    p[(t >= 6.5) & (t < 8)] = 0.9         # within 2 s of 5.3: waits until 7.3
+    p[(t >= 12) & (t < 14)] = 0.9         # starts while moving (11.5-12.5) + 1 s refractory
+    moving = movement_mask(t, [[11.5, 12.5]])
+    alarms = detect_alarms(t, p, threshold=0.5, persistence=0.3, refractory=2.0,
+                           moving=moving, movement_refractory=1.0)
+    assert alarms == pytest.approx([5.3, 7.3, 13.5])
+    with pytest.raises(ValueError, match="min_gap cannot be combined"):
+        detect_alarms(t, p, min_gap=1.0, refractory=1.0)
+    with pytest.raises(ValueError, match="moving must be a boolean array"):
+        detect_alarms(t, p, moving=[True])
+
+
+def test_onset_targets_and_movement_mask_conventions():
+    t = np.arange(0, 5, 0.5)
+    y, valid = onset_targets(t, [[2.0, 3.0]], horizon=1.0)
+    assert t[y == 1].tolist() == [1.0, 1.5, 2.0]      # the onset is at most 1 s ahead
+    assert t[~valid].tolist() == [2.5]                # moving strictly inside (onset, end)
+
+
+def _bump_trace(seed, lead=0.6, minutes=10, fs=10.0):
+    """A trace that rises ``lead`` s before every onset, with noise elsewhere."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0, minutes * 60, 1 / fs)
+    onsets = np.arange(15.0, minutes * 60 - 5, 15.0) + rng.uniform(-3, 3)
+    moves = np.stack([onsets, onsets + 1.0], axis=1)
+    p = rng.uniform(0, 0.7, t.size)
+    for o in onsets:
+        p[(t >= o - lead) & (t < o)] = rng.uniform(0.6, 1.0)
+    return t, p, moves
+
+
+def test_curve_recall_rises_with_false_alarms_and_area_is_normalised():
+    traces = [_bump_trace(0), _bump_trace(1)]
+    curve = event_curve(traces, refractory=1.0)
+    # above the noise (p < 0.7) only the bumps alarm: no false alarm, most onsets announced
+    quiet = curve.threshold > 0.7
+    assert np.all(curve.false_alarms_per_minute[quiet] == 0)
+    assert recall_at(curve, 0.0) == pytest.approx(curve.recall[quiet].max())
+    assert 0.5 < curve.area <= 1
+    assert recall_at(curve, 2.0) >= recall_at(curve, 0.5)
+    perfect = event_curve([(t, _bumps_only(t, m), m) for t, _, m in traces])
+    assert perfect.area == pytest.approx(1.0)
+    assert recall_at(perfect, 0.01) == 1.0
+
+
+def _bumps_only(t, moves):
+    p = np.zeros(t.size)
+    for o, _ in moves:
+        p[(t >= o - 0.6) & (t < o - 0.3)] = 1.0
+    return p
+
+
+def test_random_alarms_get_the_random_reference_recall():
+    # Poisson alarms at 2/min over 300 min of non-moving time, 1 s movements every 15 s:
+    # recall = 1 - exp(-rate * 0.75 / 60) = 2.47 %; n = 1200 onsets, so the binomial sd is
+    # sqrt(p (1 - p) / n) = 0.45 points: 4 sd = 1.8 points.
+    rng = np.random.default_rng(0)
+    onsets = np.arange(10.0, 300 * 60 * 16 / 15, 16.0)
+    moves = np.stack([onsets, onsets + 1.0], axis=1)
+    alarms = np.sort(rng.uniform(0, onsets[-1] + 5, size=int(2.0 * (onsets[-1] + 5) / 60)))
+    s = event_scores(alarms, moves, span=(0.0, onsets[-1] + 5), lead_window=(0.25, 1.0))
+    expected = random_alarm_recall(2.0 * (onsets[-1] + 5) / 60 / s.non_moving_minutes)
+    sd = np.sqrt(expected * (1 - expected) / s.n_onsets)
+    assert abs(s.detection_rate - expected) < 4 * sd
+
+
+def test_oracle_trace_is_the_window_probability_and_tops_the_curve():
+    fs = 50.0
+    p = np.zeros(3000)
+    p[[500, 1500, 2500]] = 1.0
+    tr = oracle_trace(p, fs, lead_window=(0.25, 1.0), start=100)
+    assert tr.anchor_index[0] == 100
+    sure = tr.anchor_index[tr.proba > 0.99]
+    # onset at 500 is certain from anchor 450 (lead 1 s) to 487 (lead 0.26 s)
+    assert sure[(sure > 400) & (sure < 600)].tolist() == list(range(450, 488))
+    moves = np.stack([[10.0, 30.0, 50.0], [11.0, 31.0, 51.0]], axis=1)
+    curve = event_curve([(tr.time, tr.proba, moves)])
+    assert recall_at(curve, 0.1) == 1.0
+    with pytest.raises(ValueError, match="probabilities"):
+        oracle_trace([0.5, 1.5], fs)
+
+
+def test_plot_event_curve_draws_one_line_per_curve_and_the_reference():
+    curve = event_curve([_bump_trace(0)])
+    ax = plot_event_curve({"model": curve, "other": curve})
+    assert len(ax.lines) == 3
+    assert "false alarms per minute" in ax.get_xlabel()
+    plt.close(ax.figure)

@@ -7,11 +7,13 @@ camera moves), by truncated back-propagation through time over chunks of the
 recordings, each opened by a burn-in that warms the state up without a loss.
 """
 
+import warnings
 from numbers import Integral, Real
 
 import numpy as np
 import torch
 from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
+from sklearn.exceptions import DataConversionWarning
 from sklearn.preprocessing import LabelEncoder
 from sklearn.utils import Bunch, check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
@@ -378,7 +380,6 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         tags = super().__sklearn_tags__()
         tags.input_tags.three_d_array = True
         tags.classifier_tags.multi_class = False
-        tags.target_tags.multi_output = True  # per-step targets (n_sequences, T)
         return tags
 
     def _sizes(self):
@@ -428,8 +429,15 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         self : StreamingLSTMClassifier
         """
         sizes = self._sizes()
-        y_arr = np.asarray(y)
+        if y is None:
+            raise ValueError(f"{type(self).__name__} requires y to be passed, but the target y "
+                             "is None.")
         X = validate_sequences(self, X, reset=True)
+        y_arr = np.asarray(y)
+        if y_arr.ndim == 2 and y_arr.shape[1] == 1 and X.shape[1] > 1:
+            warnings.warn("A column-vector y was passed when a 1d array was expected; read as "
+                          "one label per window.", DataConversionWarning, stacklevel=3)
+            y_arr = y_arr.ravel()
         if y_arr.shape[0] != X.shape[0]:
             raise ValueError(f"X and y have different numbers of samples: {X.shape[0]} and "
                              f"{y_arr.shape[0]}.")
@@ -542,7 +550,8 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         -------
         y_pred : ndarray of shape (n_windows,)
         """
-        return self.classes_[(self.predict_proba(X)[:, 1] >= 0.5).astype(int)]
+        positive = self.predict_proba(X)[:, 1] >= 0.5  # checks fitted before classes_ is read
+        return self.classes_[positive.astype(int)]
 
     def stream(self):
         """A live stream: feed samples, get the probability after each.

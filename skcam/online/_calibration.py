@@ -173,7 +173,7 @@ class BaseRateCalibrator(TransformerMixin, BaseEstimator):
             self.offset_ = float(brentq(lambda b: expit(z + b).mean() - self.base_rate_,
                                         -50.0, 50.0, xtol=1e-10))
         elif self.method == "sigmoid":
-            self.calibrator_ = LogisticRegression(penalty=None).fit(z[:, None], y)
+            self.calibrator_ = LogisticRegression(C=np.inf).fit(z[:, None], y)
         else:
             self.calibrator_ = IsotonicRegression(y_min=0.0, y_max=1.0,
                                                   out_of_bounds="clip").fit(p, y)

@@ -145,7 +145,7 @@ def export_step_onnx(module, n_channels):
     names = [f"state_{i}" for i in range(len(state))]
     return _export(_Step(module), example, ["sample", *names],
                    ["logits", *[f"next_{n}" for n in names]],
-                   tuple({0: batch} for _ in example))
+                   ({0: batch}, tuple({0: batch} for _ in state)))
 
 
 class _Step(torch.nn.Module):

@@ -1,0 +1,123 @@
+"""Tests for the streaming-native net: one step per sample equals the sequence; ONNX state."""
+
+import numpy as np
+import pytest
+import torch
+from sklearn.utils.estimator_checks import parametrize_with_checks
+
+from skcam import HorizonLabeller
+from skcam.nn import StreamingLSTMClassifier, make_step_sequences
+from skcam.online import StreamingPredictor, export_step_onnx, onnx_available
+
+# as tests/test_nn.py: tiny and single-threaded, the checks fit dozens of times
+TINY = dict(hidden_sizes=(4,), lr=0.05, max_epochs=3, batch_size=32, n_threads=1,
+            random_state=0)
+
+
+def _expected_failed_checks(estimator):
+    return {
+        "check_class_weight_classifiers": "class_weight is 'balanced' or None: per-step "
+                                          "weights, not a dict per class",
+    }
+
+
+@parametrize_with_checks([StreamingLSTMClassifier(**TINY)],
+                         expected_failed_checks=_expected_failed_checks)
+def test_sklearn_compatible(estimator, check):
+    check(estimator)
+
+
+@pytest.fixture(scope="module")
+def sequences(small_recordings):
+    return make_step_sequences(small_recordings, length=150, burn_in=50, horizon=1.0)
+
+
+@pytest.fixture(scope="module")
+def fitted(sequences):
+    X, y, _ = sequences
+    return StreamingLSTMClassifier(hidden_sizes=(8, 5), max_epochs=2, n_threads=1,
+                                   random_state=0).fit(X[:40], y[:40])
+
+
+def test_step_sequences_carry_per_step_targets(small_recordings, sequences):
+    X, y, groups = sequences
+    assert X.shape[1:] == (200, small_recordings[0].raw_channels().shape[1])
+    assert np.all(y[:, :50] == -1)                         # burn-in carries no loss
+    assert set(np.unique(y[:, 50:])) == {-1.0, 0.0, 1.0}   # -1 while the camera moves
+    # a positive step is followed by a masked one (the movement) within 1 s = 50 samples
+    rows, cols = np.nonzero(y == 1)
+    ahead = [np.any(y[r, c + 1:c + 52] == -1) for r, c in zip(rows, cols, strict=True)
+             if c + 52 <= y.shape[1]]
+    assert all(ahead)
+    assert set(groups) <= {r.name for r in small_recordings}
+
+
+def test_streaming_one_sample_at_a_time_equals_the_sequence(fitted, sequences):
+    X, _, _ = sequences
+    offline = fitted.predict_sequence_proba(X[40:42])
+    for k in range(2):
+        stream = fitted.stream()
+        live = np.concatenate([stream.update(x).proba for x in X[40 + k]])
+        np.testing.assert_allclose(live, offline[k], atol=1e-5)
+        stream.reset()
+        chunks = np.concatenate([stream.update(X[40 + k][i:i + 37]).proba
+                                 for i in range(0, X.shape[1], 37)])
+        np.testing.assert_allclose(chunks, offline[k], atol=1e-5)
+
+
+def test_window_api_is_the_last_step(fitted, sequences, small_recordings):
+    X, _, _ = sequences
+    window = fitted.predict_proba(X[:3])
+    np.testing.assert_allclose(window[:, 1], fitted.predict_sequence_proba(X[:3])[:, -1])
+    np.testing.assert_allclose(window.sum(axis=1), 1.0)
+    # trained on labeller windows, it runs in StreamingPredictor like any window model
+    labeller = HorizonLabeller(history=1.0, negatives_per_positive=3, random_state=0)
+    Xw, yw, _ = labeller.fit_resample(small_recordings[:2])
+    net = StreamingLSTMClassifier(**TINY).fit(Xw, yw)
+    stream = StreamingPredictor(net, hop=25, fs=50.0, backend="torch")
+    trace = stream.predict_recording(small_recordings[0])
+    first = small_recordings[0].raw_channels()[:50][None].astype(np.float32)
+    assert trace.proba[0] == pytest.approx(net.predict_proba(first)[0, 1], abs=1e-5)
+
+
+def test_predict_recording_carries_state_over_the_whole_recording(fitted, small_recordings):
+    rec = small_recordings[1]
+    trace = fitted.predict_recording(rec)
+    assert trace.proba.shape == (rec.n_samples,)
+    assert trace.time[0] == pytest.approx(1 / rec.fs)
+    stream = fitted.stream()
+    live = np.concatenate([stream.update(rec.raw_channels()[i:i + 500]).proba
+                           for i in range(0, 1500, 500)])
+    np.testing.assert_allclose(live, trace.proba[:1500], atol=1e-5)
+
+
+@pytest.mark.skipif(not onnx_available(), reason="needs onnx, onnxscript and onnxruntime")
+def test_onnx_step_state_enters_and_leaves_the_graph(fitted, sequences):
+    from skcam.online._onnx import onnx_session  # same subpackage as export_step_onnx
+
+    X, _, _ = sequences
+    module = fitted.module_.eval()
+    session = onnx_session(export_step_onnx(module, X.shape[2]), 1)
+    names = [i.name for i in session.get_inputs()]
+    assert names[0] == "sample" and len(names) == 1 + 2 + 2 * 2
+    state = [s.numpy() for s in module.initial_state(2)]
+    logits = []
+    for t in range(60):
+        out = session.run(None, dict(zip(names, [X[40:42, t], *state], strict=True)))
+        logits.append(out[0])
+        state = out[1:]
+    with torch.inference_mode():
+        expected = module.forward_sequence(torch.from_numpy(X[40:42, :60]))[0].numpy()
+    np.testing.assert_allclose(np.stack(logits, axis=1), expected, atol=1e-5)
+
+
+def test_bad_targets_and_input_are_rejected(sequences):
+    X, y, _ = sequences
+    with pytest.raises(ValueError, match="0, 1 or -1"):
+        StreamingLSTMClassifier(**TINY).fit(X[:4], np.full(y[:4].shape, 2.0))
+    with pytest.raises(ValueError, match="shape"):
+        StreamingLSTMClassifier(**TINY).fit(X[:4], y[:4, :10])
+    with pytest.raises(ValueError, match="hidden_sizes"):
+        StreamingLSTMClassifier(hidden_sizes=(0,)).fit(X[:4], y[:4])
+    with pytest.raises(ValueError, match="burn_in"):
+        make_step_sequences([], burn_in=-1)
