@@ -22,17 +22,22 @@ def test_sklearn_compatible(estimator, check):
 @pytest.fixture(scope="module")
 def split_traces():
     """A balanced window model's traces on validation and held-out surgeons."""
-    recs = simulate_recordings(n_experts=2, n_novices=2, duration=300.0, random_state=1)
-    surgeons = sorted({r.surgeon for r in recs})
-    by = {s: [r for r in recs if r.surgeon == s] for s in surgeons}
-    train = by[surgeons[0]] + by[surgeons[2]]
+    # one expert and one novice per split: experts move the camera more often, so the
+    # validation and held-out streams share a base rate only with the same mix
+    recs = simulate_recordings(n_experts=3, n_novices=3, duration=240.0, random_state=1)
+    by = {}
+    for rec in recs:
+        by.setdefault(rec.surgeon, []).append(rec)
+    experts = sorted(s for s in by if s.startswith("E"))
+    novices = sorted(s for s in by if s.startswith("N"))
+    train, validation, held_out = ([*by[e], *by[n]] for e, n in zip(experts, novices,
+                                                                    strict=True))
     X, y, _ = HorizonLabeller(history=1.0, negatives_per_positive=1,
                               random_state=0).fit_resample(train)  # 1:1, as the members
     pipe = make_pipeline(KinematicFilter(mode="causal"), Windower(0.5), WindowFeatures(),
                          LogisticRegression(max_iter=1000)).fit(X, y)
     stream = StreamingPredictor(pipe, hop=5)
-    return (recording_traces(stream, by[surgeons[1]]),
-            recording_traces(stream, by[surgeons[3]]))
+    return recording_traces(stream, validation), recording_traces(stream, held_out)
 
 
 @pytest.mark.parametrize("method", ["prior", "sigmoid", "isotonic"])

@@ -54,6 +54,8 @@ def _quiet_export():
     * ``UserWarning: The tensor attributes ..._flat_weights... were assigned during
       export``: ``nn.LSTM`` re-assigns its flat weight list, harmlessly;
     * ``FutureWarning: isinstance(treespec, LeafSpec) is deprecated``: torch internal;
+    * ``UserWarning: # The axis name: n_streams will not be used``: a step's sample and
+      state share one batch axis, on purpose;
     * the exporter's log line "torchvision is not installed. Skipping ..." (skcam has
       no vision operators).
     """
@@ -66,6 +68,9 @@ def _quiet_export():
             warnings.filterwarnings("ignore", message=r"The tensor attributes .*_flat_weights",
                                     category=UserWarning)
             warnings.filterwarnings("ignore", message=r".*LeafSpec", category=FutureWarning)
+            # one batch axis shared by a step's sample and state: named once, as intended
+            warnings.filterwarnings("ignore", message=r"# The axis name: .* will not be used",
+                                    category=UserWarning)
             yield
     finally:
         registry.removeFilter(no_vision)
