@@ -99,10 +99,9 @@ def test_streamed_probability_equals_offline_prediction_of_same_history(
     # every sample from the first full history on is an anchor (hop=1)
     assert np.array_equal(emitted_at, np.arange(100, N_STREAMED + 1))
     got = emitted[anchors - 100]
-    # hard voting: vote fractions of 3 members; equal unless a member sits within float32
-    # rounding of p = 0.5, which these seeds do not produce
-    assert np.array_equal(got, offline)
-    assert set(np.unique(got)) <= {0.0, 1 / 3, 2 / 3, 1.0}
+    # the mean member probability (the ensemble's combine rule); the members' float32
+    # networks see the windows in other batches than offline: equal to float32 rounding
+    np.testing.assert_allclose(got, offline, rtol=0, atol=1e-5)
 
 
 @pytest.mark.parametrize("backend", ["torch", pytest.param("onnx", marks=needs_onnx)])

@@ -96,7 +96,7 @@ class AlarmPolicy(BaseEstimator):
     ...     p[(t >= onset - 0.6) & (t < onset)] = rng.uniform(0.5, 1.0)
     >>> policy = AlarmPolicy(target_rate=1.0).fit([(t, p, moves)])
     >>> bool(policy.false_alarms_per_minute_ <= 1.0), round(policy.recall_, 2)
-    (True, 0.79)
+    (True, 0.64)
     >>> alarms = policy.alarms(t, p, moving=None)
     """
 
