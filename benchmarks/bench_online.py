@@ -206,25 +206,27 @@ def tick_costs(args):
                 print(f"  {'streaming net ' + label + ' ' + str(sizes):44s} {runtime:8s} "
                       f"{c * 1e3:8.3f} {c * FS:8.4f} {1 / (c * FS):11.0f}x")
 
+    # The window ensemble's members are identical networks run one after the other on
+    # one core: its per-tick cost is n_members x one member's (one member is timed; the
+    # paper member's ONNX export alone holds 26 MB of weights).
     for label, sizes, n_members in (("default", (32,), 15), ("paper", (1100, 300), 15)):
-        modules = [LSTMNetwork(n_channels=n_channels, hidden_sizes=sizes, dropout=0.2,
-                               n_batchnorm=1 if len(sizes) == 2 else 0, n_classes=2).eval()
-                   for _ in range(n_members)]
+        member = LSTMNetwork(n_channels=n_channels, hidden_sizes=sizes, dropout=0.2,
+                             n_batchnorm=1 if len(sizes) == 2 else 0, n_classes=2).eval()
         window = torch.zeros(1, n_steps, n_channels)
 
-        def run_torch(modules=modules, window=window):
+        def run_torch(member=member, window=window):
             with torch.inference_mode():
-                return [torch.softmax(m(window), -1) for m in modules]
+                return torch.softmax(member(window), -1)
 
-        n = max(3, args.ticks // (100 if label == "paper" else 1))
-        costs[(label + " window", "torch")] = per_tick(run_torch, n)
+        n = max(5, args.ticks // (20 if label == "paper" else 1))
+        costs[(label + " window", "torch")] = n_members * per_tick(run_torch, n)
         if onnx_available():
             from skcam.online._onnx import onnx_session
 
-            session = onnx_session(export_members_onnx(modules, n_steps, n_channels), 1)
+            session = onnx_session(export_members_onnx([member], n_steps, n_channels), 1)
             feed = {"windows": window.numpy()}
-            costs[(label + " window", "onnx")] = per_tick(lambda s=session, f=feed: s.run(None, f),
-                                                          n)
+            costs[(label + " window", "onnx")] = n_members * per_tick(
+                lambda s=session, f=feed: s.run(None, f), n)
         for runtime in ("torch", "onnx"):
             key = (label + " window", runtime)
             if key in costs:
@@ -232,7 +234,7 @@ def tick_costs(args):
                 name = f"window ensemble {n_members} x {sizes}, {n_steps} steps"
                 ratio = c / costs[(label, runtime)]
                 print(f"  {name:44s} {runtime:8s} {c * 1e3:8.3f} {c * FS:8.4f} "
-                      f"{1 / (c * FS):11.1f}x  ({ratio:.0f}x the streaming net's tick)")
+                      f"{1 / (c * FS):11.2f}x  ({ratio:.0f}x the streaming net's tick)")
     return costs
 
 
@@ -240,13 +242,14 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer epochs and members")
     parser.add_argument("--skip-events", action="store_true", help="only the per-tick costs")
+    parser.add_argument("--skip-costs", action="store_true", help="only the event-level table")
     args = parser.parse_args()
     args.sim = {}
     args.epochs, args.members, args.net_epochs = (8, 5, 6) if args.quick else (15, 15, 15)
     args.ticks = 300 if args.quick else 1000
     torch.set_num_threads(1)
     start = time.perf_counter()
-    costs = tick_costs(args)
+    costs = {} if args.skip_costs else tick_costs(args)
     if not args.skip_events:
         results = event_table(1.0, args)
         event_table(0.0, args)
@@ -256,11 +259,12 @@ def main():
               f"{best / ceiling if ceiling else float('nan'):.0%} of the ceiling ({ceiling:.1%}; "
               f"target >= 80 %), {best / rule if rule else float('inf'):.1f}x the reactive rule "
               f"({rule:.1%}; target >= 2x)")
-    paper = min(c for (label, _), c in costs.items() if label == "paper")
-    default = min(c for (label, _), c in costs.items() if label == "default")
-    print(f"Targets per tick: paper-size streaming net {1 / paper:.0f} Hz = "
-          f"{1 / (paper * FS):.0f}x headroom at 50 Hz (target >= 50 Hz with >= 2x); default "
-          f"{1 / (default * FS):.0f}x real time (target >= 100x)")
+    if costs:
+        paper = min(c for (label, _), c in costs.items() if label == "paper")
+        default = min(c for (label, _), c in costs.items() if label == "default")
+        print(f"Targets per tick: paper-size streaming net {1 / paper:.0f} Hz = "
+              f"{1 / (paper * FS):.0f}x headroom at 50 Hz (target >= 50 Hz with >= 2x); default "
+              f"{1 / (default * FS):.0f}x real time (target >= 100x)")
     print(f"total {time.perf_counter() - start:.0f} s")
 
 

@@ -120,7 +120,7 @@ def test_soft_probabilities_equal_offline_to_float32_rounding(
 def test_exact_with_sklearn_backend_and_pipeline_preprocessing(labelled, small_recordings,
                                                               fitted_soft):
     labeller, X, _ = labelled
-    rec = small_recordings[2]
+    rec = small_recordings[0]  # simulator v2: the first minute of [0] holds >= 5 anchors
     anchors, offline = _offline(labeller, X, fitted_soft, rec)
     stream = StreamingPredictor(fitted_soft, backend="sklearn", preprocessing="pipeline",
                                 batch_size=64)

@@ -5,9 +5,9 @@ Online prediction: the probability trace of a held-out recording
 A controller would run the model continuously: at every moment, the window that ends
 *now* goes through the pipeline and the ensemble says whether the camera is about to
 move. This example trains on five surgeons, then streams a recording of a held-out surgeon
-through :class:`~skcam.online.StreamingPredictor`, 10 predictions a second, and plots
-the ensemble's output over time with the camera movements shaded, like the paper's
-data-preparation figure.
+through :class:`~skcam.online.StreamingPredictor`, 10 predictions a second, plots
+the ensemble's output over time with the camera movements shaded, its event-level
+operating curve, and the alarms of a policy fitted on the other held-out surgeon.
 
 Online, nothing after "now" exists, so the filter must be causal:
 ``KinematicFilter(mode="causal")`` filters forward only, inside each window.
@@ -73,7 +73,7 @@ print("sample by sample == whole recording:",
 # Grey: camera movements (detected on the camera trajectory, as the labeller does).
 # The model is trained to say "a movement begins right after this window": the
 # probability should rise at the left edge of each grey band, and stay low elsewhere.
-from skcam.metrics import plot_probability_trace, trace_event_scores
+from skcam.metrics import plot_probability_trace
 
 movements = HorizonLabeller().fit([rec]).movements_[rec.name] / rec.fs  # seconds
 shown = (trace.time >= 120) & (trace.time < 240)
@@ -90,34 +90,62 @@ ax_cam.set(xlabel="time [s]", ylabel="camera x [cm]")
 fig.tight_layout()
 
 # %%
-# Event-level scores
-# ------------------
-# A controller acts on *alarms* (the trace rising above a threshold), so it is judged
-# per camera movement: was each onset announced in time (an alarm within
-# ``tolerance`` = 1 s before it), and how many alarms came when no movement followed?
-# :func:`~skcam.metrics.trace_event_scores` counts both over the whole recording. An
-# alarm is the moment the trace *rises* through the threshold: a low threshold is
-# crossed early and stays crossed, so the alarm can come too early to count.
-thresholds = np.round(np.arange(0.3, 1.0, 0.1), 1)
-event = [trace_event_scores(trace.time, trace.proba, movements, threshold=th,
-                            tolerance=1.0) for th in thresholds]
-for th, s in zip(thresholds, event, strict=True):
-    print(f"threshold {th}: {s.n_detected:2d} of {s.n_onsets} onsets announced, "
-          f"{s.false_alarms_per_minute:4.1f} false alarms per minute")
+# The operating curve
+# -------------------
+# A controller acts on *alarms*, so the trace is judged per camera movement: was each
+# onset anticipated with a lead time in [0.25, 1.0] s, and how many alarms per minute of
+# non-moving time came when no movement followed? Sweeping the threshold gives the
+# operating curve (:func:`~skcam.metrics.event_curve`), read at 1 false alarm per
+# minute (:func:`~skcam.metrics.recall_at`) and against alarms raised at random.
+from skcam.metrics import event_curve, plot_event_curve, random_alarm_recall, recall_at
 
-fig, ax = plt.subplots(figsize=(5, 3.4))
-ax.plot([s.false_alarms_per_minute for s in event], [s.detection_rate for s in event],
-        "o-")
-for th, s in zip(thresholds, event, strict=True):
-    ax.annotate(f"{th:g}", (s.false_alarms_per_minute, s.detection_rate), fontsize=7,
-                xytext=(3, 3), textcoords="offset points")
-ax.set(xlabel="false alarms per minute", ylabel="onsets announced (fraction)",
-       title="Announced movements vs false alarms")
+rules = dict(refractory=2.0, movement_refractory=1.0)
+curve = event_curve([(trace.time, trace.proba, movements)], lead_window=(0.25, 1.0),
+                    **rules)
+print(f"anticipated at 1 false alarm/min: {recall_at(curve, 1.0):.0%} "
+      f"(random alarms: {random_alarm_recall(1.0):.1%}); area up to 2/min {curve.area:.2f}")
+ax = plot_event_curve({"window ensemble": curve})
+ax.set_title(f"{rec.name}: movements anticipated vs false alarms")
+ax.figure.tight_layout()
+
+# %%
+# A fitted alarm policy, calibrated probabilities
+# -----------------------------------------------
+# The threshold a controller uses is chosen on *validation* recordings, not on the
+# recording it is judged on: :class:`~skcam.online.AlarmPolicy` fits it to 1 false alarm
+# per minute on a recording of the other held-out surgeon, and
+# :class:`~skcam.online.BaseRateCalibrator` maps the ensemble's balanced-prior
+# probability to the stream's base rate. Both go into the predictor, which then emits
+# calibrated probabilities and alarms.
+from skcam.online import AlarmPolicy, BaseRateCalibrator
+
+val_rec = next(r for r in recordings if r.surgeon == "N4" and r.task.startswith("simulated"))
+val_moves = HorizonLabeller().fit([val_rec]).movements_[val_rec.name] / val_rec.fs
+val_trace = stream.predict_recording(val_rec, movements=val_moves)
+calibration = BaseRateCalibrator().fit_traces([val_trace], horizon=1.0)
+val_trace.proba = calibration.transform(val_trace.proba)
+policy = AlarmPolicy(target_rate=1.0, **rules).fit([val_trace])
+live = StreamingPredictor(pipe, hop=5, backend="torch", calibration=calibration,
+                          policy=policy)
+scored = live.predict_recording(rec, movements=movements)
+achieved = policy.score([scored])
+print(f"policy (threshold {policy.threshold_:.3f} on the calibrated probability): "
+      f"{achieved.detection_rate:.0%} anticipated, {achieved.false_alarms_per_minute:.1f} "
+      f"false alarms/min on {rec.name}; mean probability {scored.proba.mean():.3f}")
+
+fig, ax = plt.subplots(figsize=(9, 2.8))
+plot_probability_trace(scored.time[shown], scored.proba[shown],
+                       movements[(movements[:, 0] >= 120) & (movements[:, 0] < 240)],
+                       threshold=policy.threshold_, alarms=scored.time[shown][scored.alarm[shown]],
+                       ax=ax)
+ax.set(ylabel="P(movement within 1 s)", title="Calibrated trace and the policy's alarms")
+ax.set_ylim(-0.02, max(0.3, float(scored.proba[shown].max()) * 1.1))
 fig.tight_layout()
 
 # %%
-# Window-level accuracy does not say how useful this trace is to a controller: a
-# model that is right on 70 % of balanced windows still raises many false alarms,
-# because moments away from a camera movement vastly outnumber the moments right
-# before one (about 10³ to 1 in the paper's data). The threshold trades announced
-# movements against false alarms, and is what an online controller is tuned on.
+# Window-level accuracy does not say how useful this trace is to a controller: moments
+# away from a camera movement vastly outnumber the moments right before one (about 10³
+# to 1 in the paper's data), so the false-alarm rate, not balanced accuracy, decides
+# whether a camera can act on the signal. ``benchmarks/bench_online.py`` puts this model
+# on one curve with the Bayes ceiling, the reactive working-point rule and a
+# streaming-native network.
