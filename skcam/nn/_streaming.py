@@ -127,14 +127,33 @@ class StreamingLSTMNetwork(nn.Module):
     def step(self, x, *state):
         """One sample of each stream: ``(logit (n,), *next_state)``.
 
+        The LSTM cell equations on the layers' own weights (``nn.LSTM``'s gate order
+        i, f, g, o): equal to :meth:`forward_sequence` to float rounding, and ~5x
+        faster at one sample than calling ``nn.LSTM`` (which re-packs its weights for
+        the CPU kernel on every call: 20 ms per step at 1100 units).
+
         Parameters
         ----------
         x : tensor of shape (n, C)
         *state : tensors
             As :meth:`initial_state` returns.
         """
-        logits, new_state = self.forward_sequence(x.unsqueeze(1), state)
-        return (logits[:, 0], *new_state)
+        previous, started, *hc = state
+        first = started  # no difference at the stream's first sample
+        out = torch.cat([(x - self.mean) / self.scale,
+                         (x - previous) * first / self.diff_scale], dim=-1)
+        new_hc = []
+        for i, lstm in enumerate(self.lstms):
+            h, c = hc[2 * i], hc[2 * i + 1]
+            gates = (nn.functional.linear(out, lstm.weight_ih_l0, lstm.bias_ih_l0)
+                     + nn.functional.linear(h, lstm.weight_hh_l0, lstm.bias_hh_l0))
+            gi, gf, gg, go = gates.chunk(4, dim=-1)
+            c = torch.sigmoid(gf) * c + torch.sigmoid(gi) * torch.tanh(gg)
+            h = torch.sigmoid(go) * torch.tanh(c)
+            out = self.dropout(h)
+            new_hc += [h, c]
+        logit = self.head(out).squeeze(-1)
+        return (logit, x, torch.ones_like(started), *new_hc)
 
     def forward(self, x):
         """The window API: logits of the two classes at each sequence's last step.
