@@ -280,3 +280,12 @@ def test_plot_event_curve_draws_one_line_per_curve_and_the_reference():
     assert len(ax.lines) == 3
     assert "false alarms per minute" in ax.get_xlabel()
     plt.close(ax.figure)
+
+
+def test_rearm_on_refractory_keeps_warning_while_the_run_lasts():
+    t = np.round(np.arange(0, 10, 0.1), 10)
+    p = np.where((t >= 1) & (t < 6), 0.9, 0.1)
+    assert detect_alarms(t, p, refractory=2.0).tolist() == [1.0]
+    assert detect_alarms(t, p, refractory=2.0, rearm="refractory") == pytest.approx([1, 3, 5])
+    with pytest.raises(ValueError, match="rearm"):
+        detect_alarms(t, p, rearm="refractory")

@@ -65,7 +65,8 @@ def test_live_updates_equal_the_offline_alarms(seed):
     rng = np.random.default_rng(seed)
     t, p, moves = _trace(seed + 10, minutes=3)
     policy = AlarmPolicy(rng.uniform(0.5, 0.75), persistence=rng.choice([0.0, 0.2]),
-                         refractory=rng.choice([0.0, 1.5]),
+                         rearm="refractory" if seed % 2 else "run",
+                         refractory=1.5 if seed % 2 else rng.choice([0.0, 1.5]),
                          movement_refractory=rng.choice([0.0, 1.0]), target_rate=None)
     policy.fit([(t, p, moves)])
     moving = movement_mask(t, moves)

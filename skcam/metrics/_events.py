@@ -87,7 +87,7 @@ def _blocked_intervals(times, moving, movement_refractory):
 
 
 def detect_alarms(times, proba, *, threshold=0.5, min_gap=0.0, persistence=0.0, refractory=0.0,
-                  moving=None, movement_refractory=0.0):
+                  moving=None, movement_refractory=0.0, rearm="run"):
     """Times at which a probability trace raises an alarm.
 
     An alarm is raised when the trace reaches ``threshold`` (``proba >= threshold``)
@@ -101,7 +101,9 @@ def detect_alarms(times, proba, *, threshold=0.5, min_gap=0.0, persistence=0.0, 
     run began, at least ``refractory`` seconds after the previous alarm, and neither
     while the camera moves (``moving``) nor within ``movement_refractory`` seconds of
     the first time after a movement; a run that ends before all of these hold raises
-    none. The same rules run live, tick by tick, in
+    none. With ``rearm="refractory"`` a run that stays above the threshold raises
+    another alarm every ``refractory`` seconds (a probability that stays high keeps
+    warning) instead of one per run. The same rules run live, tick by tick, in
     :meth:`AlarmPolicy.update <skcam.online.AlarmPolicy.update>` (tested equal).
 
     Parameters
@@ -124,6 +126,9 @@ def detect_alarms(times, proba, *, threshold=0.5, min_gap=0.0, persistence=0.0, 
         Whether the camera moves at each time (:func:`movement_mask`); None: never.
     movement_refractory : float, default=0.0
         Seconds after a movement during which no alarm is raised.
+    rearm : {"run", "refractory"}, default="run"
+        ``"run"``: one alarm per supra-threshold run; ``"refractory"``: another after
+        each ``refractory`` period while the run lasts (needs ``refractory > 0``).
 
     Returns
     -------
@@ -148,6 +153,9 @@ def detect_alarms(times, proba, *, threshold=0.5, min_gap=0.0, persistence=0.0, 
     refractory = _check_nonneg("refractory", refractory)
     movement_refractory = _check_nonneg("movement_refractory", movement_refractory)
     moving = _check_moving(moving, times)
+    if rearm not in ("run", "refractory") or (rearm == "refractory" and refractory <= 0):
+        raise ValueError(f"rearm must be 'run', or 'refractory' with refractory > 0; got "
+                         f"rearm={rearm!r}, refractory={refractory!r}.")
     policy = persistence > 0 or refractory > 0 or moving is not None
     if min_gap > 0 and policy:
         raise ValueError("min_gap cannot be combined with persistence, refractory or moving: "
@@ -174,7 +182,9 @@ def detect_alarms(times, proba, *, threshold=0.5, min_gap=0.0, persistence=0.0, 
                 continue
             last = times[k]
             alarms.append(last)
-            break
+            if rearm == "run":
+                break
+            earliest = last + refractory
     return np.asarray(alarms, dtype=np.float64)
 
 
@@ -571,7 +581,7 @@ def default_thresholds(proba, n=150):
 
 
 def event_curve(traces, *, lead_window=(0.25, 1.0), thresholds=None, persistence=0.0,
-                refractory=0.0, movement_refractory=0.0, max_rate=2.0):
+                refractory=0.0, movement_refractory=0.0, rearm="run", max_rate=2.0):
     """The operating curve: movements anticipated vs false alarms per minute.
 
     For every threshold, alarms are raised on each trace (:func:`detect_alarms` with
@@ -591,6 +601,8 @@ def event_curve(traces, *, lead_window=(0.25, 1.0), thresholds=None, persistence
         Alarm thresholds; None: :func:`default_thresholds` of the pooled probabilities.
     persistence, refractory, movement_refractory : float, default=0.0
         Alarm rules, see :func:`detect_alarms`.
+    rearm : {"run", "refractory"}, default="run"
+        See :func:`detect_alarms`.
     max_rate : float, default=2.0
         Upper end (false alarms per minute) of the area.
 
@@ -637,7 +649,7 @@ def event_curve(traces, *, lead_window=(0.25, 1.0), thresholds=None, persistence
         pooled.append(pool_event_scores(
             event_scores(detect_alarms(t, p, threshold=th, persistence=persistence,
                                        refractory=refractory, moving=mv,
-                                       movement_refractory=movement_refractory),
+                                       movement_refractory=movement_refractory, rearm=rearm),
                          m, span=(t[0], t[-1]), lead_window=lead_window)
             for (t, p, m), mv in zip(traces, moving, strict=True)))
     recall = np.array([s.detection_rate for s in pooled])

@@ -61,6 +61,9 @@ class AlarmPolicy(BaseEstimator):
         Persistences tried with ``objective="recall"``.
     lead_window : tuple of 2 float, default=(0.25, 1.0)
         Lead times (s) that count as anticipated, for the fitted recall.
+    rearm : {"run", "refractory"}, default="run"
+        ``"run"``: one alarm per supra-threshold run; ``"refractory"``: another every
+        ``refractory`` seconds while the probability stays above the threshold.
 
     Attributes
     ----------
@@ -109,11 +112,12 @@ class AlarmPolicy(BaseEstimator):
         "objective": [StrOptions({"rate", "recall"})],
         "persistence_grid": [tuple, list],
         "lead_window": [tuple, list],
+        "rearm": [StrOptions({"run", "refractory"})],
     }
 
     def __init__(self, threshold=0.5, *, persistence=0.0, refractory=2.0,
                  movement_refractory=1.0, target_rate=1.0, objective="rate",
-                 persistence_grid=(0.0, 0.1, 0.2, 0.4), lead_window=(0.25, 1.0)):
+                 persistence_grid=(0.0, 0.1, 0.2, 0.4), lead_window=(0.25, 1.0), rearm="run"):
         self.threshold = threshold
         self.persistence = persistence
         self.refractory = refractory
@@ -122,11 +126,12 @@ class AlarmPolicy(BaseEstimator):
         self.objective = objective
         self.persistence_grid = persistence_grid
         self.lead_window = lead_window
+        self.rearm = rearm
 
     # -- fitting --------------------------------------------------------------------------
     def _rules(self, threshold, persistence):
         return dict(threshold=threshold, persistence=persistence, refractory=self.refractory,
-                    movement_refractory=self.movement_refractory)
+                    movement_refractory=self.movement_refractory, rearm=self.rearm)
 
     def _score(self, traces, moving, threshold, persistence):
         return pool_event_scores(
@@ -289,5 +294,5 @@ class AlarmPolicy(BaseEstimator):
             if (state["armed"] and t >= state["run_start"] + self.persistence_ - _EPS
                     and t >= state["last"] + self.refractory - _EPS
                     and t >= state["unblock"] - _EPS):
-                out[i], state["armed"], state["last"] = True, False, t
+                out[i], state["armed"], state["last"] = True, self.rearm == "refractory", t
         return out
