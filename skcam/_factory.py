@@ -10,7 +10,7 @@ from sklearn.utils import check_random_state
 
 from .baselines import MiniRocketClassifier, WindowFeatures
 from .ensemble import BalancedEnsembleClassifier
-from .nn import LSTMClassifier
+from .nn import LSTMClassifier, StreamingLSTMClassifier
 from .preprocessing import CameraGeometry, KinematicFilter, Windower, ZScore
 
 __all__ = ["BEST_MODEL", "camera_model_names", "make_camera_pipeline", "register_camera_model"]
@@ -152,6 +152,16 @@ def _features_hgb(*, fs, duration, random_state):
     ]
 
 
+def _streaming_lstm(*, fs, duration, random_state):
+    rng = check_random_state(random_state)
+    # raw channels in: the net normalises samples and their differences itself
+    return [
+        ("window", Windower(duration=duration, fs=fs)),
+        ("classifier", StreamingLSTMClassifier(hidden_sizes=(64,), max_epochs=20, n_threads=1,
+                                               random_state=_seed(rng))),
+    ]
+
+
 register_camera_model(
     "lstm-ensemble", _lstm_ensemble, default_duration=1.0,
     description="5 x LSTM(32) balanced ensemble on filtered kinematics + geometry channels, "
@@ -169,6 +179,10 @@ register_camera_model(
 register_camera_model(
     "features-hgb", _features_hgb, default_duration=1.0,
     description="window statistics + geometry summaries, balanced histogram gradient boosting")
+register_camera_model(
+    "streaming-lstm", _streaming_lstm, default_duration=2.0,
+    description="streaming-native LSTM(64), one step per sample (skcam.nn."
+                "StreamingLSTMClassifier; window labels: the last step's loss)")
 
 
 def make_camera_pipeline(model="best", *, fs=50.0, duration=None, random_state=None):
@@ -186,7 +200,7 @@ def make_camera_pipeline(model="best", *, fs=50.0, duration=None, random_state=N
     model : str, default="best"
         ``"best"`` (the recommended model: :data:`BEST_MODEL`), ``"lstm-ensemble"``,
         ``"paper"``, ``"minirocket"`` (needs ``skcam[baselines]``),
-        ``"features-logreg"``, ``"features-hgb"``, or a name added with
+        ``"features-logreg"``, ``"features-hgb"``, ``"streaming-lstm"``, or a name added with
         :func:`register_camera_model`. :func:`camera_model_names` describes them.
     fs : float, default=50.0
         Sampling rate of the histories, Hz.

@@ -121,3 +121,17 @@ def test_bad_targets_and_input_are_rejected(sequences):
         StreamingLSTMClassifier(hidden_sizes=(0,)).fit(X[:4], y[:4])
     with pytest.raises(ValueError, match="burn_in"):
         make_step_sequences([], burn_in=-1)
+
+
+def test_factory_builds_it_from_raw_histories(small_recordings):
+    from skcam import camera_model_names, make_camera_pipeline
+
+    assert "streaming-lstm" in camera_model_names()
+    labeller = HorizonLabeller(history=1.0, negatives_per_positive=3, random_state=0)
+    X, y, _ = labeller.fit_resample(small_recordings[:2])
+    pipe = make_camera_pipeline("streaming-lstm", duration=0.5, random_state=0)
+    pipe.set_params(classifier__hidden_sizes=(4,), classifier__max_epochs=1)
+    pipe.fit(X, y)
+    assert pipe.predict_proba(X[:3]).shape == (3, 2)
+    trace = StreamingPredictor(pipe, hop=25).predict_recording(small_recordings[0])
+    assert trace.proba.size > 0 and np.all((trace.proba >= 0) & (trace.proba <= 1))
