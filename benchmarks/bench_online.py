@@ -11,7 +11,9 @@ the same ticks (every 5 samples) and the same alarm rules (refractory 2 s after 
 alarm, 1 s after a movement):
 
 * the Bayes ceiling: ``skcam.metrics.oracle_trace`` of the simulator's true onset
-  probability (it reads the true future intensity: an upper bound);
+  probability (it reads the true future intensity). Measured: under these alarm rules it
+  scores BELOW the reactive rule (see the notes), so it is not an upper bound of this
+  event-level objective as computed;
 * the reactive working-point rule (``TrackingRule``: instruments' midpoint leaves the
   view centre), streamed;
 * the window ensemble (``BalancedEnsembleClassifier`` of small LSTMs, 2 s histories);
@@ -19,7 +21,8 @@ alarm, 1 s after a movement):
   sequences, one step per sample);
 * random alarms at the same rate (``random_alarm_recall``).
 
-Columns "@r" read the held-out operating curve (the best threshold on held-out data,
+Columns "@r" (and "re-arm@1": the same rules, but a run above the threshold alarms
+again every second) read the held-out operating curve (the best threshold on held-out data,
 as one reads a ROC curve); "policy@1" is deployable: an ``AlarmPolicy`` fitted on the
 validation surgeon to 1 false alarm/min, applied to the held-out ones (recall and the
 false-alarm rate it actually gets). Calibration: the mean streamed probability before
@@ -61,6 +64,8 @@ FS = 50.0
 HOP = 5
 LEAD = (0.25, 1.0)
 RULES = dict(refractory=2.0, movement_refractory=1.0)
+# the same with re-arming: a probability that stays high warns again every second
+REARM = dict(refractory=1.0, movement_refractory=1.0, rearm="refractory")
 RATES = (0.5, 1.0, 2.0)
 
 
@@ -141,12 +146,13 @@ def event_table(coupling, args):
     test, _ = traces_for(models, held_out)
     print(f"  window ensemble runtime: {backend}")
     header = "  ".join(f"@{r:g}/min" for r in RATES)
-    print(f"  {'model':16s} {header}  area<=2  policy@1: recall  FA/min  "
+    print(f"  {'model':16s} {header}  area<=2  re-arm@1  policy@1: recall  FA/min  "
           f"mean p (raw -> calibrated) vs base rate")
     results = {}
     for name in ("Bayes ceiling", "streaming net", "window ensemble", "reactive rule"):
         curve = event_curve(test[name], lead_window=LEAD, **RULES)
         cells = "  ".join(f"{recall_at(curve, r):7.1%}" for r in RATES)
+        rearm = recall_at(event_curve(test[name], lead_window=LEAD, **REARM), 1.0)
         policy = AlarmPolicy(target_rate=1.0, lead_window=LEAD, **RULES).fit(val[name])
         deployed = policy.score(test[name])
         p_test, y_test = trace_targets(test[name], horizon=1.0)
@@ -155,7 +161,8 @@ def event_table(coupling, args):
             cal = BaseRateCalibrator().fit_traces(val[name], horizon=1.0)
             calib = (f"{p_test.mean():.3f} -> {cal.transform(np.clip(p_test, 0, 1)).mean():.3f}"
                      f" vs {y_test.mean():.3f}")
-        print(f"  {name:16s} {cells}  {curve.area:7.3f}  {deployed.detection_rate:14.1%}  "
+        print(f"  {name:16s} {cells}  {curve.area:7.3f}  {rearm:8.1%}  "
+              f"{deployed.detection_rate:14.1%}  "
               f"{deployed.false_alarms_per_minute:6.2f}  {calib}")
         results[name] = recall_at(curve, 1.0)
     cells = "  ".join(f"{random_alarm_recall(r, LEAD):7.1%}" for r in RATES)
