@@ -55,6 +55,17 @@ class StreamingLSTMNetwork(nn.Module):
         Dropout between layers and before the head (training only).
     mean, scale, diff_scale : sequence of float or None, default=None
         Input normalisation per channel (None: 0, 1, 1); fitted by the classifier.
+
+    Examples
+    --------
+    >>> import torch
+    >>> from skcam.nn import StreamingLSTMNetwork
+    >>> net = StreamingLSTMNetwork(n_channels=3, hidden_sizes=(4,)).eval()
+    >>> x = torch.randn(2, 10, 3)
+    >>> logits, state = net.forward_sequence(x)
+    >>> step = net.step(x[:, 0], *net.initial_state(2))       # (logit, *next_state)
+    >>> logits.shape, bool(torch.allclose(step[0], logits[:, 0], atol=1e-6))
+    (torch.Size([2, 10]), True)
     """
 
     def __init__(self, n_channels, hidden_sizes=(64,), dropout=0.0, mean=None, scale=None,
@@ -618,6 +629,19 @@ class RecurrentStream:
     Attributes
     ----------
     n_samples_seen_ : int
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skcam.nn import StreamingLSTMClassifier
+    >>> rng = np.random.default_rng(0)
+    >>> X = rng.normal(size=(8, 30, 2))
+    >>> y = np.where(np.arange(30) < 5, -1, (X[:, :, 0] > 0).astype(int))  # burn-in masked
+    >>> net = StreamingLSTMClassifier(hidden_sizes=(4,), max_epochs=1, random_state=0).fit(X, y)
+    >>> stream = net.stream()
+    >>> out = stream.update(X[0, :3])                  # three samples
+    >>> out.anchor_index.tolist(), stream.n_samples_seen_
+    ([1, 2, 3], 3)
     """
 
     def __init__(self, classifier):

@@ -119,6 +119,18 @@ def export_members_onnx(modules, n_timesteps, n_channels):
     model : bytes
         ONNX model with input ``windows`` (batch axis dynamic) and output ``proba`` of
         shape ``(n_members, n_windows, n_classes)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import onnxruntime
+    >>> from skcam.nn import LSTMNetwork
+    >>> from skcam.online import export_members_onnx
+    >>> net = LSTMNetwork(n_channels=3, hidden_sizes=(4,), dropout=0.0, n_batchnorm=0,
+    ...                   n_classes=2)
+    >>> session = onnxruntime.InferenceSession(export_members_onnx([net], 10, 3))
+    >>> session.run(None, {"windows": np.zeros((5, 10, 3), np.float32)})[0].shape
+    (1, 5, 2)
     """
     # a batch of 2 in the example: torch.export specialises a dynamic axis of size 1
     example = (torch.zeros(2, int(n_timesteps), int(n_channels)),)
@@ -143,6 +155,16 @@ def export_step_onnx(module, n_channels):
     model : bytes
         Inputs ``sample`` and ``state_0, state_1, ...``; outputs ``logits`` and
         ``next_state_0, ...`` (batch axis dynamic).
+
+    Examples
+    --------
+    >>> import onnxruntime
+    >>> from skcam.nn import StreamingLSTMNetwork
+    >>> from skcam.online import export_step_onnx
+    >>> net = StreamingLSTMNetwork(n_channels=3, hidden_sizes=(4,))
+    >>> session = onnxruntime.InferenceSession(export_step_onnx(net, 3))
+    >>> [i.name for i in session.get_inputs()]
+    ['sample', 'state_0', 'state_1', 'state_2', 'state_3']
     """
     state = module.initial_state(2)
     example = (torch.zeros(2, int(n_channels)), *state)

@@ -28,6 +28,19 @@ def recording_traces(predictor, recordings, *, movements=None):
     -------
     traces : list of Bunch
         ``time``, ``proba``, ``movements`` (seconds) per recording.
+
+    Examples
+    --------
+    >>> from sklearn.pipeline import make_pipeline
+    >>> from skcam import HorizonLabeller, KinematicFilter, Windower, simulate_recordings
+    >>> from skcam.baselines import TrackingRule
+    >>> from skcam.online import StreamingPredictor, recording_traces
+    >>> recs = simulate_recordings(n_experts=1, n_novices=0, duration=60.0, random_state=0)
+    >>> X, y, _ = HorizonLabeller(history=1.0, random_state=0).fit_resample(recs)
+    >>> rule = make_pipeline(KinematicFilter(), Windower(0.5), TrackingRule()).fit(X, y)
+    >>> traces = recording_traces(StreamingPredictor(rule, hop=10), recs)
+    >>> sorted(traces[0])
+    ['anchor_index', 'movements', 'proba', 'time']
     """
     traces = []
     for rec in recordings:
