@@ -136,6 +136,10 @@ class SampleChecks:
         )
 
 
+#: Plausible sampling rates of surgical-robot kinematics, in Hz: readers refuse others.
+FS_RANGE = (1.0, 2000.0)
+
+
 def nominal_rate(rate):
     """A measured sampling rate rounded to whole Hz when it is within 2 % of one."""
     whole = round(rate)
@@ -329,6 +333,12 @@ def regularize(streams, *, fs=None, checks=None, source="recording"):
     fs = float(fs)
     if not np.isfinite(fs) or fs <= 0:
         raise ValueError(f"fs must be a positive sampling rate in Hz; got {fs}.")
+    if not FS_RANGE[0] <= fs <= FS_RANGE[1]:  # e.g. a clock in the wrong unit
+        raise ValueError(
+            f"{source}: a sampling rate of {fs:g} Hz is outside the plausible range "
+            f"{FS_RANGE[0]:g}-{FS_RANGE[1]:g} Hz of robot kinematics; check the time unit of "
+            "the timestamps, or pass fs in Hz."
+        )
     intervals = first["intervals"]
     for p in list(prepared.values())[1:]:
         intervals = _intersect(intervals, p["intervals"])

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..datasets import Recording
-from ._checks import SampleChecks, _import_optional, check_units, regularize
+from ._checks import FS_RANGE, SampleChecks, _import_optional, check_units, regularize
 
 __all__ = ["read_folder", "read_manifest", "read_table", "table_columns", "write_folder",
            "write_table"]
@@ -60,9 +60,6 @@ def table_columns(n_arms, *, velocity=False, camera=True):
     columns = ["time"] + [f"psm{i + 1}_{c}" for i in range(n_arms) for c in per_arm]
     return columns + (list(_CAMERA) if camera else [])
 
-
-#: Plausible sampling rates of surgical-robot kinematics, in Hz.
-FS_RANGE = (1.0, 2000.0)
 
 
 def check_fs(fs, where):
