@@ -451,7 +451,7 @@ def test_manifest_paths_must_stay_inside_the_folder(tmp_path, target, monkeypatc
 def test_regularize_refuses_implausible_rates_of_any_reader():
     # bags and JIGSAWS go through regularize too: nanoseconds read as seconds, say
     t = np.arange(100) * 20e6  # 20 ms steps, in ns
-    with pytest.raises(ValueError, match=r"5e-08 Hz is outside the plausible range 1-2000"):
+    with pytest.raises(ValueError, match=r"rate of 5e-08 Hz, outside the plausible range 1-2000"):
         regularize({"x": (t, np.zeros(100))}, source="bag")
     with pytest.raises(ValueError, match="outside the plausible range"):
         regularize({"x": (np.arange(100) / 50.0, np.zeros(100))}, fs=1e9)

@@ -329,7 +329,14 @@ def regularize(streams, *, fs=None, checks=None, source="recording"):
         _warn_repeats(source, first["counts"]["longest_repeat_s"],
                       first["counts"]["longest_repeat_at"], checks)
     if fs is None:
-        fs = nominal_rate(1.0 / first["period"])
+        measured = 1.0 / first["period"]
+        if not FS_RANGE[0] <= measured <= FS_RANGE[1]:
+            raise ValueError(
+                f"{source}: the timestamps give a sampling rate of {measured:.4g} Hz, outside "
+                f"the plausible range {FS_RANGE[0]:g}-{FS_RANGE[1]:g} Hz of robot kinematics; "
+                "check the unit of the timestamps."
+            )
+        fs = nominal_rate(measured)
     fs = float(fs)
     if not np.isfinite(fs) or fs <= 0:
         raise ValueError(f"fs must be a positive sampling rate in Hz; got {fs}.")
