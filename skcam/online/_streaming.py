@@ -306,8 +306,8 @@ class StreamingPredictor:
         Returns
         -------
         proba : ndarray of shape (n,)
-            Probability of ``pos_label`` (hard-voting ensembles: the fraction of
-            members voting for it).
+            Probability of ``pos_label`` (ensembles: their ``combine`` rule, the mean
+            member probability), calibrated when ``calibration`` is set.
         """
         histories = np.asarray(histories)
         if histories.ndim != 3 or histories.shape[1:] != (self.n_history_, self.n_channels_):
