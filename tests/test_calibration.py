@@ -89,3 +89,15 @@ def test_bad_input_is_rejected():
         BaseRateCalibrator().fit([0.2, 0.5], [0, 0])
     with pytest.raises(ValueError, match="1-D or one column"):
         BaseRateCalibrator().fit(np.zeros((4, 2)), [0, 1, 0, 1])
+
+
+@pytest.mark.parametrize("method", ["prior", "isotonic"])
+def test_fitted_calibrator_saves_and_loads(tmp_path, method):
+    pytest.importorskip("skops")
+    from skcam.persistence import load_model, save_model
+
+    rng = np.random.default_rng(0)
+    p = rng.random(500)
+    cal = BaseRateCalibrator(method).fit(p, (rng.random(500) < p / 4).astype(int))
+    loaded = load_model(save_model(cal, tmp_path / "calibrator.skcam"))
+    np.testing.assert_array_equal(loaded.transform(p), cal.transform(p))

@@ -119,3 +119,16 @@ def test_streaming_predictor_emits_the_policy_alarms(small_recordings, feature_p
     live = [stream.update(raw[k:k + 9], moving=sample_moving[k:k + 9])
             for k in range(0, rec.n_samples, 9)]
     assert np.array_equal(np.concatenate([o.alarm for o in live]), trace.alarm)
+
+
+def test_fitted_policy_saves_and_loads_with_the_model_files(tmp_path):
+    pytest.importorskip("skops")
+    from skcam.persistence import load_model, save_model
+
+    policy = AlarmPolicy(target_rate=1.0, objective="recall").fit(VALIDATION)
+    loaded = load_model(save_model(policy, tmp_path / "policy.skcam"))
+    t, p, moves = VALIDATION[0]
+    moving = movement_mask(t, moves)
+    assert loaded.get_params() == policy.get_params()
+    np.testing.assert_array_equal(loaded.alarms(t, p, moving=moving),
+                                  policy.alarms(t, p, moving=moving))

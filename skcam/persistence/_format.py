@@ -59,6 +59,8 @@ TRUSTED_CLASSES = frozenset({
     "skcam.baselines.TrackingRule",
     "skcam.nn.LSTMClassifier",
     "skcam.ensemble.BalancedEnsembleClassifier",
+    "skcam.online.AlarmPolicy",
+    "skcam.online.BaseRateCalibrator",
     "skcam.persistence._format._FittedState",
     "sklearn.ensemble._hist_gradient_boosting.predictor.TreePredictor",
     "aeon.transformations.collection.convolution_based._minirocket.MiniRocket",
