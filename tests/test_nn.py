@@ -377,6 +377,8 @@ def test_balanced_class_weight_weighs_the_training_loss_only():
     assert float(clf.net_.get_loss(logits, target, training=True)) != pytest.approx(float(plain))
     with pytest.raises(ValueError, match="absent from y"):
         LSTMClassifier(**TINY, class_weight={7: 2.0}).fit(X, y)
+
+
 # --- fitted state as plain data (module_, get_fitted_state, from_fitted_state) ------------
 
 

@@ -18,7 +18,7 @@ from skcam import (
     ZScore,
 )
 from skcam.online import AffinePreprocessing, StreamingPredictor, compile_classifier
-from skcam.online._fast import _onnx_available
+from skcam.online import onnx_available as _onnx_available
 
 TINY = dict(hidden_sizes=(8,), max_epochs=2, lr=1e-2, batch_size=32, n_threads=1,
             early_stopping=False)
@@ -99,10 +99,9 @@ def test_streamed_probability_equals_offline_prediction_of_same_history(
     # every sample from the first full history on is an anchor (hop=1)
     assert np.array_equal(emitted_at, np.arange(100, N_STREAMED + 1))
     got = emitted[anchors - 100]
-    # hard voting: vote fractions of 3 members; equal unless a member sits within float32
-    # rounding of p = 0.5, which these seeds do not produce
-    assert np.array_equal(got, offline)
-    assert set(np.unique(got)) <= {0.0, 1 / 3, 2 / 3, 1.0}
+    # the mean member probability (the ensemble's combine rule); the members' float32
+    # networks see the windows in other batches than offline: equal to float32 rounding
+    np.testing.assert_allclose(got, offline, rtol=0, atol=1e-5)
 
 
 @pytest.mark.parametrize("backend", ["torch", pytest.param("onnx", marks=needs_onnx)])
@@ -121,7 +120,7 @@ def test_soft_probabilities_equal_offline_to_float32_rounding(
 def test_exact_with_sklearn_backend_and_pipeline_preprocessing(labelled, small_recordings,
                                                               fitted_soft):
     labeller, X, _ = labelled
-    rec = small_recordings[2]
+    rec = small_recordings[0]  # simulator v2: the first minute of [0] holds >= 5 anchors
     anchors, offline = _offline(labeller, X, fitted_soft, rec)
     stream = StreamingPredictor(fitted_soft, backend="sklearn", preprocessing="pipeline",
                                 batch_size=64)

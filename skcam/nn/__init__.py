@@ -1,15 +1,26 @@
-"""The paper's LSTM network: the torch module and its scikit-learn classifier."""
+"""The paper's LSTM network, its scikit-learn classifier, batched member training, and the
+streaming-native net."""
 
 from ._batched import fit_batched
 from ._classifier import PAPER_PARAMS, LSTMClassifier
 from ._module import LSTMNetwork, batchnorm_slots
 from ._stacked import StackedLSTMNetwork
+from ._streaming import (
+    RecurrentStream,
+    StreamingLSTMClassifier,
+    StreamingLSTMNetwork,
+    make_step_sequences,
+)
 
 __all__ = [
     "PAPER_PARAMS",
     "LSTMClassifier",
     "LSTMNetwork",
+    "RecurrentStream",
     "StackedLSTMNetwork",
+    "StreamingLSTMClassifier",
+    "StreamingLSTMNetwork",
     "batchnorm_slots",
     "fit_batched",
+    "make_step_sequences",
 ]

@@ -10,7 +10,9 @@ from sklearn.utils import Bunch
 from sklearn.utils.validation import check_is_fitted
 
 from ..datasets import Recording
-from ._fast import AffinePreprocessing, compile_classifier
+from ..metrics import movement_mask
+from ._affine import AffinePreprocessing
+from ._compile import compile_classifier
 
 __all__ = ["StreamingPredictor"]
 
@@ -107,6 +109,12 @@ class StreamingPredictor:
         Largest plausible magnitude of a raw value (positions in m, angles in rad): a
         larger one is a glitch. It keeps every value far from float32 overflow in the
         filters.
+    calibration : fitted BaseRateCalibrator or None, default=None
+        Applied to the emitted probability (:class:`BaseRateCalibrator`: the
+        probability at the stream's base rate).
+    policy : fitted AlarmPolicy or None, default=None
+        Turns the emitted probabilities into alarms: :meth:`update` and
+        :meth:`predict_recording` then also return ``alarm``.
 
     Attributes
     ----------
@@ -169,7 +177,7 @@ class StreamingPredictor:
 
     def __init__(self, pipeline, *, hop=1, fs=None, backend="auto", preprocessing="auto",
                  n_threads=1, batch_size=256, dtype="float32", pos_label=1, glitch="reject",
-                 max_abs=1e6):
+                 max_abs=1e6, calibration=None, policy=None):
         self.pipeline = pipeline
         self.hop = hop
         self.fs = fs
@@ -181,6 +189,8 @@ class StreamingPredictor:
         self.pos_label = pos_label
         self.glitch = glitch
         self.max_abs = max_abs
+        self.calibration = calibration
+        self.policy = policy
         self._setup()
         self.reset()
 
@@ -238,6 +248,9 @@ class StreamingPredictor:
                 f"{classes.tolist()}."
             )
         self._pos_index = int(matches[0])
+        for name in ("calibration", "policy"):
+            if getattr(self, name) is not None:
+                check_is_fitted(getattr(self, name))
         self._setup_preprocessing(preprocessing)
         self.compiled_ = compile_classifier(classifier, self.backend, n_threads=self.n_threads,
                                             batch_size=self.batch_size)
@@ -277,6 +290,8 @@ class StreamingPredictor:
         self._last_time = None
         self._last_good = None
         self.glitches_ = dict.fromkeys(("held", "dropped", "repeated", "filled", "restarts"), 0)
+        if self.policy is not None:
+            self.policy.reset()
         return self
 
     # -- prediction -------------------------------------------------------------------------
@@ -291,8 +306,8 @@ class StreamingPredictor:
         Returns
         -------
         proba : ndarray of shape (n,)
-            Probability of ``pos_label`` (hard-voting ensembles: the fraction of
-            members voting for it).
+            Probability of ``pos_label`` (ensembles: their ``combine`` rule, the mean
+            member probability), calibrated when ``calibration`` is set.
         """
         histories = np.asarray(histories)
         if histories.ndim != 3 or histories.shape[1:] != (self.n_history_, self.n_channels_):
@@ -307,6 +322,8 @@ class StreamingPredictor:
                 block = self._transform(block)
             out[start:start + block.shape[0]] = self.compiled_.predict_proba(block)[
                 :, self._pos_index]
+        if self.calibration is not None and out.size:
+            out = self.calibration.transform(out)
         return out
 
     def _check_shape(self, samples):
@@ -378,7 +395,7 @@ class StreamingPredictor:
     def _result(self, anchors, proba):
         return Bunch(anchor_index=anchors, time=anchors / self.fs_, proba=proba)
 
-    def update(self, samples, timestamps=None):
+    def update(self, samples, timestamps=None, *, moving=None):
         """Feed the next sample(s); get the probabilities of the anchors they complete.
 
         Glitches (see ``glitch``) never wedge the stream: with ``glitch="reject"`` a
@@ -394,6 +411,10 @@ class StreamingPredictor:
             Time of each sample in s (any origin). When given, repeated samples, gaps
             and clock jumps are detected from them (a step more than half a sampling
             period away from ``1 / fs_``).
+        moving : bool or array-like of bool of shape (n,), default=None
+            Whether the camera moves at each sample (the controller knows); the
+            policy raises no alarm while it does (and for its ``movement_refractory``
+            after). None: not moving.
 
         Returns
         -------
@@ -401,9 +422,23 @@ class StreamingPredictor:
             ``anchor_index`` (int array: samples seen when each prediction is made, one
             past the last sample of its history), ``time`` (``anchor_index / fs_``, s)
             and ``proba`` (probability of ``pos_label``), one entry per anchor the
-            samples complete; empty until the first full history.
+            samples complete; empty until the first full history. With a ``policy``,
+            also ``alarm`` (bool per anchor).
         """
         x = self._check_shape(samples)
+        start = self.n_samples_seen_
+        result = self._update(x, timestamps)
+        if self.policy is not None:
+            flags = np.zeros(x.shape[0], dtype=bool) if moving is None else \
+                np.broadcast_to(np.asarray(moving, dtype=bool).ravel(), (x.shape[0],))
+            # the camera state known at anchor a is that of its last sample, a - 1 (the
+            # nearest row when glitch="hold" repaired the chunk)
+            rows = np.clip(result.anchor_index - 1 - start, 0, max(x.shape[0] - 1, 0))
+            result.alarm = self.policy.update(result.time, result.proba,
+                                              flags[rows] if x.shape[0] else flags[:0])
+        return result
+
+    def _update(self, x, timestamps):
         t = None if timestamps is None else self._check_times(timestamps, x.shape[0])
         if self.glitch == "reject":
             x = self._check_samples(x, self.n_samples_seen_)
@@ -498,7 +533,7 @@ class StreamingPredictor:
             self._last_time = last_time if last_time is not None else self._last_time
         return self._result(anchors, proba)
 
-    def predict_recording(self, recording):
+    def predict_recording(self, recording, movements=None):
         """The probability trace over a whole recording, in batches (fast).
 
         Equal to streaming the recording through :meth:`update` from a fresh state;
@@ -508,12 +543,17 @@ class StreamingPredictor:
         ----------
         recording : Recording or array-like of shape (n_samples, n_channels_)
             A recording sampled at ``fs_``, or its raw channels.
+        movements : array-like of shape (n_movements, 2), default=None
+            ``[onset, end)`` of its camera movements in seconds
+            (``labeller.movements_[name] / fs``): kept in the trace, so that it can be
+            scored (:func:`skcam.metrics.event_curve`), and given to the policy.
 
         Returns
         -------
         trace : Bunch
             ``anchor_index``, ``time`` (s) and ``proba`` of every anchor
-            ``n_history_, n_history_ + hop, ...`` of the recording.
+            ``n_history_, n_history_ + hop, ...`` of the recording; ``movements`` when
+            given; ``alarm`` (bool per anchor) with a ``policy``.
         """
         if isinstance(recording, Recording):
             if recording.fs != self.fs_:
@@ -526,12 +566,19 @@ class StreamingPredictor:
             raw = recording
         raw = self._check_samples(raw, 0)
         anchors = self._anchors(1, raw.shape[0])
-        if not anchors.size:
-            return self._result(anchors, np.empty(0))
-        windows = sliding_window_view(raw, self.n_history_, axis=0)  # a view: no copy
         proba = np.empty(anchors.size)
-        for start in range(0, anchors.size, self.batch_size):
-            chosen = anchors[start:start + self.batch_size] - self.n_history_
-            proba[start:start + chosen.size] = self.predict_histories(
-                windows[chosen].transpose(0, 2, 1))
-        return self._result(anchors, proba)
+        if anchors.size:
+            windows = sliding_window_view(raw, self.n_history_, axis=0)  # a view: no copy
+            for start in range(0, anchors.size, self.batch_size):
+                chosen = anchors[start:start + self.batch_size] - self.n_history_
+                proba[start:start + chosen.size] = self.predict_histories(
+                    windows[chosen].transpose(0, 2, 1))
+        trace = self._result(anchors, proba)
+        if movements is not None:
+            trace.movements = np.asarray(movements, dtype=np.float64).reshape(-1, 2)
+        if self.policy is not None:
+            moving = None if movements is None else movement_mask(trace.time, movements)
+            trace.alarm = np.isin(trace.time, self.policy.alarms(trace.time, proba,
+                                                                 moving=moving)) \
+                if proba.size >= 1 else np.zeros(0, dtype=bool)
+        return trace
