@@ -555,3 +555,21 @@ def test_grid_search_over_window_duration():
     too_long = clone(pipe).set_params(windower__duration=5.0)
     with pytest.raises(ValueError, match="last 250 samples, but the windows have only 200"):
         too_long.fit(X, y)
+
+
+def test_derivative_option_chooses_central_or_backward_differences():
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(3, 60, 4)).cumsum(axis=1)
+    kw = dict(features=("velocity",), velocity_cutoff=24.0, fs=50.0)
+    back = KinematicFilter(mode="causal", derivative="backward", **kw).fit_transform(X)
+    assert_allclose(back, KinematicFilter(mode="causal", **kw).fit_transform(X))
+    # Central differences look one sample ahead, also in causal mode: changing the last
+    # sample changes the previous output only with them.
+    Y = X.copy()
+    Y[:, -1] += 1.0
+    for derivative, changes in (("backward", False), ("central", True)):
+        kf = KinematicFilter(mode="causal", derivative=derivative, **kw).fit(X)
+        diff = np.abs(kf.transform(Y)[:, -2] - kf.transform(X)[:, -2]).max()
+        assert (diff > 1e-9) == changes, (derivative, diff)
+    zp = KinematicFilter(derivative="central", **kw).fit_transform(X)
+    assert_allclose(zp, KinematicFilter(**kw).fit_transform(X))

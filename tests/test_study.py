@@ -19,7 +19,16 @@ from skcam import (
     simulate_recordings,
 )
 from skcam.baselines import WindowFeatures
-from skcam.study import PRESETS, run_study, study_cells, whole_recording_windows
+from skcam.study import (
+    EXPERIMENTS,
+    PRESETS,
+    Experiment,
+    dry_run,
+    register,
+    run_study,
+    study_cells,
+    whole_recording_windows,
+)
 
 TINY = PRESETS["quick"].replace(
     seeds=(0, 1), n_estimators=2, architectures={"lstm4": {"hidden_sizes": (4,)}},
@@ -28,6 +37,7 @@ TINY = PRESETS["quick"].replace(
     couplings=(0.0,), undersampling=(1.0,), grid={"hidden_sizes": [(4,), (8,)]},
     halving_epochs=(1, 2), protocol_lstm_onsets=(),
     simulator={"n_experts": 1, "n_novices": 1, "duration": 180.0},
+    options={"leak": {"seeds": (0,), "couplings": (0.0,), "horizons": (0.0,)}},
 )
 
 
@@ -86,7 +96,7 @@ def test_study_rows_are_reproducible_and_resume_skips_finished_cells(tmp_path):
     assert (tmp_path / "a" / "runs.csv").read_text() == before  # nothing re-run
     assert metrics(again) == metrics(a)
     report = (tmp_path / "a" / "report.md").read_text()
-    assert "## 1. Ensemble size" in report and "## 5. Feature ablation" in report
+    assert "## 1. Ensemble size" in report and "## 4. Feature ablation" in report
     assert (tmp_path / "a" / "ensemble_size.png").stat().st_size > 1000
 
 
@@ -124,12 +134,105 @@ def test_dask_backend_gives_the_same_rows_as_the_local_run(tmp_path):
     assert metrics(local) == metrics(remote)
 
 
-def test_successive_halving_search_writes_its_best_candidate(tmp_path):
+def test_search_runs_first_and_its_best_network_feeds_the_other_experiments(tmp_path):
     import json
 
     recs = simulate_recordings(**TINY.simulator, random_state=0)
-    run_study(recs, config=TINY, out_dir=tmp_path, verbose=0, experiments=["search"])
-    search = json.loads((tmp_path / "search.json").read_text())
+    cfg = TINY.replace(network="search", seeds=(0,))
+    rows = run_study(recs, config=cfg, out_dir=tmp_path, verbose=0,
+                     experiments=["horizon", "search"])
+    assert [r["experiment"] for r in rows][0] == "search"
+    search = json.loads(rows[0]["detail"])
     assert search["n_candidates"] == 2
     assert search["best_params"]["hidden_sizes"] in ([4], [8])
-    assert 0.0 <= search["best_score"] <= 1.0
+    assert 0.0 <= float(rows[0]["accuracy"]) <= 1.0
+    assert {r["arch"] for r in rows if r["experiment"] == "horizon"} == {"search"}
+    assert "the search's best" in (tmp_path / "report.md").read_text()
+
+
+def test_a_toy_experiment_registered_once_runs_resumes_and_reports(tmp_path, monkeypatch):
+    calls = []
+
+    class Toy(Experiment):
+        name = "toy"
+        title = "Toy"
+        defaults = {"levels": (1, 2)}
+
+        def data(self, cell, store):
+            return None
+
+        def cells(self, config):
+            return [{"level": v, "seed": s} for s in config.seeds
+                    for v in self.params(config)["levels"]]
+
+        def run(self, cell, data, config):
+            calls.append(cell["level"])
+            return [{**cell, "accuracy": 0.5 + 0.1 * cell["level"], "tpr": 0.5, "tnr": 0.5}]
+
+        def report(self, frame, ctx):
+            return [("Toy levels", [f"{len(frame)} rows"])]
+
+    monkeypatch.setitem(EXPERIMENTS, "toy", None)  # restored after the test
+    register(Toy())
+    cfg = TINY.replace(options={"toy": {"levels": (1, 2, 3)}})
+    rows = run_study([], config=cfg, out_dir=tmp_path, verbose=0, experiments=["toy"])
+    assert sorted(calls) == [1, 1, 2, 2, 3, 3] and len(rows) == 6
+    run_study([], config=cfg, out_dir=tmp_path, verbose=0, experiments=["toy"])
+    assert len(calls) == 6  # resumed: nothing re-run
+    assert "## 1. Toy levels\n\n6 rows" in (tmp_path / "report.md").read_text()
+
+
+def test_unknown_experiment_names_are_refused_before_any_work(tmp_path):
+    with pytest.raises(ValueError, match="Unknown experiments \\['nonsense'\\]"):
+        run_study([], config=TINY, out_dir=tmp_path / "x", experiments=["nonsense"])
+    assert not (tmp_path / "x").exists()
+
+
+def test_paper_dry_run_lists_the_paper_network_and_ensembles_of_30():
+    plan = dry_run(preset="paper", experiments=["lstm_core", "horizon", "ablation",
+                                                 "undersampling", "protocol"])
+    by = {}
+    for p in plan:
+        by.setdefault(p["experiment"], []).append(p)
+    for exp in ("horizon", "ablation", "undersampling"):
+        assert all("LSTM 1100-300 (LSTMClassifier.paper()" in p["network"] for p in by[exp])
+    assert any("LSTM 1100-300" in p["network"] for p in by["protocol"])
+    assert all(p["network"].startswith("30 x LSTM") for p in by["lstm_core"])
+    assert all(p["seconds"] > 0 for p in plan)
+    assert len(by["horizon"]) == 10 * 4  # 10 seeds x 4 horizons
+
+
+def test_leak_experiment_crosses_every_factor():
+    cells = [c for c in study_cells(PRESETS["quick"]) if c["experiment"] == "leak"]
+    factors = ("camera_start", "onsets", "derivative", "filtering", "horizon", "coupling",
+               "seed")
+    levels = {f: {c[f] for c in cells} for f in factors}
+    assert levels["filtering"] == {"recording", "window", "causal"}
+    assert levels["horizon"] == {0.0, 0.25} and levels["coupling"] == {0.0, 1.0}
+    assert len(levels["seed"]) >= 3
+    assert len(cells) == int(np.prod([len(v) for v in levels.values()]))
+    assert len({tuple(c[f] for f in factors) for c in cells}) == len(cells)
+
+
+def test_report_figures_are_300_dpi_with_labelled_axes(tmp_path):
+    import re
+
+    from PIL import Image
+
+    recs = simulate_recordings(**TINY.simulator, random_state=0)
+    leak = {**TINY.options["leak"], "camera_starts": ("abrupt",), "derivatives": ("central",)}
+    run_study(recs, config=TINY.replace(seeds=(0,), options={"leak": leak}), out_dir=tmp_path,
+              verbose=0, experiments=["undersampling", "leak"])
+    pngs = sorted(tmp_path.glob("*.png"))
+    assert {p.stem for p in pngs} == {"undersampling", "leak_c0_h0"}
+    for png in pngs:
+        dpi = Image.open(png).info["dpi"]
+        assert round(dpi[0]) == 300, (png, dpi)
+        svg = png.with_suffix(".svg").read_text()
+        texts = set(re.findall(r">([^<>]+)</text>", svg))
+        assert any("balanced accuracy" in t for t in texts), png
+        assert "chance (0.5)" in texts
+        assert not {"logreg_ensemble", "hgb_ensemble", "window/grouped"} & texts
+    report = (tmp_path / "report.md").read_text()
+    assert "![under-sampling](undersampling.png)" in report
+    assert "| coupling | horizon (s) | camera start | onsets |" in report

@@ -117,6 +117,11 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
         causal mode.
     channel_layout : {"psm", "position"}, default="psm"
         Meaning of the input channels, see above.
+    derivative : {"auto", "central", "backward"}, default="auto"
+        Differences giving velocity: ``"auto"`` is central in zero-phase mode and
+        backward in causal mode (as described above). ``"central"`` uses the next
+        sample (one sample of look-ahead, also in causal mode); ``"backward"`` never
+        does. The study's leak experiment crosses it with the filtering.
 
     Attributes
     ----------
@@ -169,10 +174,12 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
         "order": [Interval(Integral, 1, None, closed="left")],
         "padlen": [Interval(Integral, 0, None, closed="left"), None],
         "channel_layout": [StrOptions({"psm", "position"})],
+        "derivative": [StrOptions({"auto", "central", "backward"})],
     }
 
     def __init__(self, fs=50.0, features=FEATURES, mode="zero-phase", position_cutoff=5.0,
-                 velocity_cutoff=8.0, order=2, padlen=None, channel_layout="psm"):
+                 velocity_cutoff=8.0, order=2, padlen=None, channel_layout="psm",
+                 derivative="auto"):
         self.fs = fs
         self.features = features
         self.mode = mode
@@ -181,6 +188,7 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
         self.order = order
         self.padlen = padlen
         self.channel_layout = channel_layout
+        self.derivative = derivative
 
     def __sklearn_tags__(self):
         return _sequence_tags(super().__sklearn_tags__())
@@ -282,7 +290,9 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
         return signal.sosfiltfilt(sos, x, axis=1, padlen=self.padlen_)
 
     def _derivative(self, position):
-        if self.mode == "causal":
+        backward = self.derivative == "backward" or (
+            self.derivative == "auto" and self.mode == "causal")
+        if backward:
             return np.diff(position, axis=1, prepend=position[:, :1]) * self.fs
         return np.gradient(position, 1.0 / self.fs, axis=1)
 

@@ -1,22 +1,33 @@
-"""The research workflow: the paper's study, its statistics, the protocol comparison.
+"""The research workflow: the paper's study as a registry of experiments, its statistics,
+the protocol comparison and the leak study.
 
-Needs the ``study`` extra (pandas, statsmodels, matplotlib): ``pip install 'skcam[study]'``.
+Needs the ``study`` extra (pandas, statsmodels, matplotlib, tqdm):
+``pip install 'skcam[study]'``.
 """
 
+from ._data import Data, StudyData
 from ._presets import PAPER_ARCHITECTURES, PAPER_GRID, PRESETS, StudyConfig
 from ._protocol import whole_recording_windows
+from ._registry import EXPERIMENTS, Experiment, register
 from ._report import write_report
-from ._runner import COLUMNS, run_study, study_cells
+from ._runner import COLUMNS, dry_run, format_plan, run_study, study_cells
 from ._stats import anova_posthoc, format_anova_table
 
 __all__ = [
     "COLUMNS",
+    "EXPERIMENTS",
     "PAPER_ARCHITECTURES",
     "PAPER_GRID",
     "PRESETS",
+    "Data",
+    "Experiment",
     "StudyConfig",
+    "StudyData",
     "anova_posthoc",
+    "dry_run",
     "format_anova_table",
+    "format_plan",
+    "register",
     "run_study",
     "study_cells",
     "whole_recording_windows",

@@ -11,11 +11,13 @@ PAPER_ARCHITECTURES = {
     for a in (100, 300, 500) for b in (100, 300, 500)
 }
 
-#: The paper's hyperparameter grid (recurrent dropout is not offered by PyTorch's
-#: fused LSTM; the paper's final value was 0).
+_UNITS = (100, 300, 500, 700, 900, 1100)
+
+#: The paper's hyperparameter grid, 100 to 1100 units in each of one or two layers
+#: (recurrent dropout is not offered by PyTorch's fused LSTM; the paper's final value
+#: was 0).
 PAPER_GRID = {
-    "hidden_sizes": [(a,) for a in (100, 300, 500, 700, 900, 1100)]
-    + [(a, b) for a in (100, 300, 500, 700, 900, 1100) for b in (100, 300, 500)],
+    "hidden_sizes": [(a,) for a in _UNITS] + [(a, b) for a in _UNITS for b in _UNITS],
     "dropout": [0.1, 0.2, 0.3],
     "n_batchnorm": [0, 1, 2],
     "lr": [1e-3, 1e-4],
@@ -65,12 +67,32 @@ class StudyConfig:
         summary-feature model runs for both).
     simulator : dict
         Extra arguments of ``simulate_recordings`` for the built-in data.
+    experiments : tuple of str or None
+        The registered experiments this preset runs (see :data:`EXPERIMENTS`), in report
+        order; None runs every registered experiment.
+    network : str or None
+        The LSTM of the horizon, ablation, under-sampling, baseline and protocol
+        experiments: a key of ``architectures``, ``"paper"`` (``LSTMClassifier.paper()``)
+        or ``"search"`` (the hyperparameter search's best candidate; the search then runs
+        first). None: the first architecture.
+    max_members : int or None
+        Largest ensemble of the ensemble-size curve (one fit, staged prediction); None:
+        ``n_estimators``.
+    search_candidates : int or None
+        Candidates drawn at random from ``grid`` for the successive-halving search;
+        None searches the whole grid.
+    options : dict of str to dict
+        Per-experiment parameters overriding each experiment's defaults.
+    simplifications : tuple of str
+        How this preset departs from the paper's study, listed in its report.
 
     Examples
     --------
     >>> from skcam.study import PRESETS
     >>> PRESETS["quick"].n_estimators, PRESETS["paper"].n_estimators
     (5, 15)
+    >>> PRESETS["paper"].network_name, PRESETS["paper"].curve_members
+    ('paper', 30)
     >>> len(PRESETS["paper"].seeds)
     10
     """
@@ -92,6 +114,12 @@ class StudyConfig:
     undersampling: tuple = (1.0, 2.0, 4.0)
     protocol_lstm_onsets: tuple = ("detected", "exact")
     simulator: dict = field(default_factory=dict)
+    experiments: tuple = None
+    network: str = None
+    max_members: int = None
+    search_candidates: int = None
+    options: dict = field(default_factory=dict)
+    simplifications: tuple = ()
 
     def replace(self, **changes):
         """A copy with some fields changed.
@@ -106,6 +134,16 @@ class StudyConfig:
         config : StudyConfig
         """
         return replace(self, **changes)
+
+    @property
+    def network_name(self):
+        """The network of the single-network experiments (see ``network``)."""
+        return self.network or next(iter(self.architectures))
+
+    @property
+    def curve_members(self):
+        """Members of the ensemble-size curve's one fit."""
+        return max(self.max_members or 0, self.n_estimators)
 
 
 _FAST_LSTM = {"lr": 1e-2, "max_epochs": 15, "early_stopping": False, "batch_size": 64}
@@ -127,6 +165,20 @@ PRESETS = {
         halving_epochs=(4, 12),
         undersampling=(1.0, 3.0),
         protocol_lstm_onsets=("exact",),
+        simplifications=(
+            "simulated data (the paper: 28 real recordings of 7 surgeons)",
+            "2 seeds instead of 10; 3 folds grouped by surgeon instead of 7",
+            "ensembles of 5 members instead of 15; the curve stops at 5 (paper preset: 30)",
+            "one-layer LSTMs of 16 or 32 units, lr 0.01, 15 epochs, no early stopping, "
+            "instead of the nine 100-500-unit architectures and the paper's final network "
+            "(1100-300 units, lr 1e-4, early stopping)",
+            "durations 0.5, 1 and 2 s from 2 s histories (paper: up to 4 s)",
+            "8 negatives per positive drawn by the labeller (paper preset: 20)",
+            "a 4-candidate search (2 sizes x 2 learning rates) instead of the paper's grid",
+            "under-sampling ratios 1 and 3 only",
+            "the protocol's LSTM runs with exact onsets only; the summary-feature model "
+            "with both",
+        ),
     ),
     "paper": StudyConfig(
         name="paper",
@@ -138,5 +190,18 @@ PRESETS = {
         n_splits=7,
         grid=PAPER_GRID,
         halving_epochs=(5, 100),
+        network="paper",
+        max_members=30,
+        search_candidates=512,
+        simplifications=(
+            "simulated data unless recordings are given (the paper: 28 real recordings)",
+            "the search samples 512 of the grid's candidates and halves them with epochs "
+            "as the resource (the paper: the full grid); the other experiments use the "
+            "paper's final network, LSTMClassifier.paper(), not the search's result",
+            "recurrent dropout is not searched (PyTorch's fused LSTM has none; the paper's "
+            "final value was 0)",
+            "early stopping holds out 10 % of each member's own balanced subset (the "
+            "paper: a fixed balanced validation set from the training recordings)",
+        ),
     ),
 }

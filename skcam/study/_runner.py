@@ -1,292 +1,170 @@
-"""The study runner: the paper's experiments as resumable cells, next to baselines."""
+"""The study runner: the registered experiments' cells, resumable, in parallel."""
 
 import csv
 import json
-import time
+import math
 from pathlib import Path
 
-import numpy as np
 from joblib import Parallel, delayed
-from sklearn.base import clone
-from sklearn.dummy import DummyClassifier
-from sklearn.ensemble import HistGradientBoostingClassifier
-from sklearn.linear_model import LogisticRegression
-from sklearn.model_selection import GroupKFold
-from sklearn.pipeline import Pipeline, make_pipeline
-from sklearn.preprocessing import StandardScaler
 
-from ..baselines import TrackingRule, WindowFeatures
 from ..datasets import simulate_recordings
-from ..ensemble import BalancedEnsembleClassifier
-from ..labelling import HorizonLabeller
-from ..model_selection import PaperSplit
-from ..nn import LSTMClassifier
-from ..preprocessing import KinematicFilter, Windower, ZScore
+from . import _experiments  # noqa: F401  (registers the built-in experiments)
+from ._data import StudyData
 from ._presets import PRESETS, StudyConfig
-from ._protocol import whole_recording_windows
+from ._registry import EXPERIMENTS, cell_key, selected
 
-#: Columns of the study's CSV, one row per (experiment, condition, seed[, n_members]).
+#: Columns of the study's CSV, one row per (cell, voting, n_members).
 COLUMNS = ("experiment", "model", "arch", "duration", "horizon", "features", "voting",
-           "n_members", "undersampling", "coupling", "filtering", "split", "onsets", "seed",
-           "accuracy", "tpr", "tnr", "n_test_pos", "n_test_neg", "fit_seconds")
-
-_ALL_FEATURES = ("position", "velocity", "gripper")
-
-
-def _rates(y, pred):
-    """TPR, TNR and their mean: the expected accuracy on a balanced test set."""
-    pos, neg = y == 1, y == 0
-    tpr = float(np.mean(pred[pos] == 1)) if pos.any() else float("nan")
-    tnr = float(np.mean(pred[neg] == 0)) if neg.any() else float("nan")
-    return {"accuracy": (tpr + tnr) / 2, "tpr": tpr, "tnr": tnr,
-            "n_test_pos": int(pos.sum()), "n_test_neg": int(neg.sum())}
+           "n_members", "undersampling", "coupling", "filtering", "derivative",
+           "camera_start", "split", "onsets", "seed", "accuracy", "tpr", "tnr", "ceiling",
+           "n_test_pos", "n_test_neg", "fit_seconds", "detail")
 
 
-def _splits(split, y, groups, recording, n_splits, seed):
-    if split == "paper":
-        return list(PaperSplit(n_splits=1, random_state=seed).split(y, y, recording))
-    return list(GroupKFold(n_splits=n_splits).split(y, y, groups))
+def _resolve(config, preset):
+    if config is None:
+        if preset not in PRESETS:
+            raise ValueError(f"Unknown preset {preset!r}; choose from {list(PRESETS)}.")
+        config = PRESETS[preset]
+    if not isinstance(config, StudyConfig):
+        raise ValueError(f"config must be a StudyConfig; got {type(config).__name__}.")
+    return config
 
 
-def _lstm(config, arch, seed, **extra):
-    params = {**config.lstm, **config.architectures[arch], "n_threads": 1,
-              "random_state": seed, **extra}
-    return LSTMClassifier(**params)
-
-
-def _pipeline(model, config, arch, seed, duration, features=_ALL_FEATURES, filtering="window",
-              n_estimators=None, undersampling=1.0):
-    """The pipeline of one cell; ``filtering="recording"`` expects pre-filtered windows."""
-    pre = [] if filtering == "recording" else [("kinematicfilter", KinematicFilter(
-        features=features))]
-    pre.append(("windower", Windower(duration=duration)))
-    n_est = n_estimators or config.n_estimators
-    maj = "auto" if undersampling == 1.0 else float(undersampling)
-
-    def ensemble(est):
-        return BalancedEnsembleClassifier(est, n_estimators=n_est, majority_per_member=maj,
-                                          random_state=seed)
-
-    if model == "lstm":
-        steps = [("zscore", ZScore()), ("clf", ensemble(_lstm(config, arch, seed)))]
-    elif model == "dummy":
-        steps = [("clf", DummyClassifier(strategy="stratified", random_state=seed))]
-    elif model == "tracking":
-        steps = [("clf", TrackingRule())]
-    elif model in ("logreg", "logreg_ensemble"):
-        lr = make_pipeline(StandardScaler(), LogisticRegression(max_iter=1000))
-        clf = ensemble(lr) if model == "logreg_ensemble" else make_pipeline(
-            StandardScaler(), LogisticRegression(max_iter=1000, class_weight="balanced"))
-        steps = [("features", WindowFeatures()), ("clf", clf)]
-    elif model in ("hgb", "hgb_ensemble"):
-        hgb = HistGradientBoostingClassifier(max_iter=100, random_state=seed)
-        clf = ensemble(hgb) if model == "hgb_ensemble" else HistGradientBoostingClassifier(
-            max_iter=100, class_weight="balanced", random_state=seed)
-        steps = [("features", WindowFeatures()), ("clf", clf)]
-    else:  # pragma: no cover - guarded by the cell lists
-        raise ValueError(f"Unknown model {model!r}.")
-    return Pipeline(pre + steps)
-
-
-def _run_cell(cell, data, config):
-    """Fit and evaluate one cell; returns the CSV rows it produces."""
-    start = time.perf_counter()
-    X, y, groups, recording = data
-    seed = cell["seed"]
-    pipe = _pipeline(cell["model"], config, cell.get("arch", ""), seed,
-                     cell.get("duration", config.duration),
-                     features=tuple(cell.get("features", "+".join(_ALL_FEATURES)).split("+")),
-                     filtering=cell.get("filtering", "window"),
-                     undersampling=cell.get("undersampling", 1.0))
-    splits = _splits(cell.get("split", "grouped"), y, groups, recording, config.n_splits, seed)
-    staged = cell["experiment"] == "lstm_core"
-    k_max = config.n_estimators
-    pred = {}
-    test_all = np.concatenate([te for _, te in splits])
-    for train, test in splits:
-        fitted = clone(pipe).fit(X[train], y[train])
-        if staged:
-            # One fit gives the whole ensemble-size curve (first k members), and soft
-            # voting with the same members.
-            pre, ens = fitted[:-1], fitted[-1]
-            Xt = pre.transform(X[test])
-            for k, p in enumerate(ens.staged_predict(Xt), start=1):
-                pred.setdefault(("hard", k), []).append(p)
-            ens.set_params(voting="soft")
-            pred.setdefault(("soft", k_max), []).append(ens.predict(Xt))
-        else:
-            pred.setdefault(("hard", k_max), []).append(fitted.predict(X[test]))
-    seconds = time.perf_counter() - start
-    y_test = y[test_all]
-    rows = []
-    for (voting, k), parts in pred.items():
-        row = {**cell, "voting": voting, "n_members": k, "fit_seconds": round(seconds, 2)}
-        row.update(_rates(y_test, np.concatenate(parts)))
-        rows.append(row)
-    return rows
-
-
-def _cell_key(cell):
-    return json.dumps({k: cell[k] for k in sorted(cell)}, sort_keys=True, default=str)
-
-
-class _Data:
-    """Labelled data sets of the study, built on demand and cached by scenario."""
-
-    def __init__(self, config, recordings, random_state):
-        self.config = config
-        self.recordings = recordings
-        self.random_state = random_state
-        self._cache = {}
-
-    def _labelled(self, horizon, coupling, onsets):
-        """Recordings, labeller and labelled windows of one scenario, built once."""
-        key = (horizon, coupling, onsets)
-        if key not in self._cache:
-            cfg = self.config
-            if coupling is None:
-                recs = self.recordings
-            else:
-                start = "abrupt" if onsets == "exact" else "smooth"
-                recs = simulate_recordings(**{**cfg.simulator, "coupling": coupling,
-                                              "camera_start": start,
-                                              "random_state": self.random_state})
-            lab = HorizonLabeller(horizon=horizon, history=cfg.history,
-                                  negatives_per_positive=cfg.negatives_per_positive,
-                                  movements="metadata" if onsets == "exact" else "detect",
-                                  random_state=self.random_state)
-            X, y, groups = lab.fit_resample(recs)
-            self._cache[key] = (recs, lab, X, y, groups)
-        return self._cache[key]
-
-    def get(self, horizon=0.0, coupling=None, onsets="detected", filtering="window",
-            common_onsets=None):
-        """``(X, y, groups, recording), labeller`` of a scenario; variants share its labels."""
-        key = (horizon, coupling, onsets, filtering, common_onsets)
-        if key in self._cache:
-            return self._cache[key]
-        recs, lab, X, y, groups = self._labelled(horizon, coupling, onsets)
-        recording = lab.anchors_.recording
-        if filtering == "recording":
-            X = whole_recording_windows(recs, lab)
-        if common_onsets is not None:
-            # Advance prediction: keep only the positives whose movement is predictable at
-            # every horizon, so the horizons compare on the same events (the paper did).
-            keep = y == 0
-            pos = np.flatnonzero(y == 1)
-            onset = np.round(lab.anchors_.onset_time[pos] * lab.fs_).astype(int)
-            keep[pos] = [f"{r}@{o}" in common_onsets for r, o in zip(recording[pos], onset,
-                                                                     strict=True)]
-            X, y, groups, recording = X[keep], y[keep], groups[keep], recording[keep]
-        out = (X, y, groups, recording), lab
-        self._cache[key] = out
-        return out
-
-
-def _common_onsets(data, horizons):
-    """Onsets (recording@sample) that are positives at every horizon."""
-    sets = []
-    for h in horizons:
-        (_, y, _, rec), lab = data.get(horizon=h)
-        pos = y == 1
-        onset = np.round(lab.anchors_.onset_time[pos] * lab.fs_).astype(int)
-        sets.append({f"{r}@{o}" for r, o in zip(rec[pos], onset, strict=True)})
-    return frozenset(set.intersection(*sets))
-
-
-def study_cells(config):
+def study_cells(config, experiments=None):
     """The cells of the study: one dict of conditions per fit-and-evaluate unit.
 
     Parameters
     ----------
     config : StudyConfig
         The study to run.
+    experiments : list of str, default=None
+        Registered experiments (default: the preset's, see ``StudyConfig.experiments``).
 
     Returns
     -------
     cells : list of dict
-        Each names an ``experiment`` and its conditions (``model``, ``arch``,
-        ``duration``, ``horizon``, ``features``, ``undersampling``, ``coupling``,
-        ``filtering``, ``split``, ``onsets``) and a ``seed``.
+        Each names its ``experiment``, its conditions and a ``seed``, in run order
+        (experiments of a lower stage first).
 
     Examples
     --------
     >>> from skcam.study import PRESETS, study_cells
     >>> cells = study_cells(PRESETS["quick"])
     >>> sorted({c["experiment"] for c in cells})  # doctest: +NORMALIZE_WHITESPACE
-    ['ablation', 'baselines', 'horizon', 'lstm_core', 'protocol', 'undersampling']
+    ['ablation', 'baselines', 'horizon', 'leak', 'lstm_core', 'protocol', 'search',
+     'undersampling']
     """
-    first = next(iter(config.architectures))
-    d = config.duration
-    base = {"model": "lstm", "arch": first, "duration": d}
-    cells = []
-    for seed in config.seeds:
-        for arch in config.architectures:
-            for duration in config.durations:
-                cells.append({"experiment": "lstm_core", "model": "lstm", "arch": arch,
-                              "duration": duration, "seed": seed})
-        for h in config.horizons:
-            cells.append({"experiment": "horizon", **base, "horizon": h, "seed": seed})
-        for drop in _ALL_FEATURES:
-            feats = "+".join(f for f in _ALL_FEATURES if f != drop)
-            cells.append({"experiment": "ablation", **base, "features": feats, "seed": seed})
-        for ratio in config.undersampling:
-            if ratio != 1.0:
-                cells.append({"experiment": "undersampling", **base, "undersampling": ratio,
-                              "seed": seed})
-        for model in ("dummy", "tracking", "logreg", "logreg_ensemble", "hgb", "hgb_ensemble"):
-            cells.append({"experiment": "baselines", "model": model, "arch": first,
-                          "duration": d, "seed": seed})
-        for coupling in config.couplings:
-            for onsets in ("detected", "exact"):
-                for filtering in ("window", "recording"):
-                    for split in ("grouped", "paper"):
-                        models = ("lstm", "logreg_ensemble") if (
-                            onsets in config.protocol_lstm_onsets) else ("logreg_ensemble",)
-                        for model in models:
-                            cells.append({"experiment": "protocol", "model": model,
-                                          "arch": first, "duration": d, "coupling": coupling,
-                                          "onsets": onsets, "filtering": filtering,
-                                          "split": split, "seed": seed})
-    return cells
+    exps = sorted(selected(config, experiments), key=lambda e: e.stage)
+    return [{"experiment": e.name, **c} for e in exps for c in e.cells(config)]
 
 
-def _data_for(cell, data, common):
-    exp = cell["experiment"]
-    if exp == "horizon":
-        return data.get(horizon=cell["horizon"], common_onsets=common)[0]
-    if exp == "protocol":
-        return data.get(coupling=cell["coupling"], onsets=cell["onsets"],
-                        filtering=cell["filtering"])[0]
-    return data.get()[0]
+def _with_search(config, rows):
+    """Put the search's best candidate into the config as the ``"search"`` network."""
+    found = [r for r in rows if r.get("experiment") == "search" and r.get("detail")]
+    if not found:
+        return config
+    best = json.loads(found[-1]["detail"])["best_params"]
+    best = {k: tuple(v) if isinstance(v, list) else v for k, v in best.items()}
+    return config.replace(architectures={**config.architectures, "search": best})
+
+
+def _run(experiment, cell, data, config):
+    return experiment.run(cell, data, config)
+
+
+def dry_run(config=None, *, preset="quick", experiments=None, recordings=None,
+            random_state=0):
+    """The cells of a study, their networks and estimated cost, without training.
+
+    The cost is a rough upper bound for LSTM cells (every epoch runs; multiply-adds of
+    the LSTM layers at an assumed 10 GFLOP/s per core) and a nominal 1 s for the others.
+
+    Parameters
+    ----------
+    config : StudyConfig, default=None
+        Overrides ``preset``.
+    preset : str, default="quick"
+    experiments : list of str, default=None
+    recordings : list of Recording, default=None
+        The data (labelled once to count the windows); the built-in simulator's when None.
+    random_state : int, default=0
+
+    Returns
+    -------
+    plan : list of dict
+        One per cell: ``experiment``, ``cell`` (the conditions), ``network`` and
+        ``seconds``.
+
+    Examples
+    --------
+    >>> from skcam.study import dry_run
+    >>> plan = dry_run(preset="paper", experiments=["horizon"])
+    >>> plan[0]["network"]  # doctest: +ELLIPSIS
+    '15 x LSTM 1100-300 (LSTMClassifier.paper(); ...'
+    """
+    config = _resolve(config, preset)
+    cells = study_cells(config, experiments)
+    if recordings is None:
+        recordings = simulate_recordings(**{**config.simulator, "random_state": random_state})
+    d = StudyData(config, list(recordings), random_state).get()
+    sizes = {"n_pos": int(d.y.sum()), "n_neg": int((d.y == 0).sum())}
+    plan = []
+    for cell in cells:
+        exp = EXPERIMENTS[cell["experiment"]]
+        conditions = {k: v for k, v in cell.items() if k != "experiment"}
+        if cell.get("arch") == "search" and "search" not in config.architectures:
+            network, seconds = "the search's best network (known after the search)", math.nan
+        else:
+            try:
+                network, seconds = exp.describe(conditions, config, sizes)
+            except TypeError:  # an experiment whose describe takes no sizes
+                network, seconds = exp.describe(conditions, config)
+        plan.append({"experiment": exp.name, "cell": conditions, "network": network,
+                     "seconds": float(seconds)})
+    return plan
+
+
+def format_plan(plan):
+    """The dry run as text: one line per cell and the total per experiment."""
+    lines = []
+    totals = {}
+    for p in plan:
+        conditions = ", ".join(f"{k}={v}" for k, v in p["cell"].items())
+        cost = "?" if math.isnan(p["seconds"]) else f"{p['seconds']:.0f} s"
+        lines.append(f"{p['experiment']:<14} {conditions} | {p['network']} | ~{cost}")
+        totals.setdefault(p["experiment"], [0, 0.0])
+        totals[p["experiment"]][0] += 1
+        if not math.isnan(p["seconds"]):
+            totals[p["experiment"]][1] += p["seconds"]
+    lines.append("")
+    for name, (n, s) in totals.items():
+        lines.append(f"{name:<14} {n} cells, ~{s / 3600:.1f} core-hours")
+    total = sum(s for _, s in totals.values())
+    lines.append(f"{'total':<14} {len(plan)} cells, ~{total / 3600:.1f} core-hours (rough "
+                 "upper bound; see skcam.study.dry_run)")
+    return "\n".join(lines)
 
 
 def run_study(recordings=None, *, preset="quick", config=None, out_dir="skcam-report",
               n_jobs=1, random_state=0, resume=True, verbose=1, experiments=None):
-    """Run the paper's study, write ``runs.csv``, ``report.md`` and figures to ``out_dir``.
+    """Run the study's registered experiments, write ``runs.csv``, ``report.md`` and figures.
 
-    Every experiment is a list of *cells* (conditions x seed). Each cell fits its
-    pipeline on the folds of a cross-validation grouped by surgeon (the leak-free
-    default; the protocol experiment also runs the paper's random per-recording split)
-    and appends its rows to ``runs.csv`` as soon as it finishes, so an interrupted study
-    resumes where it stopped (``resume=True`` skips cells already in the CSV).
-
-    The experiments (see the report for each table): ensemble size and soft vs hard
-    voting (``lstm_core``, per architecture and duration), window duration across
-    architectures, advance prediction (``horizon``), feature ablation, under-sampling
-    ratios, classical baselines, and the paper's protocol against the leak-free one on
-    the simulator (couplings 0 and 1, detected or exact onsets), plus a successive-
-    halving hyperparameter search. "accuracy" is the mean of TPR and TNR, the expected
-    accuracy on a balanced test set such as the paper's.
+    Every experiment (see :data:`EXPERIMENTS`) is a list of *cells* (conditions x
+    seed). Each cell is fitted and scored on its own (most on the folds of a
+    cross-validation grouped by surgeon, the leak-free default) and appends its rows to
+    ``runs.csv`` as soon as it finishes, so an interrupted study resumes where it
+    stopped (``resume=True`` skips cells already in the CSV). "accuracy" is the mean of
+    TPR and TNR, the expected accuracy on a balanced test set such as the paper's; on
+    simulated data every row also carries the simulator's Bayes ceiling.
 
     Parameters
     ----------
     recordings : list of Recording, default=None
-        The data; the built-in simulator's default data set when None. The protocol
-        experiment always uses simulated data (it needs a known coupling).
+        The data; the built-in simulator's default data set when None. The protocol and
+        leak experiments always use simulated data (they need a known coupling).
     preset : {"quick", "paper"}, default="quick"
         See :data:`PRESETS`. ``quick`` finishes in minutes on 2 cores; ``paper`` runs the
-        paper's architectures, grid and 10 seeds (days on a CPU).
+        paper's architectures, grid, final network and 10 seeds (days on a CPU).
     config : StudyConfig, default=None
         Overrides ``preset``.
     out_dir : str or Path, default="skcam-report"
@@ -299,10 +177,10 @@ def run_study(recordings=None, *, preset="quick", config=None, out_dir="skcam-re
     resume : bool, default=True
         Skip cells already in ``out_dir/runs.csv``.
     verbose : int, default=1
-        Progress lines per cell.
+        0: silent; 1: a progress bar with ETA on an interactive terminal and a line at
+        the start and end.
     experiments : list of str, default=None
-        Run only these experiments (``"lstm_core"``, ``"horizon"``, ``"ablation"``,
-        ``"undersampling"``, ``"baselines"``, ``"protocol"``, ``"search"``).
+        Run only these registered experiments (default: the preset's).
 
     Returns
     -------
@@ -325,88 +203,51 @@ def run_study(recordings=None, *, preset="quick", config=None, out_dir="skcam-re
     >>> sorted({r["voting"] for r in rows})
     ['hard', 'soft']
     """
-    config = config or PRESETS[preset]
-    if not isinstance(config, StudyConfig):
-        raise ValueError(f"config must be a StudyConfig; got {type(config).__name__}.")
+    from tqdm.auto import tqdm
+
+    config = _resolve(config, preset)
+    cells = study_cells(config, experiments)  # validates the names before any work
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "runs.csv"
     if recordings is None:
         recordings = simulate_recordings(**{**config.simulator, "random_state": random_state})
-    data = _Data(config, list(recordings), random_state)
-    wanted = set(experiments) if experiments is not None else None
-    cells = [c for c in study_cells(config) if wanted is None or c["experiment"] in wanted]
-    done = set()
-    rows = []
+    store = StudyData(config, list(recordings), random_state)
+    done, rows = set(), []
     if resume and csv_path.exists():
         with open(csv_path, newline="") as fh:
             for row in csv.DictReader(fh):
                 rows.append(row)
                 done.add(row["cell"])
-    todo = [c for c in cells if _cell_key(c) not in done]
-    common = _common_onsets(data, config.horizons) if any(
-        c["experiment"] == "horizon" for c in todo) else None
+    todo = [c for c in cells if cell_key(c) not in done]
     say = print if verbose else (lambda *a, **k: None)
     say(f"skcam study ({config.name}): {len(cells)} cells, {len(cells) - len(todo)} already "
         f"in {csv_path}, {len(todo)} to run with n_jobs={n_jobs}.", flush=True)
     new_file = not csv_path.exists() or not resume
-    with open(csv_path, "w" if new_file else "a", newline="") as fh:
+    # tqdm's disable=None: a bar only on an interactive terminal.
+    bar = tqdm(total=len(todo), unit="cell", disable=None if verbose else True,
+               dynamic_ncols=True)
+    with open(csv_path, "w" if new_file else "a", newline="") as fh, bar:
         writer = csv.DictWriter(fh, fieldnames=("cell",) + COLUMNS, extrasaction="ignore")
         if new_file:
             writer.writeheader()
-        jobs = (delayed(_run_cell)(c, _data_for(c, data, common), config) for c in todo)
-        results = Parallel(n_jobs=n_jobs, return_as="generator")(jobs)
-        t0 = time.perf_counter()
-        for i, (cell, cell_rows) in enumerate(zip(todo, results, strict=True), start=1):
-            for row in cell_rows:
-                row["cell"] = _cell_key(cell)
-                writer.writerow(row)
-                rows.append({k: row.get(k, "") for k in ("cell",) + COLUMNS})
-            fh.flush()
-            summary = {k: v for k, v in cell.items() if k != "experiment"}
-            say(f"[{i}/{len(todo)} {time.perf_counter() - t0:6.0f} s] {cell['experiment']} "
-                f"{summary} accuracy {cell_rows[-1]['accuracy']:.3f}", flush=True)
-    if wanted is None or "search" in wanted:
-        _search(data, config, out, say, n_jobs)
+        for stage in sorted({EXPERIMENTS[c["experiment"]].stage for c in todo}):
+            config = _with_search(config, rows)
+            batch = [c for c in todo if EXPERIMENTS[c["experiment"]].stage == stage]
+            jobs = (delayed(_run)(EXPERIMENTS[c["experiment"]], c,
+                                  EXPERIMENTS[c["experiment"]].data(c, store), config)
+                    for c in batch)
+            results = Parallel(n_jobs=n_jobs, return_as="generator")(jobs)
+            for cell, cell_rows in zip(batch, results, strict=True):
+                for row in cell_rows:
+                    row["cell"] = cell_key(cell)
+                    writer.writerow(row)
+                    rows.append({k: row.get(k, "") for k in ("cell",) + COLUMNS})
+                fh.flush()
+                bar.set_postfix_str(f"{cell['experiment']} {cell_rows[-1]['accuracy']:.3f}")
+                bar.update()
     from ._report import write_report
 
-    write_report(out, config)
+    path = write_report(out, _with_search(config, rows), experiments)
+    say(f"skcam study ({config.name}): report in {path}.", flush=True)
     return rows
-
-
-def _search(data, config, out, say, n_jobs):
-    """Successive-halving hyperparameter search over the LSTM grid, epochs as resource."""
-    from sklearn.experimental import enable_halving_search_cv  # noqa: F401
-    from sklearn.model_selection import HalvingGridSearchCV
-
-    path = out / "search.json"
-    if path.exists():
-        say(f"hyperparameter search: already in {path}")
-        return
-    (X, y, groups, _), _ = data.get()
-    first = next(iter(config.architectures))
-    pipe = _pipeline("lstm", config, first, config.seeds[0], config.duration)
-    grid = {f"clf__estimator__{k}": v for k, v in config.grid.items()}
-    lo, hi = config.halving_epochs
-    t0 = time.perf_counter()
-    search = HalvingGridSearchCV(
-        pipe, grid, resource="clf__estimator__max_epochs", min_resources=lo,
-        max_resources=hi, factor=2, scoring="balanced_accuracy", refit=False,
-        cv=GroupKFold(n_splits=config.n_splits), n_jobs=n_jobs, random_state=0,
-    ).fit(X, y, groups=groups)
-    res = search.cv_results_
-    order = np.argsort(-np.nan_to_num(res["mean_test_score"], nan=-1))
-    table = [{"params": {k.replace("clf__estimator__", ""): (list(v) if isinstance(v, tuple)
-                                                            else v)
-                         for k, v in res["params"][i].items()},
-              "epochs": int(res["n_resources"][i]),
-              "balanced_accuracy": float(res["mean_test_score"][i]),
-              "sd": float(res["std_test_score"][i])} for i in order[:10]]
-    best = {k.replace("clf__estimator__", ""): (list(v) if isinstance(v, tuple) else v)
-            for k, v in search.best_params_.items()}
-    path.write_text(json.dumps({"best_params": best, "best_score": float(search.best_score_),
-                                "n_candidates": int(search.n_candidates_[0]),
-                                "n_iterations": int(search.n_iterations_), "top": table,
-                                "seconds": round(time.perf_counter() - t0, 1)}, indent=2))
-    say(f"hyperparameter search: best {best} ({search.best_score_:.3f}) in "
-        f"{time.perf_counter() - t0:.0f} s")

@@ -1,0 +1,136 @@
+"""The study's labelled data sets, built on demand and cached by scenario."""
+
+from collections import namedtuple
+
+import numpy as np
+
+from .. import labelling
+from ..datasets import simulate_recordings
+from ..labelling import HorizonLabeller
+from ..preprocessing import KinematicFilter
+from ._protocol import whole_recording_windows
+
+#: One labelled data set: windows ``X``, labels ``y``, surgeon ``groups``, the
+#: ``recording`` of each window, the fitted ``labeller``, the labeller's anchor index
+#: of each row (``rows``) and the Bayes-optimal score of each row (``oracle``, None
+#: when the recordings carry no ground truth).
+Data = namedtuple("Data", "X y groups recording labeller rows oracle")
+
+FILTERINGS = ("window", "recording", "causal")
+
+
+def _oracle(labeller):
+    """The true probability of each anchor's event, where the simulator recorded it."""
+    oracle_scores = getattr(labelling, "oracle_scores", None)
+    if oracle_scores is None:
+        return None
+    try:
+        return np.asarray(oracle_scores(labeller), dtype=float)
+    except (ValueError, KeyError):  # recordings without ground truth (real data)
+        return None
+
+
+def ceiling(y, oracle):
+    """Balanced accuracy of the Bayes-optimal scores on ``y`` (nan when unknown)."""
+    if oracle is None:
+        return float("nan")
+    bayes_ceiling = getattr(labelling, "bayes_ceiling", None)
+    if bayes_ceiling is None:
+        return float("nan")
+    return float(bayes_ceiling(y, oracle)[0])
+
+
+class StudyData:
+    """Labelled data of the study's scenarios; each scenario is labelled once.
+
+    Parameters
+    ----------
+    config : StudyConfig
+    recordings : list of Recording
+        The study's data (scenarios with ``coupling=None`` use them).
+    random_state : int
+        Seeds the labeller and the simulated scenarios.
+    """
+
+    def __init__(self, config, recordings, random_state):
+        self.config = config
+        self.recordings = recordings
+        self.random_state = random_state
+        self._cache = {}
+
+    def recordings_for(self, coupling=None, camera_start="smooth", data_seed=0):
+        """The study's recordings (``coupling=None``) or a simulated scenario."""
+        if coupling is None:
+            return self.recordings
+        key = ("recordings", coupling, camera_start, data_seed)
+        if key not in self._cache:
+            self._cache[key] = simulate_recordings(**{
+                **self.config.simulator, "coupling": coupling, "camera_start": camera_start,
+                "random_state": self.random_state + data_seed})
+        return self._cache[key]
+
+    def _labelled(self, horizon, coupling, onsets, camera_start, data_seed):
+        key = ("labelled", horizon, coupling, onsets, camera_start, data_seed)
+        if key not in self._cache:
+            cfg = self.config
+            recs = self.recordings_for(coupling, camera_start, data_seed)
+            lab = HorizonLabeller(horizon=horizon, history=cfg.history,
+                                  negatives_per_positive=cfg.negatives_per_positive,
+                                  movements="metadata" if onsets == "exact" else "detect",
+                                  random_state=self.random_state)
+            X, y, groups = lab.fit_resample(recs)
+            self._cache[key] = (recs, lab, X, y, groups, _oracle(lab))
+        return self._cache[key]
+
+    def get(self, *, horizon=0.0, coupling=None, onsets="detected", camera_start=None,
+            filtering="window", derivative="central", data_seed=0, common_onsets=None):
+        """The :class:`Data` of one scenario; its variants share the scenario's labels.
+
+        ``filtering="window"`` returns raw histories (the pipeline filters each window);
+        ``"recording"`` and ``"causal"`` return features filtered over whole recordings
+        (zero-phase or causal) with ``derivative`` differences, for a pipeline without
+        a ``KinematicFilter``. ``camera_start`` defaults to abrupt for exact onsets and
+        smooth for detected ones.
+        """
+        if camera_start is None:
+            camera_start = "abrupt" if onsets == "exact" else "smooth"
+        key = (horizon, coupling, onsets, camera_start, filtering, derivative, data_seed,
+               common_onsets)
+        if key in self._cache:
+            return self._cache[key]
+        recs, lab, X, y, groups, oracle = self._labelled(horizon, coupling, onsets,
+                                                         camera_start, data_seed)
+        recording = lab.anchors_.recording
+        if filtering != "window":
+            mode = "causal" if filtering == "causal" else "zero-phase"
+            X = whole_recording_windows(recs, lab, KinematicFilter(
+                fs=lab.fs_, mode=mode, derivative=derivative))
+        rows = np.arange(y.size)
+        if common_onsets is not None:
+            # Advance prediction: keep only the positives whose movement is predictable at
+            # every horizon, so the horizons compare on the same events (the paper did).
+            keep = y == 0
+            pos = np.flatnonzero(y == 1)
+            onset = np.round(lab.anchors_.onset_time[pos] * lab.fs_).astype(int)
+            keep[pos] = [f"{r}@{o}" in common_onsets for r, o in zip(recording[pos], onset,
+                                                                     strict=True)]
+            rows = rows[keep]
+        out = Data(X[rows], y[rows], groups[rows], recording[rows], lab, rows,
+                   None if oracle is None else oracle[rows])
+        self._cache[key] = out
+        return out
+
+    def common_onsets(self, horizons):
+        """Onsets (recording@sample) that are positives at every horizon."""
+        key = ("common", tuple(horizons))
+        if key not in self._cache:
+            sets = []
+            for h in horizons:
+                d = self.get(horizon=h)
+                pos = d.y == 1
+                onset = np.round(d.labeller.anchors_.onset_time[d.rows[pos]]
+                                 * d.labeller.fs_).astype(int)
+                sets.append({f"{r}@{o}" for r, o in zip(d.recording[pos], onset,
+                                                        strict=True)})
+            self._cache[key] = frozenset(set.intersection(*sets))
+        return self._cache[key]

@@ -1,0 +1,643 @@
+"""The study's built-in experiments, each registered once (see :mod:`._registry`)."""
+
+import json
+import time
+
+import numpy as np
+from sklearn.base import clone
+from sklearn.dummy import DummyClassifier
+from sklearn.ensemble import HistGradientBoostingClassifier
+from sklearn.linear_model import LogisticRegression
+from sklearn.model_selection import GroupKFold
+from sklearn.pipeline import Pipeline, make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from ..baselines import TrackingRule, WindowFeatures
+from ..ensemble import BalancedEnsembleClassifier
+from ..metrics import true_negative_rate, true_positive_rate
+from ..model_selection import PaperSplit
+from ..nn import PAPER_PARAMS, LSTMClassifier
+from ..preprocessing import FEATURES, KinematicFilter, Windower, ZScore
+from ._data import ceiling
+from ._figures import label, plot_metrics
+from ._registry import Experiment, register
+from ._report import ceiling_note, has_ceiling, metric_table, msd, stats_block
+
+ALL = "+".join(FEATURES)
+BASELINES = ("lstm", "dummy", "tracking", "logreg", "logreg_ensemble", "hgb", "hgb_ensemble")
+
+# Rough cost model of the dry run: multiply-adds of the LSTM layers, forward and backward
+# (x3), at an assumed 10 GFLOP/s per core (a recent CPU core with MKL on batches of 128).
+_FLOPS_PER_SECOND = 1e10
+
+
+# -- models --------------------------------------------------------------------------------
+def lstm_params(config, network):
+    """Constructor parameters of a named network: an architecture, "paper" or "search"."""
+    if network == "paper":
+        return dict(PAPER_PARAMS)
+    if network not in config.architectures:
+        raise ValueError(f"Unknown network {network!r}: not in the preset's architectures"
+                         + (" (the search has not run)" if network == "search" else "") + ".")
+    return {**config.lstm, **config.architectures[network]}
+
+
+def network_text(config, network):
+    p = lstm_params(config, network)
+    sizes = "-".join(str(h) for h in p.get("hidden_sizes", (32,)))
+    source = {"paper": "LSTMClassifier.paper()", "search": "the search's best"}.get(
+        network, network)
+    return (f"LSTM {sizes} ({source}; lr {p.get('lr', 1e-3):g}, up to "
+            f"{p.get('max_epochs', 100)} epochs"
+            + (", early stopping" if p.get("early_stopping", True) else "") + ")")
+
+
+def pipeline(model, config, seed, *, network=None, duration=None, features=ALL,
+             filtering="window", derivative="central", n_estimators=None, undersampling=1.0):
+    """The pipeline of one cell; ``filtering != "window"`` expects pre-filtered windows."""
+    feats = tuple(features.split("+"))
+    pre = [] if filtering != "window" else [("kinematicfilter", KinematicFilter(
+        features=feats, derivative=derivative))]
+    pre.append(("windower", Windower(duration=duration or config.duration)))
+    maj = "auto" if float(undersampling) == 1.0 else float(undersampling)
+
+    def ensemble(est):
+        return BalancedEnsembleClassifier(est, n_estimators=n_estimators or config.n_estimators,
+                                          majority_per_member=maj, random_state=seed)
+
+    if model == "lstm":
+        params = {**lstm_params(config, network or config.network_name), "n_threads": 1,
+                  "random_state": seed}
+        steps = [("zscore", ZScore()), ("clf", ensemble(LSTMClassifier(**params)))]
+    elif model == "dummy":
+        steps = [("clf", DummyClassifier(strategy="stratified", random_state=seed))]
+    elif model == "tracking":
+        steps = [("clf", TrackingRule())]
+    elif model in ("logreg", "logreg_ensemble"):
+        clf = ensemble(make_pipeline(StandardScaler(), LogisticRegression(max_iter=1000))) \
+            if model == "logreg_ensemble" else make_pipeline(
+                StandardScaler(), LogisticRegression(max_iter=1000, class_weight="balanced"))
+        steps = [("features", WindowFeatures()), ("clf", clf)]
+    elif model in ("hgb", "hgb_ensemble"):
+        hgb = HistGradientBoostingClassifier(max_iter=100, random_state=seed)
+        clf = ensemble(hgb) if model == "hgb_ensemble" else HistGradientBoostingClassifier(
+            max_iter=100, class_weight="balanced", random_state=seed)
+        steps = [("features", WindowFeatures()), ("clf", clf)]
+    else:
+        raise ValueError(f"Unknown model {model!r}; choose from {BASELINES}.")
+    return Pipeline(pre + steps)
+
+
+def grouped_splits(data, config):
+    return list(GroupKFold(n_splits=config.n_splits).split(data.y, data.y, data.groups))
+
+
+def paper_splits(data, seed):
+    return list(PaperSplit(n_splits=1, random_state=seed).split(data.y, data.y,
+                                                                data.recording))
+
+
+def scores(y, pred):
+    """The paper's scores with the package's scorers: TPR, TNR and their mean."""
+    tpr, tnr = true_positive_rate(y, pred), true_negative_rate(y, pred)
+    return {"accuracy": (tpr + tnr) / 2, "tpr": tpr, "tnr": tnr,
+            "n_test_pos": int((y == 1).sum()), "n_test_neg": int((y == 0).sum())}
+
+
+def evaluate(pipe, data, splits, cell, *, staged=False, n_members=None):
+    """Fit ``pipe`` on each split's training windows; one row per (voting, members)."""
+    start = time.perf_counter()
+    pred = {}
+    test_all = np.concatenate([te for _, te in splits])
+    for train, test in splits:
+        fitted = clone(pipe).fit(data.X[train], data.y[train])
+        if staged:
+            # One fit gives the whole ensemble-size curve (first k members), and soft
+            # voting with the same members.
+            pre, ens = fitted[:-1], fitted[-1]
+            Xt = pre.transform(data.X[test])
+            for k, p in enumerate(ens.staged_predict(Xt), start=1):
+                pred.setdefault(("hard", k), []).append(p)
+            ens.set_params(voting="soft")
+            pred.setdefault(("soft", n_members), []).append(ens.predict(Xt))
+        else:
+            pred.setdefault(("hard", n_members), []).append(fitted.predict(data.X[test]))
+    seconds = round(time.perf_counter() - start, 2)
+    y_test = data.y[test_all]
+    ceil = ceiling(y_test, None if data.oracle is None else data.oracle[test_all])
+    rows = []
+    for (voting, k), parts in pred.items():
+        rows.append({**cell, "voting": voting, "n_members": k, "fit_seconds": seconds,
+                     "ceiling": ceil, **scores(y_test, np.concatenate(parts))})
+    return rows
+
+
+def matched(splits, other, y, seed):
+    """Sub-sample each split's training set to the smallest class counts of both schemes.
+
+    The paper's random split trains on more windows than three surgeon-grouped folds;
+    comparing them at matched training sizes separates the split from the sample size.
+    """
+    folds = splits + other
+    n_pos = min(int((y[tr] == 1).sum()) for tr, _ in folds)
+    n_neg = min(int((y[tr] == 0).sum()) for tr, _ in folds)
+    rng = np.random.default_rng(seed)
+    out = []
+    for train, test in splits:
+        pos, neg = train[y[train] == 1], train[y[train] == 0]
+        keep = np.sort(np.concatenate([rng.choice(pos, n_pos, replace=False),
+                                       rng.choice(neg, n_neg, replace=False)]))
+        out.append((keep, test))
+    return out
+
+
+def lstm_cost(config, network, n_train, duration, members, n_folds):
+    """Estimated seconds to fit an LSTM ensemble (upper bound: every epoch runs)."""
+    p = lstm_params(config, network)
+    steps = int(round(duration * 50))
+    flops, width = 0.0, 21
+    for h in p.get("hidden_sizes", (32,)):
+        flops += 8 * h * (width + h)
+        width = h
+    epochs = p.get("max_epochs", 100)
+    return 3 * flops * steps * n_train * epochs * members * n_folds / _FLOPS_PER_SECOND
+
+
+class _LSTMExperiment(Experiment):
+    """Shared by the experiments whose cells fit the preset's single network."""
+
+    model_key = "model"
+
+    def network(self, cell, config):
+        return cell.get("arch", config.network_name)
+
+    def describe(self, cell, config, sizes=None):
+        if cell.get(self.model_key, "lstm") != "lstm":
+            return label(cell.get(self.model_key)), 1.0
+        net = self.network(cell, config)
+        # Each member trains on every training positive and as many negatives.
+        n_pos = (sizes or {}).get("n_pos", 0) * (config.n_splits - 1) / config.n_splits
+        members = cell.get("n_members_fit", config.n_estimators)
+        cost = lstm_cost(config, net, 2 * n_pos, cell.get("duration", config.duration),
+                         members, config.n_splits)
+        return f"{members} x {network_text(config, net)}", cost
+
+
+def _seeded(config, conditions):
+    return [{**c, "seed": s} for s in config.seeds for c in conditions]
+
+
+# -- 1. the core LSTM experiment: ensemble size, window duration, voting --------------------
+class LSTMCore(_LSTMExperiment):
+    name = "lstm_core"
+    title = "Ensemble size"
+    help = ("ensemble size (one fit of the largest ensemble, staged prediction), window "
+            "duration across architectures, hard vs soft voting")
+
+    def cells(self, config):
+        return _seeded(config, [{"model": "lstm", "arch": a, "duration": d}
+                                for a in config.architectures for d in config.durations])
+
+    def describe(self, cell, config, sizes=None):
+        return super().describe({**cell, "n_members_fit": config.curve_members}, config, sizes)
+
+    def run(self, cell, data, config):
+        pipe = pipeline("lstm", config, cell["seed"], network=cell["arch"],
+                        duration=cell["duration"], n_estimators=config.curve_members)
+        return evaluate(pipe, data, grouped_splits(data, config), cell, staged=True,
+                        n_members=config.curve_members)
+
+    def report(self, frame, ctx):
+        cfg, out = ctx.config, ctx.out
+        arch = next(iter(cfg.architectures))
+        hard = frame[frame.voting == "hard"]
+        n = cfg.n_estimators
+        sub = hard[hard.arch == arch].copy()
+        sub["window"] = sub.duration.map(lambda d: f"{d:g} s window")
+        fig1 = plot_metrics(sub, "n_members", out, "ensemble_size", series="window",
+                            xlabel="ensemble size (members)", metrics=("accuracy",))
+        ks = sorted(sub.n_members.dropna().unique())
+        lines = ["| duration \\ members | " + " | ".join(str(int(k)) for k in ks) + " |",
+                 "|---" * (len(ks) + 1) + "|"]
+        for d, g in sub.groupby("duration"):
+            lines.append(f"| {d:g} s | " + " | ".join(
+                msd(g.loc[g.n_members == k, "accuracy"]) for k in ks) + " |")
+        if has_ceiling(sub):
+            lines.append("| Bayes ceiling | " + " | ".join(
+                msd(sub.loc[sub.n_members == k, "ceiling"]) for k in ks) + " |")
+        sections = [(f"Ensemble size ({label(arch)}, balanced accuracy)", [
+            f"![accuracy vs ensemble size]({fig1})", "\n".join(lines), ceiling_note(sub)])]
+        final = hard[hard.n_members == n]
+        durations = sorted(final.duration.unique())
+        fig2 = plot_metrics(final, "duration", out, "durations", series="arch",
+                            xlabel="window duration (s)")
+        blocks = [f"![metrics vs window duration]({fig2})"]
+        for a, g in final.groupby("arch"):
+            blocks += [f"**{a}** ({n} members)",
+                       metric_table(g, "duration", durations, "metric \\ duration (s)")]
+        nested = "arch" if final.arch.nunique() > 1 else None
+        blocks += ["Effect of duration (ANOVA" + (", seeds nested in architecture" if nested
+                                                   else ", seeds as blocks")
+                   + "; Holm-corrected post-hoc t-tests):",
+                   stats_block(final, "duration", "duration", nested)]
+        sections.append(("Window duration", blocks))
+        soft = frame[(frame.voting == "soft") & (frame.arch == arch)].assign(
+            variant=f"soft vote ({cfg.curve_members} members)")
+        rows = [hard[(hard.arch == arch) & (hard.n_members == n)].assign(
+                    variant=f"hard vote ({n} members)"), soft,
+                hard[(hard.arch == arch) & (hard.n_members == 1)].assign(
+                    variant="single under-sampled network")]
+        import pandas as pd
+
+        both = pd.concat(rows, ignore_index=True)
+        both["duration_s"] = both.duration.map(lambda d: f"{d:g} s")
+        fig3 = plot_metrics(both, "variant", out, "voting", series="duration_s",
+                            xlabel="", categorical=True)
+        table = ["| variant | metric | " + " | ".join(f"{v:g} s" for v in durations) + " |",
+                 "|---" * (len(durations) + 2) + "|"]
+        for name, g in both.groupby("variant", sort=False):
+            for m, lab in (("accuracy", "Accuracy"), ("tpr", "TPR"), ("tnr", "TNR")):
+                table.append(f"| {name} | {lab} | " + " | ".join(
+                    msd(g.loc[g.duration == v, m]) for v in durations) + " |")
+        sections.append((f"Voting and the single network ({label(arch)})",
+                         [f"![voting]({fig3})", "\n".join(table), ceiling_note(both)]))
+        return sections
+
+
+register(LSTMCore())
+
+
+# -- 2. the hyperparameter search -----------------------------------------------------------
+class Search(_LSTMExperiment):
+    name = "search"
+    title = "Hyperparameter search"
+    help = ("successive-halving search over the LSTM grid with epochs as the resource "
+            "(a random sample of the grid when the preset says so); with network='search' "
+            "the other experiments use its best candidate")
+    stage = 0
+
+    def cells(self, config):
+        return [{"model": "lstm", "arch": next(iter(config.architectures)),
+                 "seed": config.seeds[0]}]
+
+    def describe(self, cell, config, sizes=None):
+        n = config.search_candidates or int(np.prod([len(v) for v in config.grid.values()]))
+        lo, hi = config.halving_epochs
+        return (f"{n} candidates of the grid, halving from {lo} to {hi} epochs",
+                float("nan"))
+
+    def run(self, cell, data, config):
+        from sklearn.experimental import enable_halving_search_cv  # noqa: F401
+        from sklearn.model_selection import HalvingGridSearchCV, HalvingRandomSearchCV
+
+        t0 = time.perf_counter()
+        pipe = pipeline("lstm", config, cell["seed"], network=cell["arch"], n_estimators=1)
+        grid = {f"clf__estimator__{k}": v for k, v in config.grid.items()}
+        lo, hi = config.halving_epochs
+        common = dict(resource="clf__estimator__max_epochs", min_resources=lo,
+                      max_resources=hi, factor=2, scoring="balanced_accuracy", refit=False,
+                      cv=GroupKFold(n_splits=config.n_splits), random_state=0)
+        if config.search_candidates:
+            search = HalvingRandomSearchCV(pipe, grid, n_candidates=config.search_candidates,
+                                           **common)
+        else:
+            search = HalvingGridSearchCV(pipe, grid, **common)
+        search.fit(data.X, data.y, groups=data.groups)
+        res = search.cv_results_
+
+        def plain(params):
+            return {k.replace("clf__estimator__", ""): (list(v) if isinstance(v, tuple) else v)
+                    for k, v in params.items()}
+
+        order = np.argsort(-np.nan_to_num(res["mean_test_score"], nan=-1))
+        top = [{"params": plain(res["params"][i]), "epochs": int(res["n_resources"][i]),
+                "balanced_accuracy": float(res["mean_test_score"][i]),
+                "sd": float(res["std_test_score"][i])} for i in order[:10]]
+        detail = {"best_params": plain(search.best_params_), "top": top,
+                  "n_candidates": int(search.n_candidates_[0]),
+                  "n_iterations": int(search.n_iterations_),
+                  "sampled": bool(config.search_candidates)}
+        return [{**cell, "voting": "", "n_members": 1, "accuracy": float(search.best_score_),
+                 "ceiling": ceiling(data.y, data.oracle),
+                 "fit_seconds": round(time.perf_counter() - t0, 1),
+                 "detail": json.dumps(detail)}]
+
+    def report(self, frame, ctx):
+        import pandas as pd
+
+        row = frame.iloc[-1]
+        d = json.loads(row["detail"])
+        lines = ["| rank | parameters | epochs | balanced accuracy |", "|---|---|---|---|"]
+        for i, r in enumerate(d["top"], start=1):
+            lines.append(f"| {i} | `{json.dumps(r['params'])}` | {r['epochs']} | "
+                         f"{r['balanced_accuracy']:.3f} ± {r['sd']:.3f} |")
+        if np.isfinite(row.get("ceiling", np.nan)):
+            lines.append(f"| — | Bayes ceiling | — | {row['ceiling']:.3f} |")
+        top = pd.DataFrame([{"candidate": f"#{i}", "accuracy": r["balanced_accuracy"],
+                             "seed": 0, "ceiling": row.get("ceiling", np.nan)}
+                            for i, r in enumerate(d["top"], start=1)])
+        fig = plot_metrics(top, "candidate", ctx.out, "search", xlabel="candidate (rank)",
+                           metrics=("accuracy",), categorical=True)
+        how = ("a random sample of the grid" if d.get("sampled") else "the whole grid")
+        return [("Hyperparameter search (successive halving, epochs as resource)", [
+            f"{d['n_candidates']} candidates ({how}), {d['n_iterations']} halving rounds, "
+            f"{row['fit_seconds']} s. Best: `{json.dumps(d['best_params'])}`. Scores are "
+            "the grouped cross-validation's mean ± sd over folds (one seed).",
+            f"![search]({fig})", "\n".join(lines)])]
+
+
+register(Search())
+
+
+# -- 3. advance prediction ------------------------------------------------------------------
+class Horizon(_LSTMExperiment):
+    name = "horizon"
+    title = "Advance prediction"
+    help = ("the preset's network at each horizon, on the movements predictable at every "
+            "horizon (as the paper)")
+
+    def cells(self, config):
+        return _seeded(config, [{"model": "lstm", "arch": config.network_name,
+                                 "duration": config.duration, "horizon": h}
+                                for h in config.horizons])
+
+    def data(self, cell, store):
+        return store.get(horizon=cell["horizon"],
+                         common_onsets=store.common_onsets(store.config.horizons))
+
+    def run(self, cell, data, config):
+        pipe = pipeline("lstm", config, cell["seed"], network=cell["arch"])
+        return evaluate(pipe, data, grouped_splits(data, config), cell,
+                        n_members=config.n_estimators)
+
+    def report(self, frame, ctx):
+        levels = sorted(frame.horizon.unique())
+        fig = plot_metrics(frame, "horizon", ctx.out, "horizon",
+                           xlabel="prediction horizon (s)")
+        ref = frame[frame.horizon == levels[0]]
+        rel = ["| metric \\ horizon (s) | " + " | ".join(f"{v:g}" for v in levels[1:]) + " |",
+               "|---" * len(levels) + "|"]
+        for m, lab in (("accuracy", "Accuracy"), ("tpr", "TPR"), ("tnr", "TNR")):
+            base = ref[m].mean()
+            rel.append(f"| {lab} | " + " | ".join(
+                f"{100 * frame.loc[frame.horizon == v, m].mean() / base:.0f}%"
+                for v in levels[1:]) + " |")
+        return [("Advance prediction (same movements at every horizon)", [
+            f"Network: {network_text(ctx.config, frame.arch.iloc[0])}.",
+            f"![metrics vs horizon]({fig})",
+            metric_table(frame, "horizon", levels, "metric \\ horizon (s)"),
+            ceiling_note(frame), "Relative to imminent prediction (horizon 0):",
+            "\n".join(rel), stats_block(frame, "horizon", "horizon")])]
+
+
+register(Horizon())
+
+
+# -- 4. feature ablation --------------------------------------------------------------------
+class Ablation(_LSTMExperiment):
+    name = "ablation"
+    title = "Feature ablation"
+    help = "the preset's network with all features and with each feature group left out"
+
+    def cells(self, config):
+        sets = [ALL] + ["+".join(f for f in FEATURES if f != drop) for drop in FEATURES]
+        return _seeded(config, [{"model": "lstm", "arch": config.network_name,
+                                 "duration": config.duration, "features": s} for s in sets])
+
+    def run(self, cell, data, config):
+        pipe = pipeline("lstm", config, cell["seed"], network=cell["arch"],
+                        features=cell["features"])
+        return evaluate(pipe, data, grouped_splits(data, config), cell,
+                        n_members=config.n_estimators)
+
+    def report(self, frame, ctx):
+        frame = frame.assign(kept=frame.features.map(
+            lambda f: "all" if f == ALL else f.replace("+", " + ")))
+        levels = list(dict.fromkeys(frame.kept))
+        fig = plot_metrics(frame, "kept", ctx.out, "ablation", xlabel="features kept",
+                           categorical=True)
+        return [("Feature ablation (features kept)", [
+            f"Network: {network_text(ctx.config, frame.arch.iloc[0])}.",
+            f"![feature ablation]({fig})", metric_table(frame, "kept", levels,
+                                                      "metric \\ features kept"),
+            ceiling_note(frame), stats_block(frame, "kept", "features")])]
+
+
+register(Ablation())
+
+
+# -- 5. under-sampling ratios ---------------------------------------------------------------
+class Undersampling(_LSTMExperiment):
+    name = "undersampling"
+    title = "Under-sampling ratios"
+    help = "majority samples per minority sample in each ensemble member"
+
+    def cells(self, config):
+        ratios = sorted({1.0, *map(float, config.undersampling)})
+        return _seeded(config, [{"model": "lstm", "arch": config.network_name,
+                                 "duration": config.duration, "undersampling": r}
+                                for r in ratios])
+
+    def run(self, cell, data, config):
+        pipe = pipeline("lstm", config, cell["seed"], network=cell["arch"],
+                        undersampling=cell["undersampling"])
+        return evaluate(pipe, data, grouped_splits(data, config), cell,
+                        n_members=config.n_estimators)
+
+    def report(self, frame, ctx):
+        levels = sorted(frame.undersampling.unique())
+        fig = plot_metrics(frame, "undersampling", ctx.out, "undersampling",
+                           xlabel="majority windows per minority window in each member")
+        return [("Under-sampling ratios", [
+            f"Network: {network_text(ctx.config, frame.arch.iloc[0])}.",
+            f"![under-sampling]({fig})",
+            metric_table(frame, "undersampling", levels, "metric \\ ratio"),
+            ceiling_note(frame)])]
+
+
+register(Undersampling())
+
+
+# -- 6. baselines ---------------------------------------------------------------------------
+class Baselines(_LSTMExperiment):
+    name = "baselines"
+    title = "Baselines"
+    help = ("the LSTM ensemble against a stratified guess, the tracking rule, logistic "
+            "regression and gradient boosting on window summaries (same anchors and folds)")
+
+    def cells(self, config):
+        return _seeded(config, [{"model": m, "arch": config.network_name,
+                                 "duration": config.duration} for m in BASELINES])
+
+    def run(self, cell, data, config):
+        pipe = pipeline(cell["model"], config, cell["seed"], network=cell["arch"])
+        return evaluate(pipe, data, grouped_splits(data, config), cell,
+                        n_members=config.n_estimators)
+
+    def report(self, frame, ctx):
+        levels = [m for m in BASELINES if m in set(frame.model)]
+        fig = plot_metrics(frame, "model", ctx.out, "baselines", xlabel="model",
+                           categorical=True)
+        return [("Baselines (same anchors, same grouped splits)", [
+            f"LSTM ensemble: {ctx.config.n_estimators} x "
+            f"{network_text(ctx.config, frame.arch.iloc[0])}.", f"![baselines]({fig})",
+            metric_table(frame, "model", levels, "metric \\ model"), ceiling_note(frame)])]
+
+
+register(Baselines())
+
+
+# -- 7. the paper's protocol against the leak-free one --------------------------------------
+class Protocol(_LSTMExperiment):
+    name = "protocol"
+    title = "Protocol"
+    help = ("the paper's protocol (whole-recording filtering, random split) against the "
+            "leak-free one (per-window filtering, surgeon-grouped folds) on simulated data, "
+            "at matched training sizes")
+
+    def cells(self, config):
+        cells = []
+        for coupling in config.couplings:
+            for onsets in ("detected", "exact"):
+                models = ("lstm", "logreg_ensemble") if (
+                    onsets in config.protocol_lstm_onsets) else ("logreg_ensemble",)
+                for filtering in ("window", "recording"):
+                    for split in ("grouped", "paper"):
+                        for model in models:
+                            cells.append({"model": model, "arch": config.network_name,
+                                          "duration": config.duration, "coupling": coupling,
+                                          "onsets": onsets, "filtering": filtering,
+                                          "split": split})
+        return _seeded(config, cells)
+
+    def data(self, cell, store):
+        return store.get(coupling=cell["coupling"], onsets=cell["onsets"],
+                         filtering=cell["filtering"])
+
+    def run(self, cell, data, config):
+        seed = cell["seed"]
+        grouped, paper = grouped_splits(data, config), paper_splits(data, seed)
+        splits = grouped if cell["split"] == "grouped" else paper
+        other = paper if cell["split"] == "grouped" else grouped
+        pipe = pipeline(cell["model"], config, seed, network=cell["arch"],
+                        filtering=cell["filtering"])
+        return evaluate(pipe, data, matched(splits, other, data.y, seed), cell,
+                        n_members=config.n_estimators)
+
+    def report(self, frame, ctx):
+        frame = frame.assign(
+            protocol=frame.filtering.map(label) + ", " + frame.split.map(label),
+            scenario=frame.apply(lambda r: f"coupling {r.coupling:g}, {label(r.onsets)}, "
+                                           f"{label(r.model)}", axis=1))
+        fig = plot_metrics(frame, "scenario", ctx.out, "protocol", series="protocol",
+                           xlabel="", metrics=("accuracy",), categorical=True)
+        keys = [("window", "grouped"), ("recording", "grouped"), ("window", "paper"),
+                ("recording", "paper")]
+        head = " | ".join(f"{label(f)}, {label(s)}" for f, s in keys)
+        lines = [f"| coupling | onsets | model | {head} | Bayes ceiling | inflation |",
+                 "|---" * 9 + "|"]
+        for (coupling, onsets, model), g in frame.groupby(["coupling", "onsets", "model"]):
+            cells = []
+            means = {}
+            for f, s in keys:
+                v = g[(g.filtering == f) & (g.split == s)]["accuracy"]
+                means[(f, s)] = v.mean()
+                cells.append(msd(v))
+            lines.append(f"| {coupling:g} | {label(onsets)} | {label(model)} | "
+                         + " | ".join(cells) + f" | {msd(g['ceiling'])} | "
+                         f"{means[('recording', 'paper')] - means[('window', 'grouped')]:+.3f} |")
+        return [("The paper's protocol against the leak-free one (simulated data)", [
+            "Per-window zero-phase filtering is skcam's default; whole-recording zero-phase "
+            "filtering before cutting windows is the paper's. *grouped by surgeon*: "
+            f"{ctx.config.n_splits} folds; *paper's random split*: a random 15 % balanced "
+            "test set per recording. Both splits train on the same numbers of windows "
+            "(each fold's training set is sub-sampled to the smallest of both schemes). "
+            "Detected onsets come from the camera trajectory (with smooth camera starts); "
+            "exact onsets are the true ones (as from camera-pedal events), with abrupt "
+            "starts. *Inflation*: the paper's protocol minus the leak-free one. The leak "
+            "experiment below crosses these factors.", f"![protocol]({fig})",
+            "\n".join(lines), ceiling_note(frame)])]
+
+
+register(Protocol())
+
+
+# -- 8. the leak, crossed -------------------------------------------------------------------
+class Leak(Experiment):
+    name = "leak"
+    title = "The leak, crossed"
+    help = ("camera start (abrupt/smooth) x onsets (exact/detected) x velocity "
+            "(central/backward differences) x filtering (whole-recording zero-phase, "
+            "per-window zero-phase, causal) at horizons 0 and 0.25 s, on the negative control "
+            "and the default coupling, with a logistic-regression ensemble on window "
+            "summaries; each seed simulates new recordings")
+    defaults = {"seeds": (0, 1, 2), "horizons": (0.0, 0.25), "couplings": (0.0, 1.0),
+                "model": "logreg_ensemble", "camera_starts": ("abrupt", "smooth"),
+                "onsets": ("exact", "detected"), "derivatives": ("central", "backward"),
+                "filterings": ("recording", "window", "causal")}
+
+    def cells(self, config):
+        p = self.params(config)
+        return [{"model": p["model"], "duration": config.duration, "coupling": c,
+                 "horizon": h, "camera_start": cs, "onsets": o, "derivative": dv,
+                 "filtering": f, "seed": s}
+                for s in p["seeds"] for c in p["couplings"] for h in p["horizons"]
+                for cs in p["camera_starts"] for o in p["onsets"]
+                for dv in p["derivatives"] for f in p["filterings"]]
+
+    def describe(self, cell, config, sizes=None):
+        return label(cell["model"]), 1.0
+
+    def data(self, cell, store):
+        return store.get(horizon=cell["horizon"], coupling=cell["coupling"],
+                         onsets=cell["onsets"], camera_start=cell["camera_start"],
+                         filtering=cell["filtering"], derivative=cell["derivative"],
+                         data_seed=cell["seed"])
+
+    def run(self, cell, data, config):
+        pipe = pipeline(cell["model"], config, cell["seed"], filtering=cell["filtering"],
+                        derivative=cell["derivative"])
+        return evaluate(pipe, data, grouped_splits(data, config), cell,
+                        n_members=config.n_estimators)
+
+    def report(self, frame, ctx):
+        frame = frame.assign(
+            processing=frame.filtering.map(label) + ", " + frame.derivative.map(
+                lambda d: f"{d} diff."),
+            scenario=frame.camera_start.map(label) + ", " + frame.onsets.map(label))
+        order = [(f, d) for f in ("recording", "window", "causal")
+                 for d in ("central", "backward")
+                 if ((frame.filtering == f) & (frame.derivative == d)).any()]
+        figs, blocks = [], []
+        for (coupling, horizon), g in frame.groupby(["coupling", "horizon"]):
+            stem = f"leak_c{coupling:g}_h{horizon:g}".replace(".", "p")
+            figs.append(plot_metrics(
+                g, "scenario", ctx.out, stem, series="processing", xlabel="",
+                metrics=("accuracy",), categorical=True,
+                title=f"coupling {coupling:g}, horizon {horizon:g} s"))
+        head = " | ".join(f"{label(f)}, {d} diff." for f, d in order)
+        lines = [f"| coupling | horizon (s) | camera start | onsets | {head} | Bayes ceiling |",
+                 "|---" * (len(order) + 5) + "|"]
+        for (coupling, horizon, cs, o), g in frame.groupby(
+                ["coupling", "horizon", "camera_start", "onsets"]):
+            cells = [msd(g[(g.filtering == f) & (g.derivative == d)]["accuracy"])
+                     for f, d in order]
+            lines.append(f"| {coupling:g} | {horizon:g} | {cs} | {o} | " + " | ".join(cells)
+                         + f" | {msd(g['ceiling'])} |")
+        seeds = sorted(frame.seed.unique())
+        blocks += [
+            f"Balanced accuracy of a {ctx.config.n_estimators}-member "
+            f"{label(frame.model.iloc[0])} on window summaries (surgeon-grouped "
+            f"{ctx.config.n_splits}-fold cross-validation), mean ± sd over {len(seeds)} "
+            "seeds, each a new simulated data set. At coupling 0 (the negative control) "
+            "camera timing carries no information, so anything above chance there is a "
+            "leak of the camera movement into the window before it. *Whole-recording* "
+            "filtering runs over each recording before cutting windows (the paper's "
+            "protocol); *per-window* filtering inside each window (skcam's default); "
+            "*causal* runs a forward-only filter over the whole recording. Central "
+            "differences use the next sample, backward differences do not.",
+            *[f"![leak]({f})" for f in figs], "\n".join(lines), ceiling_note(frame)]
+        return [("The leak, crossed (simulated data)", blocks)]
+
+
+register(Leak())
