@@ -1,8 +1,10 @@
-"""Command line: ``skcam demo``, the end-to-end run on the built-in data."""
+"""Command line: ``skcam demo`` (the end-to-end run) and ``skcam study`` (the paper's study)."""
 
 import argparse
+import json
 import sys
 import time
+from pathlib import Path
 
 from sklearn.metrics import accuracy_score
 from sklearn.model_selection import GroupShuffleSplit
@@ -75,7 +77,7 @@ def demo(seed=0, n_estimators=15, duration=1.0, quick=False, out=sys.stdout):
         BalancedEnsembleClassifier(
             LSTMClassifier(hidden_sizes=(32,), lr=1e-2, max_epochs=10 if quick else 20,
                            early_stopping=False, n_threads=1, random_state=seed),
-            n_estimators=n_estimators, random_state=seed, verbose=10,
+            n_estimators=n_estimators, random_state=seed,
         ),
     )
     say(f"Fitting {n_estimators} LSTM members, each on all {int(y[train].sum())} positives "
@@ -103,36 +105,199 @@ def demo(seed=0, n_estimators=15, duration=1.0, quick=False, out=sys.stdout):
     return results
 
 
-def main(argv=None):
-    """Entry point of the ``skcam`` command."""
-    parser = argparse.ArgumentParser(prog="skcam", description="Camera-movement timing.")
-    sub = parser.add_subparsers(dest="command", required=True)
-    p_demo = sub.add_parser("demo", help="end-to-end run on the built-in simulated data")
-    p_demo.add_argument("--seed", type=int, default=0)
+_STUDY_EPILOG = """\
+presets:
+  quick   minutes on 2 cores: 2 seeds, ensembles of 5 small one-layer LSTMs, 3 folds
+          grouped by surgeon; its report lists how it departs from the paper.
+  paper   the paper's study: 10 seeds, 7 grouped folds, the nine architectures
+          (ensemble-size curve to 30 members), a halving search over the paper's
+          grid, and the paper's final network (LSTMClassifier.paper()) in the
+          horizon, ablation, under-sampling, baseline and protocol experiments.
+          Days on a CPU: look at --dry-run first.
+
+seeds:
+  --seed seeds the labeller and the simulated data; each preset repeats every cell
+  over its own seeds (quick: 0 1, paper: 0..9), which seed the splits and networks.
+
+experiments (--experiments, default: all of the preset's):
+{experiments}
+
+data:
+  without --data the study runs on the built-in simulator's data set; with --data
+  it reads a folder of recordings (skcam.io.read_folder: CSV/Parquet tables and a
+  manifest). The protocol and leak experiments always simulate (they need a known
+  coupling between the instruments and the camera).
+
+Results go to --out: runs.csv (one row per cell, appended as cells finish, so a
+rerun resumes), report.md and figures (PNG at 300 dpi and SVG).
+"""
+
+
+def _experiment_help():
+    import textwrap
+
+    try:
+        from .study import EXPERIMENTS
+    except ImportError:  # pragma: no cover - without the study extra
+        return "  (install skcam[study] to list them)"
+
+    lines = []
+    for name, exp in EXPERIMENTS.items():
+        text = textwrap.wrap(exp.help or exp.title, width=70)
+        lines.append(f"  {name:<14}{text[0] if text else ''}")
+        lines += [" " * 16 + t for t in text[1:]]
+    return "\n".join(lines)
+
+
+def build_parser():
+    """The ``skcam`` argument parser (also read by the docs' CLI page)."""
+    from . import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="skcam", description="Predict when the endoscopic camera of a surgical robot "
+        "will be moved, from instrument kinematics.")
+    parser.add_argument("--version", action="version", version=f"skcam {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the full traceback of an error")
+    # --debug is also accepted after the command (SUPPRESS keeps the top level's value).
+    debug = argparse.ArgumentParser(add_help=False)
+    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show the full traceback of an error")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{demo,study}")
+    p_demo = sub.add_parser("demo", help="end-to-end run on the built-in simulated data",
+                            parents=[debug],
+                            description="Simulate, label, split by surgeon, fit the LSTM "
+                            "ensemble and print the paper's metrics.")
+    p_demo.add_argument("--seed", type=int, default=0, help="seeds everything (default 0)")
     p_demo.add_argument("--members", type=int, default=15, help="ensemble size (default 15)")
-    p_demo.add_argument("--duration", type=float, default=1.0, help="window seconds")
+    p_demo.add_argument("--duration", type=float, default=1.0,
+                        help="window duration in seconds (default 1)")
     p_demo.add_argument("--quick", action="store_true", help="small smoke run")
-    p_study = sub.add_parser("study", help="the paper's study, written to a report folder")
-    p_study.add_argument("--preset", choices=("quick", "paper"), default="quick")
+    p_study = sub.add_parser(
+        "study", help="the paper's study, written to a report folder", parents=[debug],
+        description="Run the paper's study as resumable cells and write a report.",
+        epilog=_STUDY_EPILOG.format(experiments=_experiment_help()),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p_study.add_argument("--preset", choices=("quick", "paper"), default="quick",
+                         help="what the study runs (see below; default quick)")
     p_study.add_argument("--out", default="skcam-report", help="report folder")
-    p_study.add_argument("--n-jobs", type=int, default=1, help="cells run in parallel")
-    p_study.add_argument("--seed", type=int, default=0)
+    p_study.add_argument("--n-jobs", type=int, default=1,
+                         help="cells run in parallel (default 1)")
+    p_study.add_argument("--seed", type=int, default=0,
+                         help="seeds the labeller and the simulated data (default 0)")
     p_study.add_argument("--no-resume", action="store_true",
                          help="start again instead of skipping cells already in runs.csv")
-    p_study.add_argument("--experiments", nargs="*", default=None,
-                         help="run only these (lstm_core horizon ablation undersampling "
-                              "baselines protocol search)")
-    args = parser.parse_args(argv)
-    if args.command == "study":
-        from .study import run_study
+    p_study.add_argument("--experiments", nargs="+", default=None, metavar="NAME",
+                         help="run only these experiments (see below)")
+    p_study.add_argument("--dry-run", action="store_true",
+                         help="list the cells, their networks and estimated cost; train "
+                              "nothing")
+    p_study.add_argument("--quiet", action="store_true", help="no progress output")
+    own = p_study.add_argument_group("your own recordings (skcam.io.read_folder)")
+    own.add_argument("--data", metavar="FOLDER", help="folder of recording tables")
+    own.add_argument("--manifest", metavar="FILE", default="manifest.csv",
+                     help="manifest, relative to FOLDER or absolute (default manifest.csv)")
+    own.add_argument("--column-map", metavar="JSON",
+                     help='file column -> channel, e.g. \'{"PSM1_X": "psm1_x"}\'')
+    own.add_argument("--length-unit", choices=("m", "cm", "mm"), default="m",
+                     help="unit of the position columns (default m)")
+    own.add_argument("--angle-unit", choices=("rad", "deg"), default="rad",
+                     help="unit of the gripper angle (default rad)")
+    own.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), default="s",
+                     help="unit of the time column (default s)")
+    own.add_argument("--fs", type=float, default=None,
+                     help="sampling rate in Hz (default: the manifest's or each file's)")
+    return parser
 
-        run_study(preset=args.preset, out_dir=args.out, n_jobs=args.n_jobs,
-                  random_state=args.seed, resume=not args.no_resume,
-                  experiments=args.experiments)
-        print(f"Report: {args.out}/report.md")
-    if args.command == "demo":
-        demo(seed=args.seed, n_estimators=args.members, duration=args.duration,
-             quick=args.quick)
+
+def _check_study_args(args):
+    """Every argument of ``skcam study`` checked before any work; ValueError if wrong."""
+    from .study import EXPERIMENTS
+
+    if args.n_jobs == 0 or args.n_jobs < -1:
+        raise ValueError(f"--n-jobs must be a positive number or -1; got {args.n_jobs}.")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be a non-negative integer; got {args.seed}.")
+    if args.experiments is not None:
+        unknown = [e for e in args.experiments if e not in EXPERIMENTS]
+        if unknown:
+            raise ValueError(f"Unknown experiments {unknown}; choose from "
+                             f"{', '.join(EXPERIMENTS)}.")
+    if args.fs is not None and not 0 < args.fs <= 1e5:
+        raise ValueError(f"--fs must be a sampling rate in Hz; got {args.fs}.")
+    column_map = None
+    if args.column_map is not None:
+        try:
+            column_map = json.loads(args.column_map)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"--column-map is not valid JSON ({exc.msg}).") from None
+        if not isinstance(column_map, dict) or not all(
+                isinstance(k, str) and isinstance(v, str) for k, v in column_map.items()):
+            raise ValueError("--column-map must be a JSON object of file column names to "
+                             'channel names, e.g. \'{"PSM1_X": "psm1_x"}\'.')
+    if args.data is None:
+        own = [f"--{n.replace('_', '-')}" for n in ("column_map",) if getattr(args, n)]
+        if own:
+            raise ValueError(f"{', '.join(own)} needs --data FOLDER.")
+        return column_map
+    folder = Path(args.data)
+    if not folder.is_dir():
+        raise ValueError(f"--data {args.data!r} is not a folder.")
+    manifest = Path(args.manifest)
+    manifest = manifest if manifest.is_absolute() else folder / manifest
+    if not manifest.is_file():
+        raise ValueError(f"--manifest {str(manifest)!r} does not exist.")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {args.out!r} exists and is not a folder.")
+    return column_map
+
+
+def _study(args):
+    from .study import dry_run, format_plan, run_study
+
+    column_map = _check_study_args(args)
+    recordings = None
+    if args.data is not None:
+        from .io import read_folder
+
+        recordings = read_folder(args.data, manifest=args.manifest, column_map=column_map,
+                                 fs=args.fs, length_unit=args.length_unit,
+                                 angle_unit=args.angle_unit, time_unit=args.time_unit)
+        if not args.quiet:
+            print(f"Read {len(recordings)} recordings from {args.data}.", flush=True)
+    if args.dry_run:
+        print(format_plan(dry_run(preset=args.preset, experiments=args.experiments,
+                                  recordings=recordings, random_state=args.seed)))
+        return
+    run_study(recordings, preset=args.preset, out_dir=args.out, n_jobs=args.n_jobs,
+              random_state=args.seed, resume=not args.no_resume,
+              experiments=args.experiments, verbose=0 if args.quiet else 1)
+    print(f"Report: {Path(args.out) / 'report.md'}")
+
+
+def main(argv=None):
+    """Entry point of the ``skcam`` command.
+
+    User errors (bad arguments, unreadable data) print one line ``skcam: error: ...``
+    and exit with status 2; ``--debug`` shows the traceback instead.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "study":
+            _study(args)
+        elif args.command == "demo":
+            if args.members < 1:
+                raise ValueError(f"--members must be at least 1; got {args.members}.")
+            if not args.duration > 0:
+                raise ValueError(f"--duration must be positive; got {args.duration}.")
+            demo(seed=args.seed, n_estimators=args.members, duration=args.duration,
+                 quick=args.quick)
+    except (ValueError, OSError, ImportError) as exc:
+        if args.debug:
+            raise
+        parser.exit(2, f"skcam: error: {exc}\n")
     return 0
 
 

@@ -212,7 +212,13 @@ def run_study(recordings=None, *, preset="quick", config=None, out_dir="skcam-re
     csv_path = out / "runs.csv"
     if recordings is None:
         recordings = simulate_recordings(**{**config.simulator, "random_state": random_state})
-    store = StudyData(config, list(recordings), random_state)
+    recordings = list(recordings)
+    surgeons = {r.surgeon for r in recordings}
+    if recordings and len(surgeons) < config.n_splits:
+        raise ValueError(f"The study's folds are grouped by surgeon: {config.n_splits} folds "
+                         f"need at least {config.n_splits} surgeons; the recordings have "
+                         f"{len(surgeons)}.")
+    store = StudyData(config, recordings, random_state)
     done, rows = set(), []
     if resume and csv_path.exists():
         with open(csv_path, newline="") as fh:
