@@ -40,13 +40,17 @@ extensions = [
     "sphinx.ext.mathjax",
     "numpydoc",
     "sphinx_gallery.gen_gallery",
-    "mdinclude",
+    "myst_parser",
+    "sphinxarg.ext",
 ]
 
 exclude_patterns = ["_build", "generated/api_sections.rst", "**.ipynb_checkpoints",
+                    "persistence_and_io_notes.md",  # included by persistence_and_io.rst
                     "auto_examples/*.md5", "auto_examples/*.py", "auto_examples/*.ipynb",
                     "auto_examples/*.zip"]
-source_suffix = {".rst": "restructuredtext"}
+# Markdown pages (docs/design.md) are read by myst-parser.
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+myst_heading_anchors = 3
 root_doc = "index"
 default_role = "literal"
 nitpicky = False  # no intersphinx inventories: sklearn/numpy names stay plain text
@@ -161,7 +165,7 @@ html_css_files = ["skcam.css"]
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
-    "header_links_before_dropdown": 7,
+    "header_links_before_dropdown": 5,
     "use_edit_page_button": False,
 }
 html_sidebars = {"index": [], "install": [], "quickstart": []}
@@ -177,42 +181,3 @@ def setup(app):
 import apigen  # noqa: E402
 
 apigen.write_api(DOCS / "generated" / "api_sections.rst")
-
-
-# -- command-line help: generated from the argparse parsers at each build ----------------
-def _write_cli_help(folder):
-    import contextlib
-    import io
-
-    from skcam import cli
-
-    def help_text(argv):
-        buffer = io.StringIO()
-        with contextlib.redirect_stdout(buffer), contextlib.suppress(SystemExit):
-            cli.main([*argv, "--help"])
-        return buffer.getvalue()
-
-    previous = os.environ.get("COLUMNS")
-    os.environ["COLUMNS"] = "88"
-    try:
-        top = help_text([])
-        commands = re.search(r"\{([\w,-]+)\}", top).group(1).split(",")
-        texts = {"skcam": top, **{c: help_text([c]) for c in commands}}
-    finally:
-        if previous is None:
-            os.environ.pop("COLUMNS", None)
-        else:
-            os.environ["COLUMNS"] = previous
-    folder.mkdir(parents=True, exist_ok=True)
-    lines = []
-    for name, text in texts.items():
-        (folder / f"cli_{name}.txt").write_text(text)
-        if name != "skcam":
-            title = f"``skcam {name}``"
-            lines += [title, "-" * len(title), "", f".. literalinclude:: /generated/cli_{name}.txt",
-                      "   :language: text", ""]
-    (folder / "cli_commands.rst").write_text("\n".join(lines))
-
-
-_write_cli_help(DOCS / "generated")
-exclude_patterns.append("generated/cli_commands.rst")

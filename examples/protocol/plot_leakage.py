@@ -5,30 +5,38 @@ What the paper's protocol leaks, measured
 Two steps of the paper's protocol can let information from *after* a window's end
 into the window, or from the test set into training:
 
-1. **Filtering whole recordings.** The paper differentiated and zero-phase filtered
-   each recording as a whole, then cut windows. A zero-phase filter reaches forward in
-   time, so the start of a camera movement (which shifts the camera-frame instrument
-   positions) is smeared back into the last samples of the window just before it: the
-   label leaks into the input. skcam filters inside each window
-   (:class:`~skcam.preprocessing.KinematicFilter` in the pipeline), which cannot leak.
+1. **Processing whole recordings.** The paper differentiated and zero-phase filtered
+   each recording as a whole, then cut windows. A zero-phase filter runs backwards in
+   time and central differences use the next sample, so the start of a camera
+   movement (which shifts the camera-frame instrument positions) can reach the last
+   samples of the window just before it. skcam processes each window on its own
+   (:class:`~skcam.preprocessing.KinematicFilter` in the pipeline), which uses no
+   sample after the window's end.
 2. **Random window-level splits.** The paper drew its test windows at random from
    every recording, so every surgeon is in both the training and the test set. skcam's
    default holds out whole surgeons.
 
-Both are measured here on simulated data, with a classical model (logistic regression
-on window summary features) so that it runs in seconds.
+Both are measured here on simulated data, with a classical model (an ensemble of
+logistic regressions on window summary features) so that it runs in seconds.
 """
 
 # %%
-# A negative control that should score at chance
-# ----------------------------------------------
-# With ``coupling=0`` the simulated camera timing is independent of the kinematics:
-# no honest model can beat 0.5. How much the filtering leaks depends on how abruptly
-# the camera starts and how exactly the onsets are known, so this uses the worst case:
-# camera movements at constant speed from their first sample, and the exact onsets
-# (``movements="metadata"``: the simulator's true movements, as a camera-pedal signal
-# would give them).
+# The leak, crossed, on a negative control
+# ----------------------------------------
+# With ``coupling=0`` the simulated camera timing is independent of the kinematics: no
+# honest model can beat 0.5, so any score above it is leaked. The study's ``leak``
+# experiment crosses the four factors the leak could come from: how the camera starts
+# (``abrupt``: constant speed from the first sample; ``smooth``: minimum jerk), how the
+# onsets are known (``exact``: the simulator's true movements, as a camera-pedal signal
+# would give them; ``detected``: found on the camera trajectory by the labeller), the
+# velocity's differences (central or backward) and the filtering (zero-phase over the
+# whole recording as the paper, zero-phase inside each window as skcam, or causal over
+# the whole recording). Here one seed at horizon 0; the study runs 3 seeds, horizons 0
+# and 0.25 s and the default coupling too (``skcam study --experiments leak``).
+import tempfile
+
 import numpy as np
+import pandas as pd
 from sklearn.linear_model import LogisticRegression
 from sklearn.model_selection import GroupKFold, cross_validate
 from sklearn.pipeline import make_pipeline
@@ -44,16 +52,31 @@ from skcam import (
 )
 from skcam.baselines import WindowFeatures
 from skcam.model_selection import PaperSplit, balanced_subset
-from skcam.study import whole_recording_windows
+from skcam.study import PRESETS, run_study, whole_recording_windows
 
+config = PRESETS["quick"].replace(options={"leak": {
+    "seeds": (0,), "couplings": (0.0,), "horizons": (0.0,)}})
+with tempfile.TemporaryDirectory() as out:
+    run_study(config=config, experiments=["leak"], out_dir=out, verbose=0)
+    runs = pd.read_csv(f"{out}/runs.csv")
+table = runs.pivot_table(index=["camera_start", "onsets"],
+                         columns=["filtering", "derivative"], values="accuracy")
+print(table.round(2).to_string())
+
+# %%
+# The rows with abrupt camera starts and exact onsets are where whole-recording
+# processing scores above chance; per-window filtering stays at chance everywhere.
+# The 3-seed table with both couplings and horizons is on :ref:`protocol`.
+#
+# Where the leak is
+# -----------------
+# The worst case again (abrupt starts, exact onsets), filtered as the paper did.
 recordings = simulate_recordings(coupling=0.0, camera_start="abrupt", random_state=0)
 labeller = HorizonLabeller(history=2.0, negatives_per_positive=5, movements="metadata",
                            random_state=0)
 X, y, groups = labeller.fit_resample(recordings)
 # The same anchors, filtered the paper's way: over each whole recording.
 X_paper = whole_recording_windows(recordings, labeller)
-print(f"{y.sum()} positives, {(y == 0).sum()} negatives; "
-      f"raw windows {X.shape}, whole-recording features {X_paper.shape}")
 
 
 def classifier():
@@ -69,21 +92,8 @@ def grouped_balanced_folds(y, groups):
 
 per_window = make_pipeline(KinematicFilter(), Windower(duration=1.0), WindowFeatures(),
                            classifier())
-whole = make_pipeline(Windower(duration=1.0), WindowFeatures(), classifier())
-cv = grouped_balanced_folds(y, groups)
-results = {
-    "filter each window\n(skcam)": cross_validate(per_window, X, y, cv=cv,
-                                                  scoring=PAPER_SCORING),
-    "filter whole recording\n(paper)": cross_validate(whole, X_paper, y, cv=cv,
-                                                      scoring=PAPER_SCORING),
-}
-for name, r in results.items():
-    print(f"{name.splitlines()[0]:<24} accuracy {r['test_accuracy'].mean():.2f} ± "
-          f"{r['test_accuracy'].std():.2f}   (chance: 0.50)")
 
 # %%
-# Where the leak is
-# -----------------
 # At a camera movement, the instruments' camera-frame positions move opposite to the
 # camera. Project each positive window's instrument velocity onto that direction (the
 # direction of the movement that follows the window, known only because this is a
@@ -124,11 +134,11 @@ ax.legend(fontsize=8, loc="upper left")
 fig.tight_layout()
 
 # %%
-# With the simulator's default, smooth (minimum-jerk) camera starts, and with onsets
-# detected on the camera trajectory (the labeller's default, which walks each onset
-# back to where the camera starts to accelerate), the same comparison finds no leak:
-# how much the paper's filtering leaked on its real data depends on how its camera
-# movements started and how its onsets were marked, which the paper does not report.
+# How much the paper's processing leaked on its real data depends on how its camera
+# movements started and on how exactly its onsets sit on them. The paper found its
+# onsets on the camera arm's trajectory (METHODS: "we used the camera arm's endpoint
+# Cartesian position to identify the timestamps in which the camera moved"), i.e.
+# detected onsets; how abruptly its camera started is not reported.
 #
 # Random splits: every surgeon on both sides
 # ------------------------------------------
@@ -136,6 +146,9 @@ fig.tight_layout()
 # for each surgeon) and per-window filtering. :class:`~skcam.model_selection.PaperSplit`
 # reproduces the paper's split: per recording, 15 % of its positives and as many
 # negatives form a balanced test set. Grouped folds hold out whole surgeons.
+# Three grouped folds train on two thirds of the surgeons, the paper's split on 85 % of
+# every recording, so each training set is sub-sampled to the smallest class counts of
+# both schemes: the comparison is then at matched training sizes.
 recordings = simulate_recordings(random_state=0)
 labeller = HorizonLabeller(history=2.0, negatives_per_positive=5, random_state=0)
 X, y, groups = labeller.fit_resample(recordings)
@@ -144,24 +157,36 @@ splits = {
     "random per recording\n(paper)": list(PaperSplit(n_splits=3, random_state=0)
                                           .split(X, y, labeller.anchors_.recording)),
 }
-split_results = {name: cross_validate(per_window, X, y, cv=cv, scoring=PAPER_SCORING)
-                 for name, cv in splits.items()}
+n_pos = min(int(y[tr].sum()) for folds in splits.values() for tr, _ in folds)
+n_neg = min(int((y[tr] == 0).sum()) for folds in splits.values() for tr, _ in folds)
+rng = np.random.default_rng(0)
+
+
+def matched(train):
+    return np.sort(np.concatenate([rng.choice(train[y[train] == 1], n_pos, replace=False),
+                                   rng.choice(train[y[train] == 0], n_neg, replace=False)]))
+
+
+split_results = {name: cross_validate(per_window, X, y, scoring=PAPER_SCORING,
+                                      cv=[(matched(tr), te) for tr, te in folds])
+                 for name, folds in splits.items()}
+print(f"training sets: {n_pos} positives and {n_neg} negatives each")
 for name, r in split_results.items():
     print(f"{name.splitlines()[0]:<24} accuracy {r['test_accuracy'].mean():.2f} ± "
           f"{r['test_accuracy'].std():.2f}")
 
 # %%
-# The random split scores higher: a model that has seen a surgeon's other windows
-# knows that surgeon's style, which it will not know for a new surgeon.
-fig, axes = plt.subplots(1, 2, figsize=(9, 3.2), sharey=True)
-for ax, res, title in ((axes[0], results, "negative control: filtering"),
-                       (axes[1], split_results, "default data: split")):
-    names = list(res)
-    means = [res[n]["test_accuracy"].mean() for n in names]
-    sds = [res[n]["test_accuracy"].std() for n in names]
-    ax.bar(names, means, yerr=sds, capsize=4, color=["tab:blue", "tab:orange"])
-    ax.axhline(0.5, color="0.3", ls=":", lw=1)
-    ax.set(title=title, ylim=(0.3, 1.0))
-    ax.tick_params(axis="x", labelsize=8)
-axes[0].set_ylabel("accuracy (balanced test sets)")
+# Compare the two: a model that has seen a surgeon's other windows knows that
+# surgeon's style, which it will not know for a new surgeon; whether that shows beyond
+# the spread over folds is what the matched comparison measures.
+fig, ax = plt.subplots(figsize=(4.5, 3.2))
+names = list(split_results)
+means = [split_results[n]["test_accuracy"].mean() for n in names]
+sds = [split_results[n]["test_accuracy"].std() for n in names]
+ax.bar(names, means, yerr=sds, capsize=4, color=["tab:blue", "tab:orange"])
+ax.axhline(0.5, color="0.3", ls="--", lw=0.8, label="chance (0.5)")
+ax.set(title="default data, matched training sizes", ylim=(0.3, 1.0),
+       ylabel="balanced accuracy\n(mean ± sd over 3 folds)")
+ax.tick_params(axis="x", labelsize=8)
+ax.legend(fontsize=8, loc="lower right")
 fig.tight_layout()

@@ -5,7 +5,6 @@ Needs the ``study`` extra (pandas, statsmodels, matplotlib, tqdm):
 ``pip install 'skcam[study]'``.
 """
 
-from ._data import Data, StudyData
 from ._presets import PAPER_ARCHITECTURES, PAPER_GRID, PRESETS, StudyConfig
 from ._protocol import whole_recording_windows
 from ._registry import EXPERIMENTS, Experiment, register
@@ -19,10 +18,8 @@ __all__ = [
     "PAPER_ARCHITECTURES",
     "PAPER_GRID",
     "PRESETS",
-    "Data",
     "Experiment",
     "StudyConfig",
-    "StudyData",
     "anova_posthoc",
     "dry_run",
     "format_anova_table",

@@ -1,6 +1,6 @@
 """The study's labelled data sets, built on demand and cached by scenario."""
 
-from collections import namedtuple
+from collections import OrderedDict, namedtuple
 
 import numpy as np
 
@@ -17,6 +17,11 @@ from ._protocol import whole_recording_windows
 Data = namedtuple("Data", "X y groups recording labeller rows oracle")
 
 FILTERINGS = ("window", "recording", "causal")
+
+#: Scenarios kept in memory: cells come grouped by scenario, so a small cache labels each
+#: scenario once while the leak experiment's 48 scenarios x 6 variants (tens of MB each)
+#: do not all stay in memory.
+CACHE_SIZE = 32
 
 
 def _oracle(labeller):
@@ -56,22 +61,34 @@ class StudyData:
         self.config = config
         self.recordings = recordings
         self.random_state = random_state
-        self._cache = {}
+        self._cache = OrderedDict()
+
+    def _put(self, key, value):
+        self._cache[key] = value
+        while len(self._cache) > CACHE_SIZE:
+            self._cache.popitem(last=False)
+        return value
+
+    def _hit(self, key):
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            return True
+        return False
 
     def recordings_for(self, coupling=None, camera_start="smooth", data_seed=0):
         """The study's recordings (``coupling=None``) or a simulated scenario."""
         if coupling is None:
             return self.recordings
         key = ("recordings", coupling, camera_start, data_seed)
-        if key not in self._cache:
-            self._cache[key] = simulate_recordings(**{
+        if not self._hit(key):
+            self._put(key, simulate_recordings(**{
                 **self.config.simulator, "coupling": coupling, "camera_start": camera_start,
-                "random_state": self.random_state + data_seed})
+                "random_state": self.random_state + data_seed}))
         return self._cache[key]
 
     def _labelled(self, horizon, coupling, onsets, camera_start, data_seed):
         key = ("labelled", horizon, coupling, onsets, camera_start, data_seed)
-        if key not in self._cache:
+        if not self._hit(key):
             cfg = self.config
             recs = self.recordings_for(coupling, camera_start, data_seed)
             lab = HorizonLabeller(horizon=horizon, history=cfg.history,
@@ -79,7 +96,7 @@ class StudyData:
                                   movements="metadata" if onsets == "exact" else "detect",
                                   random_state=self.random_state)
             X, y, groups = lab.fit_resample(recs)
-            self._cache[key] = (recs, lab, X, y, groups, _oracle(lab))
+            self._put(key, (recs, lab, X, y, groups, _oracle(lab)))
         return self._cache[key]
 
     def get(self, *, horizon=0.0, coupling=None, onsets="detected", camera_start=None,
@@ -96,7 +113,7 @@ class StudyData:
             camera_start = "abrupt" if onsets == "exact" else "smooth"
         key = (horizon, coupling, onsets, camera_start, filtering, derivative, data_seed,
                common_onsets)
-        if key in self._cache:
+        if self._hit(key):
             return self._cache[key]
         recs, lab, X, y, groups, oracle = self._labelled(horizon, coupling, onsets,
                                                          camera_start, data_seed)
@@ -115,15 +132,17 @@ class StudyData:
             keep[pos] = [f"{r}@{o}" in common_onsets for r, o in zip(recording[pos], onset,
                                                                      strict=True)]
             rows = rows[keep]
-        out = Data(X[rows], y[rows], groups[rows], recording[rows], lab, rows,
-                   None if oracle is None else oracle[rows])
-        self._cache[key] = out
-        return out
+        if rows.size == y.size:  # no copy of the full scenario
+            out = Data(X, y, groups, recording, lab, rows, oracle)
+        else:
+            out = Data(X[rows], y[rows], groups[rows], recording[rows], lab, rows,
+                       None if oracle is None else oracle[rows])
+        return self._put(key, out)
 
     def common_onsets(self, horizons):
         """Onsets (recording@sample) that are positives at every horizon."""
         key = ("common", tuple(horizons))
-        if key not in self._cache:
+        if not self._hit(key):
             sets = []
             for h in horizons:
                 d = self.get(horizon=h)
@@ -132,5 +151,5 @@ class StudyData:
                                  * d.labeller.fs_).astype(int)
                 sets.append({f"{r}@{o}" for r, o in zip(d.recording[pos], onset,
                                                         strict=True)})
-            self._cache[key] = frozenset(set.intersection(*sets))
+            self._put(key, frozenset(set.intersection(*sets)))
         return self._cache[key]

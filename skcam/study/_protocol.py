@@ -11,12 +11,18 @@ def whole_recording_windows(recordings, labeller, kinematic_filter=None):
     """Windows of features filtered over *whole recordings*, at the labeller's anchors.
 
     The paper differentiated and zero-phase filtered each recording as a whole, then
-    cut segments. A zero-phase filter reaches forward in time, so the jump of the
-    camera-frame instrument positions at a camera movement (and the instruments'
-    freeze) leaks backwards into the windows just before it. skcam's default filters
-    inside each window instead (:class:`~skcam.preprocessing.KinematicFilter` in the
-    pipeline), which cannot leak. This function builds the paper's version of the
-    same windows, at the same anchors, so the two protocols compare paired.
+    cut segments. Both steps can reach past a window's end: a zero-phase filter runs
+    backwards in time, and central differences use the next sample. At a camera
+    movement the camera-frame instrument positions jump, so with whole-recording
+    processing the last samples of the window just before a movement can carry a trace
+    of it. skcam's default processes each window on its own
+    (:class:`~skcam.preprocessing.KinematicFilter` in the pipeline), which uses no sample
+    after the window's end. This function builds the paper's version of the same
+    windows, at the same anchors, so the two protocols compare paired; pass
+    ``KinematicFilter(mode="causal", derivative="backward")`` for whole-recording
+    processing that never looks ahead. How much the paper's version leaks depends on
+    the camera start, the onsets and the differences; the study's ``leak`` experiment
+    measures it (see :ref:`protocol`).
 
     Parameters
     ----------

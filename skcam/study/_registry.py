@@ -84,6 +84,18 @@ def register(experiment):
     -------
     experiment : Experiment
         The same object, so that ``register`` can follow a class definition.
+
+    Examples
+    --------
+    >>> from skcam.study import EXPERIMENTS, Experiment, PRESETS, register
+    >>> class Nothing(Experiment):
+    ...     name = "nothing"
+    ...     def cells(self, config):
+    ...         return [{"seed": s} for s in config.seeds]
+    >>> _ = register(Nothing())
+    >>> len(Nothing().cells(PRESETS["quick"]))
+    2
+    >>> del EXPERIMENTS["nothing"]
     """
     if not isinstance(experiment, Experiment) or not experiment.name:
         raise ValueError("register expects an Experiment instance with a name.")

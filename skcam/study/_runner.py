@@ -125,7 +125,27 @@ def dry_run(config=None, *, preset="quick", experiments=None, recordings=None,
 
 
 def format_plan(plan):
-    """The dry run as text: one line per cell and the total per experiment."""
+    """The dry run as text: one line per cell and the total per experiment.
+
+    Parameters
+    ----------
+    plan : list of dict
+        What :func:`dry_run` returns.
+
+    Returns
+    -------
+    text : str
+
+    Examples
+    --------
+    >>> from skcam.study import format_plan
+    >>> print(format_plan([{"experiment": "horizon", "cell": {"seed": 0}, "network": "LSTM",
+    ...                     "seconds": 7200.0}]))  # doctest: +NORMALIZE_WHITESPACE
+    horizon        seed=0 | LSTM | ~7200 s
+    <BLANKLINE>
+    horizon        1 cells, ~2.0 core-hours
+    total          1 cells, ~2.0 core-hours (rough upper bound; see skcam.study.dry_run)
+    """
     lines = []
     totals = {}
     for p in plan:
