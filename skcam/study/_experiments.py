@@ -26,9 +26,11 @@ from ._report import ceiling_note, has_ceiling, metric_table, msd, stats_block
 ALL = "+".join(FEATURES)
 BASELINES = ("lstm", "dummy", "tracking", "logreg", "logreg_ensemble", "hgb", "hgb_ensemble")
 
-# Rough cost model of the dry run: multiply-adds of the LSTM layers, forward and backward
-# (x3), at an assumed 10 GFLOP/s per core (a recent CPU core with MKL on batches of 128).
-_FLOPS_PER_SECOND = 1e10
+# Cost model of the dry run: the LSTM layers' floating-point operations, forward and
+# backward (x3), at 100 GFLOP/s per core: calibrated on the measured 13.6 s per epoch of
+# 682 one-second windows for LSTMClassifier.paper() on one thread of the development
+# machine (docs/user_guide/choosing.rst; benchmarks/bench_training.py).
+_FLOPS_PER_SECOND = 1e11
 
 
 # -- models --------------------------------------------------------------------------------

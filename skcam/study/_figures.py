@@ -24,7 +24,7 @@ LABELS = {
     "hgb_ensemble": "gradient-boosting ensemble",
     "window": "per-window zero-phase",
     "recording": "whole-recording zero-phase",
-    "causal": "causal",
+    "causal": "whole-recording causal",
     "grouped": "grouped by surgeon",
     "paper": "paper's random split",
     "exact": "exact onsets",

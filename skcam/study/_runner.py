@@ -76,8 +76,10 @@ def dry_run(config=None, *, preset="quick", experiments=None, recordings=None,
             random_state=0):
     """The cells of a study, their networks and estimated cost, without training.
 
-    The cost is a rough upper bound for LSTM cells (every epoch runs; multiply-adds of
-    the LSTM layers at an assumed 10 GFLOP/s per core) and a nominal 1 s for the others.
+    The cost is a rough upper bound for LSTM cells on one CPU core: every epoch runs
+    (early stopping usually ends far sooner), at the throughput measured for
+    ``LSTMClassifier.paper()`` on the development machine (100 GFLOP/s); other cells
+    count a nominal 1 s.
 
     Parameters
     ----------
