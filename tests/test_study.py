@@ -119,7 +119,7 @@ def test_dask_backend_gives_the_same_rows_as_the_local_run(tmp_path):
     from joblib import parallel_config
 
     recs = simulate_recordings(**TINY.simulator, random_state=0)
-    exps = ["baselines"]
+    exps = ["undersampling"]
     local = run_study(recs, config=TINY, out_dir=tmp_path / "local", verbose=0,
                       experiments=exps)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
