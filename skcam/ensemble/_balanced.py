@@ -1,5 +1,6 @@
 """`BalancedEnsembleClassifier`: members trained on all minority samples and a majority subset."""
 
+import inspect
 import math
 from numbers import Integral, Real
 
@@ -13,6 +14,7 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..nn import LSTMClassifier
+from ..utils import check_layout
 
 __all__ = ["BalancedEnsembleClassifier"]
 
@@ -41,9 +43,9 @@ def _set_member_params(estimator, seed, single_thread):
     return estimator
 
 
-def _fit_member(estimator, X, y):
+def _fit_member(estimator, X, y, fit_params):
     try:
-        return estimator.fit(X, y)
+        return estimator.fit(X, y, **fit_params)
     except ValueError as exc:
         if X.ndim == 3 and not get_tags(estimator).input_tags.three_d_array:
             raise ValueError(
@@ -56,15 +58,16 @@ def _fit_member(estimator, X, y):
         raise
 
 
-def _member_outputs(estimator, X, classes, need_proba):
-    """A member's encoded predictions and, if needed, its probabilities."""
-    if isinstance(estimator, LSTMClassifier):
-        # its predict is the argmax of predict_proba: one forward pass instead of two
-        proba = estimator.predict_proba(X)
-        return np.argmax(proba, axis=1), proba
-    y_pred = np.searchsorted(classes, estimator.predict(X))
-    proba = estimator.predict_proba(X) if need_proba else None
-    return y_pred, proba
+def _member_proba(estimator, X, classes):
+    """A member's class probabilities; one-hot votes for a member without ``predict_proba``.
+
+    Every member is trained on samples of every class (the minority in full, the others
+    undersampled), so its ``classes_`` are the ensemble's, in the same order.
+    """
+    if hasattr(estimator, "predict_proba"):
+        return np.asarray(estimator.predict_proba(X), dtype=np.float64)
+    votes = np.searchsorted(classes, estimator.predict(X))
+    return (votes[:, np.newaxis] == np.arange(len(classes))).astype(np.float64)
 
 
 class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
@@ -72,7 +75,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
 
     Each member is a clone of ``estimator`` trained on every sample of the
     smallest class and its own random subset of each other class, of equal size by
-    default (the paper's design against the class imbalance). Members vote.
+    default (the paper's design against the class imbalance). Members vote
+    (:meth:`predict`); :meth:`predict_proba` is their mean probability.
 
     Parameters
     ----------
@@ -107,6 +111,19 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         process-wide.
     verbose : int, default=0
         joblib's verbosity.
+    validation : {"shared", "member"}, default="shared"
+        For members whose ``fit`` takes a fixed validation set (``X_valid``,
+        ``y_valid``, as :class:`~skcam.nn.LSTMClassifier` for early stopping):
+        ``"shared"`` draws ONE balanced validation set from the training data
+        before the members are drawn and gives it to every member (the paper:
+        ``validation_fraction`` of the minority samples of each group passed as
+        ``groups`` to ``fit``, e.g. each recording, and as many samples of each
+        other class from the same group; without ``groups``, a stratified random
+        draw over all samples); these samples train no member. ``"member"``: each
+        member holds out its own random split (the member's own option). Members
+        whose ``fit`` takes no validation set ignore this.
+    validation_fraction : float, default=0.15
+        Fraction of the minority samples (per group) in the shared validation set.
 
     Attributes
     ----------
@@ -114,6 +131,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         The fitted members.
     estimators_samples_ : list of ndarray
         Sorted indices (into the training ``X``) of each member's training samples.
+    validation_samples_ : ndarray
+        Sorted indices of the shared validation set (empty when none was drawn).
     classes_ : ndarray of shape (n_classes,)
         Class labels.
     class_counts_ : ndarray of shape (n_classes,)
@@ -123,6 +142,10 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
     n_features_in_ : int
         ``X.shape[1]`` seen in ``fit``: features for 2-D input, time steps for
         3-D windows.
+    n_channels_in_ : int
+        Channels per time step, only for 3-D windows. A window with the time and
+        channel axes swapped (aeon's layout) is refused with a message naming
+        the axes (:func:`skcam.utils.check_layout`).
 
     See Also
     --------
@@ -138,10 +161,16 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
     vote carries no preference there, the members' confidence does); if the
     members have no ``predict_proba`` or these tie too, to the tied class with the
     fewest training samples (the minority class, whose detection is the point of
-    balancing), then to the first in ``classes_``. ``predict_proba`` gives the
+    balancing), then to the first in ``classes_``. :meth:`predict_votes` gives the
     vote fractions, so on an exact tie it shows the tie (e.g. 0.5/0.5) that
     ``predict`` resolves. With the default 15 members and two classes no tie can
     occur.
+
+    **Probabilities.** :meth:`predict_proba` is the mean member probability
+    whatever ``voting`` (imbalanced-learn's and scikit-learn's bagging semantics):
+    a member contributes its ``predict_proba``, or a one-hot row of its vote when it
+    has none. A member's vote is the argmax of its probabilities. All outputs come
+    from one rule, :meth:`combine`, applied to :meth:`predict_members_proba`.
 
     **Sampling.** imbalanced-learn's samplers reject 3-D ``X``, so the sample
     *indices* are undersampled: :class:`~imblearn.under_sampling.RandomUnderSampler`
@@ -187,6 +216,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         "random_state": ["random_state"],
         "n_jobs": [Integral, None],
         "verbose": ["verbose"],
+        "validation": [StrOptions({"shared", "member"})],
+        "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
     }
 
     def __init__(
@@ -199,6 +230,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         random_state=None,
         n_jobs=None,
         verbose=0,
+        validation="shared",
+        validation_fraction=0.15,
     ):
         self.estimator = estimator
         self.n_estimators = n_estimators
@@ -208,6 +241,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
         self.n_jobs = n_jobs
         self.verbose = verbose
+        self.validation = validation
+        self.validation_fraction = validation_fraction
 
     def _get_estimator(self):
         return LSTMClassifier() if self.estimator is None else self.estimator
@@ -232,6 +267,26 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         sizes = np.minimum(counts, target)
         sizes[minority] = n_min
         return sizes
+
+    def _draw_validation(self, y_enc, groups, minority, rng):
+        """Indices of the shared balanced validation set (empty if too few samples)."""
+        n_classes = int(y_enc.max()) + 1
+        groups = np.zeros(len(y_enc)) if groups is None else groups
+        chosen = []
+        for g in np.unique(groups):
+            in_group = np.flatnonzero(groups == g)
+            n_min = int(round(self.validation_fraction * np.sum(y_enc[in_group] == minority)))
+            if n_min == 0:
+                continue
+            for c in range(n_classes):
+                pool = in_group[y_enc[in_group] == c]
+                chosen.append(rng.choice(pool, min(n_min, pool.size), replace=False))
+        valid = np.sort(np.concatenate(chosen)) if chosen else np.array([], dtype=int)
+        remaining = np.bincount(np.delete(y_enc, valid), minlength=n_classes)
+        if valid.size and (np.bincount(y_enc[valid], minlength=n_classes).min() == 0
+                           or remaining.min() < 2):
+            return np.array([], dtype=int)  # too small: members fall back to their own split
+        return valid
 
     def _draw_samples(self, y_enc, sizes, minority, seeds):
         """Index arrays, one per member, drawn with RandomUnderSampler on an index column."""
@@ -268,7 +323,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         return samples
 
     @_fit_context(prefer_skip_nested_validation=False)
-    def fit(self, X, y):
+    def fit(self, X, y, groups=None):
         """Fit the members, each on all minority samples and its own majority subset.
 
         Parameters
@@ -279,6 +334,10 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
             2-D input as one channel).
         y : array-like of shape (n_samples,)
             Class labels (at least two classes).
+        groups : array-like of shape (n_samples,), default=None
+            Recording (or surgeon) of each sample: the shared validation set takes
+            ``validation_fraction`` of each group's minority samples. In a
+            Pipeline: ``pipe.fit(X, y, <step name>__groups=groups)``.
 
         Returns
         -------
@@ -287,7 +346,12 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         """
         estimator = self._get_estimator()
         allow_nan = get_tags(estimator).input_tags.allow_nan
+        check_layout(self, X, reset=True)
         X, y = validate_data(self, X, y, allow_nd=True, ensure_all_finite=not allow_nan)
+        if X.ndim == 3:
+            self.n_channels_in_ = X.shape[2]
+        elif hasattr(self, "n_channels_in_"):
+            del self.n_channels_in_
         check_classification_targets(y)
         self.classes_, y_enc = np.unique(y, return_inverse=True)
         if len(self.classes_) < 2:
@@ -303,12 +367,33 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         self.class_counts_ = np.bincount(y_enc)
         minority = int(np.argmin(self.class_counts_))
         self.minority_class_ = self.classes_[minority]
-        sizes = self._per_member_sizes(self.class_counts_, minority)
+        if groups is not None:
+            groups = np.asarray(groups)
+            if groups.shape != (len(y),):
+                raise ValueError(
+                    f"groups must have one entry per sample, shape ({len(y)},); "
+                    f"got {groups.shape}."
+                )
 
         rng = check_random_state(self.random_state)
         sampler_seeds = rng.randint(_MAX_SEED, size=self.n_estimators)
         member_seeds = rng.randint(_MAX_SEED, size=self.n_estimators)
-        self.estimators_samples_ = self._draw_samples(y_enc, sizes, minority, sampler_seeds)
+        valid_rng = np.random.RandomState(rng.randint(_MAX_SEED))
+        takes_valid = "X_valid" in inspect.signature(estimator.fit).parameters
+        self.validation_samples_ = (
+            self._draw_validation(y_enc, groups, minority, valid_rng)
+            if self.validation == "shared" and takes_valid else np.array([], dtype=int)
+        )
+        pool = np.setdiff1d(np.arange(len(y_enc)), self.validation_samples_)
+        sizes = self._per_member_sizes(np.bincount(y_enc[pool], minlength=len(self.classes_)),
+                                       minority)
+        self.estimators_samples_ = [
+            pool[idx] for idx in self._draw_samples(y_enc[pool], sizes, minority, sampler_seeds)
+        ]
+        fit_params = {}
+        if self.validation_samples_.size:
+            fit_params = {"X_valid": X[self.validation_samples_],
+                          "y_valid": y[self.validation_samples_]}
 
         single_thread = effective_n_jobs(self.n_jobs) > 1
         members = [
@@ -316,54 +401,111 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
             for seed in member_seeds
         ]
         self.estimators_ = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
-            delayed(_fit_member)(member, X[idx], y[idx])
+            delayed(_fit_member)(member, X[idx], y[idx], fit_params)
             for member, idx in zip(members, self.estimators_samples_, strict=True)
         )
         return self
 
-    def _outputs(self, X):
-        """Members' encoded predictions (n_members, n) and probabilities (or None)."""
+    def predict_members_proba(self, X):
+        """Each member's class probabilities: the input of :meth:`combine`.
+
+        A member without ``predict_proba`` contributes its vote as a one-hot row.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or (n_samples, n_timesteps, n_channels)
+            Samples.
+
+        Returns
+        -------
+        member_proba : ndarray of shape (n_estimators, n_samples, n_classes)
+            Row ``i`` holds member ``i``'s probabilities, columns in the order of
+            ``classes_``.
+        """
         check_is_fitted(self)
         allow_nan = get_tags(self._get_estimator()).input_tags.allow_nan
+        check_layout(self, X, reset=False)
         X = validate_data(self, X, reset=False, allow_nd=True, ensure_all_finite=not allow_nan)
-        members = self.estimators_
-        need_proba = self.voting == "soft" or hasattr(members[0], "predict_proba")
-        outputs = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
-            delayed(_member_outputs)(m, X, self.classes_, need_proba) for m in members
+        probas = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
+            delayed(_member_proba)(m, X, self.classes_) for m in self.estimators_
         )
-        votes = np.stack([v for v, _ in outputs])
-        proba = np.stack([p for _, p in outputs]) if need_proba else None
-        return votes, proba
+        return np.stack(probas)
 
     def _hard_winner(self, counts, mean_proba):
         """Index of the winning class per sample, with the documented tie rule."""
         best = counts == counts.max(axis=1, keepdims=True)
-        if mean_proba is not None:
-            masked = np.where(best, mean_proba, -np.inf)
-            best &= masked == masked.max(axis=1, keepdims=True)
+        masked = np.where(best, mean_proba, -np.inf)
+        best &= masked == masked.max(axis=1, keepdims=True)
         preference = np.argsort(self.class_counts_, kind="stable")  # minority first
         return preference[np.argmax(best[:, preference], axis=1)]
 
-    def _combine(self, counts, sum_proba, k):
-        """``(winner index, proba)`` of k members from their vote counts and summed probas."""
-        mean_proba = None if sum_proba is None else sum_proba / k
-        if self.voting == "soft":
-            return np.argmax(mean_proba, axis=1), mean_proba
-        return self._hard_winner(counts, mean_proba), counts / k
+    def combine(self, member_proba, *, output="proba"):
+        """The ensemble's combine rule: members' probabilities to the ensemble's output.
 
-    def _staged(self, X):
-        """Yield ``(winner index, proba)`` for the first k = 1..n_estimators members."""
-        votes, proba = self._outputs(X)
-        one_hot = votes[:, :, np.newaxis] == np.arange(len(self.classes_))
-        counts = np.cumsum(one_hot, axis=0)
-        sum_proba = None if proba is None else np.cumsum(proba, axis=0)
-        for k in range(len(votes)):
-            yield self._combine(counts[k], None if sum_proba is None else sum_proba[k], k + 1)
+        Every prediction method of the ensemble (and any compiled or streaming
+        runtime that evaluates the members itself) goes through this one rule:
 
-    def _final(self, X):
-        votes, proba = self._outputs(X)
-        counts = (votes[:, :, np.newaxis] == np.arange(len(self.classes_))).sum(axis=0)
-        return self._combine(counts, None if proba is None else proba.sum(axis=0), len(votes))
+        * ``"proba"``: the mean member probability, whatever ``voting`` (the
+          semantics of imbalanced-learn's and scikit-learn's bagging ensembles);
+        * ``"votes"``: the fraction of members whose most probable class (argmax of
+          their probabilities, first class on a tie) is each class;
+        * ``"predict"``: the class ``voting`` picks: the majority vote with the tie
+          rule of the Notes (``"hard"``), or the argmax of the mean probability
+          (``"soft"``).
+
+        Parameters
+        ----------
+        member_proba : array-like of shape (n_members, n_samples, n_classes)
+            Probabilities of any number of members (e.g. the first k, for an ensemble
+            of k), columns in the order of ``classes_``, as
+            :meth:`predict_members_proba` returns them.
+        output : {"proba", "votes", "predict"}, default="proba"
+            What to return.
+
+        Returns
+        -------
+        combined : ndarray of shape (n_samples, n_classes) or (n_samples,)
+            Mean probabilities or vote fractions (rows sum to 1), or class labels
+            from ``classes_`` for ``"predict"``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from sklearn.tree import DecisionTreeClassifier
+        >>> from skcam.ensemble import BalancedEnsembleClassifier
+        >>> X = np.arange(20.0).reshape(-1, 1)
+        >>> ens = BalancedEnsembleClassifier(DecisionTreeClassifier(), n_estimators=3,
+        ...                                  random_state=0).fit(X, X[:, 0] > 14)
+        >>> P = np.array([[[0.6, 0.4]], [[0.2, 0.8]], [[0.45, 0.55]]])  # 3 members, 1 sample
+        >>> ens.combine(P).round(2).tolist()
+        [[0.42, 0.58]]
+        >>> ens.combine(P, output="votes").round(2).tolist()
+        [[0.33, 0.67]]
+        >>> ens.combine(P, output="predict").tolist()
+        [True]
+        """
+        check_is_fitted(self)
+        if output not in ("proba", "votes", "predict"):
+            raise ValueError(
+                f"output must be 'proba', 'votes' or 'predict'; got {output!r}."
+            )
+        P = np.asarray(member_proba, dtype=np.float64)
+        n_classes = len(self.classes_)
+        if P.ndim != 3 or P.shape[0] < 1 or P.shape[2] != n_classes:
+            raise ValueError(
+                f"member_proba must have shape (n_members >= 1, n_samples, n_classes="
+                f"{n_classes}); got {P.shape}."
+            )
+        mean_proba = P.mean(axis=0)
+        if output == "proba":
+            return mean_proba
+        if output == "predict" and self.voting == "soft":
+            return self.classes_[np.argmax(mean_proba, axis=1)]
+        votes = np.argmax(P, axis=2)
+        counts = (votes[:, :, np.newaxis] == np.arange(n_classes)).sum(axis=0)
+        if output == "votes":
+            return counts / P.shape[0]
+        return self.classes_[self._hard_winner(counts, mean_proba)]
 
     def predict(self, X):
         """Ensemble prediction: majority vote (hard) or mean probability (soft).
@@ -378,11 +520,15 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         y_pred : ndarray of shape (n_samples,)
             Predicted classes; hard-vote ties follow the rule in the Notes.
         """
-        winner, _ = self._final(X)
-        return self.classes_[winner]
+        return self.combine(self.predict_members_proba(X), output="predict")
 
     def predict_proba(self, X):
-        """Fraction of member votes per class (hard) or mean member probability (soft).
+        """Mean member probability per class, whatever ``voting``.
+
+        imbalanced-learn's semantics: a calibrated-as-the-members score with as many
+        distinct values as the members give, not the coarse vote fractions (those
+        are :meth:`predict_votes`). With ``voting="hard"``, :meth:`predict` follows
+        the vote, so on a few samples it can differ from the argmax of this.
 
         Parameters
         ----------
@@ -394,11 +540,64 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         proba : ndarray of shape (n_samples, n_classes)
             Rows sum to 1, columns in the order of ``classes_``.
         """
-        _, proba = self._final(X)
-        return proba
+        return self.combine(self.predict_members_proba(X), output="proba")
+
+    def predict_log_proba(self, X):
+        """Logarithm of :meth:`predict_proba` (``-inf`` where a probability is 0).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or (n_samples, n_timesteps, n_channels)
+            Samples.
+
+        Returns
+        -------
+        log_proba : ndarray of shape (n_samples, n_classes)
+            Columns in the order of ``classes_``.
+        """
+        with np.errstate(divide="ignore"):
+            return np.log(self.predict_proba(X))
+
+    def decision_function(self, X):
+        """Log-odds of the mean member probability: a score that ranks as :meth:`predict_proba`.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or (n_samples, n_timesteps, n_channels)
+            Samples.
+
+        Returns
+        -------
+        score : ndarray of shape (n_samples,) or (n_samples, n_classes)
+            Two classes: ``log(p1) - log(p0)`` of the mean probabilities (positive
+            favours ``classes_[1]``), probabilities clipped to ``[1e-15, 1 - 1e-15]``
+            so the score stays finite. More classes: the log of the mean
+            probabilities, clipped the same way.
+        """
+        log_proba = np.log(np.clip(self.predict_proba(X), 1e-15, 1 - 1e-15))
+        if len(self.classes_) == 2:
+            return log_proba[:, 1] - log_proba[:, 0]
+        return log_proba
+
+    def predict_votes(self, X):
+        """Fraction of members voting for each class (the hard vote's tally).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or (n_samples, n_timesteps, n_channels)
+            Samples.
+
+        Returns
+        -------
+        votes : ndarray of shape (n_samples, n_classes)
+            Rows sum to 1, multiples of ``1 / n_estimators``; columns in the order of
+            ``classes_``. On an exact tie (e.g. 0.5/0.5) :meth:`predict` follows the
+            tie rule of the Notes.
+        """
+        return self.combine(self.predict_members_proba(X), output="votes")
 
     def predict_members(self, X):
-        """Each member's predicted classes.
+        """Each member's vote: the most probable class of its probabilities.
 
         Parameters
         ----------
@@ -408,16 +607,21 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         Returns
         -------
         y_members : ndarray of shape (n_estimators, n_samples)
-            Row ``i`` holds member ``i``'s predictions.
+            Row ``i`` holds member ``i``'s vote.
         """
-        votes, _ = self._outputs(X)
-        return self.classes_[votes]
+        return self.classes_[np.argmax(self.predict_members_proba(X), axis=2)]
+
+    def _staged(self, X, output):
+        member_proba = self.predict_members_proba(X)
+        for k in range(1, len(member_proba) + 1):
+            yield self.combine(member_proba[:k], output=output)
 
     def staged_predict(self, X):
         """Ensemble predictions of the first k members, for k = 1 .. n_estimators.
 
         The "accuracy vs ensemble size" curve: members are evaluated once and
-        combined cumulatively, with the same voting and tie rule as :meth:`predict`.
+        combined with :meth:`combine`, with the same voting and tie rule as
+        :meth:`predict`.
 
         Parameters
         ----------
@@ -429,8 +633,7 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         y_pred : ndarray of shape (n_samples,)
             Predictions of the ensemble of the first k members.
         """
-        for winner, _ in self._staged(X):
-            yield self.classes_[winner]
+        yield from self._staged(X, "predict")
 
     def staged_predict_proba(self, X):
         """:meth:`predict_proba` of the first k members, for k = 1 .. n_estimators.
@@ -443,7 +646,6 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         Yields
         ------
         proba : ndarray of shape (n_samples, n_classes)
-            Vote fractions (hard) or mean probabilities (soft) of the first k members.
+            Mean probabilities of the first k members.
         """
-        for _, proba in self._staged(X):
-            yield proba
+        yield from self._staged(X, "proba")
