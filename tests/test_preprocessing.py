@@ -582,3 +582,19 @@ def test_histories_carry_their_sampling_rate_and_steps_check_it(small_recordings
     with pytest.raises(ValueError, match="sampled at 100 Hz"):
         fitted.transform(fast)  # and at predict
     np.testing.assert_array_equal(fitted.transform(np.asarray(X)), fitted.transform(X))
+def test_derivative_option_chooses_central_or_backward_differences():
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(3, 60, 4)).cumsum(axis=1)
+    kw = dict(features=("velocity",), velocity_cutoff=24.0, fs=50.0)
+    back = KinematicFilter(mode="causal", derivative="backward", **kw).fit_transform(X)
+    assert_allclose(back, KinematicFilter(mode="causal", **kw).fit_transform(X))
+    # Central differences look one sample ahead, also in causal mode: changing the last
+    # sample changes the previous output only with them.
+    Y = X.copy()
+    Y[:, -1] += 1.0
+    for derivative, changes in (("backward", False), ("central", True)):
+        kf = KinematicFilter(mode="causal", derivative=derivative, **kw).fit(X)
+        diff = np.abs(kf.transform(Y)[:, -2] - kf.transform(X)[:, -2]).max()
+        assert (diff > 1e-9) == changes, (derivative, diff)
+    zp = KinematicFilter(derivative="central", **kw).fit_transform(X)
+    assert_allclose(zp, KinematicFilter(**kw).fit_transform(X))
