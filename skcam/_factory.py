@@ -18,9 +18,9 @@ __all__ = ["BEST_MODEL", "camera_model_names", "make_camera_pipeline", "register
 #: The model "best" stands for, chosen by benchmarks/compare_models.py on simulator v2,
 #: leave-one-surgeon-out (figures in the user guide, "Choosing durations and
 #: hyperparameters"): the balanced HGB ensemble on window statistics and geometry
-#: summaries had the highest balanced accuracy (0.731, AUC 0.786) of the models
-#: measured, though within fold noise (sd 0.03-0.05) of logistic regression on the
-#: geometry summaries (0.729, AUC 0.775).
+#: summaries had the highest balanced accuracy (0.697 +- 0.047, AUC 0.758) of the
+#: models measured, ahead of logistic regression on the geometry summaries (0.683 +-
+#: 0.068, AUC 0.724) by less than the fold-to-fold spread.
 BEST_MODEL = "features-hgb"
 
 _MODELS = {}

@@ -151,6 +151,13 @@ def from_aeon(X):
     -------
     X_skcam : ndarray of shape (n_cases, n_timepoints, n_channels)
         A contiguous copy.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skcam.utils import from_aeon
+    >>> from_aeon(np.zeros((5, 12, 100))).shape  # 12 channels of 100 time points
+    (5, 100, 12)
     """
     X = np.asarray(X)
     if X.ndim == 2:
