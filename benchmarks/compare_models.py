@@ -133,7 +133,7 @@ def main():
         print(f"seed {seed}: {len(y)} anchors, {int(y.sum())} positives, "
               f"{len(set(groups))} surgeons, {args.folds} grouped folds, coupling {args.coupling}")
         for _, test in splits:
-            ceilings.append(bayes_ceiling(y[test], oracle[test]))
+            ceilings.append(bayes_ceiling(y[test], oracle[test], base_rate=y.mean()))
         for name in args.models:
             t0 = time.perf_counter()
             results[name].append(evaluate(name, X, y, groups, splits, args.duration, seed))

@@ -1,6 +1,7 @@
 """Command line: ``skcam demo`` (the end-to-end run) and ``skcam study`` (the paper's study)."""
 
 import argparse
+import inspect
 import json
 import sys
 import time
@@ -8,10 +9,8 @@ from pathlib import Path
 
 from sklearn.metrics import accuracy_score
 from sklearn.model_selection import GroupShuffleSplit
-from sklearn.pipeline import make_pipeline
 
 from .datasets import simulate_recordings
-from .ensemble import BalancedEnsembleClassifier
 from .labelling import HorizonLabeller
 from .metrics import (
     confusion_table,
@@ -20,32 +19,44 @@ from .metrics import (
     true_positive_rate,
 )
 from .model_selection import balanced_subset
-from .nn import LSTMClassifier
-from .preprocessing import KinematicFilter, Windower, ZScore
 
 
-def demo(seed=0, n_estimators=15, duration=1.0, quick=False, out=sys.stdout):
-    """Simulate, label, split by surgeon, fit the ensemble and print the paper's metrics.
+def demo(seed=0, model="lstm-ensemble", n_estimators=None, duration=None, quick=False,
+         out=sys.stdout):
+    """Simulate, label, split by surgeon, fit a model and print the paper's metrics.
+
+    The model comes from :func:`skcam.make_camera_pipeline`; beside its scores the demo
+    prints the simulator's Bayes ceiling on the same test windows (the oracle that knows
+    the true probability of a movement starting after each window), so the result reads
+    as a share of what is achievable. Anchors are labelled on the simulator's true onsets
+    (``HorizonLabeller(movements="metadata")``), for which the ceiling is exact.
 
     Parameters
     ----------
     seed : int, default=0
-        Seeds the data, the split and every ensemble member.
-    n_estimators : int, default=15
-        Ensemble members (the paper's 15).
-    duration : float, default=1.0
-        Window duration in seconds (the paper's choice, 1 s).
+        Seeds the data, the split and the model.
+    model : str, default="lstm-ensemble"
+        A name of :func:`skcam.camera_model_names` (the paper's method: "lstm-ensemble",
+        the package's default LSTM ensemble; "best": the recommended model).
+    n_estimators : int or None, default=None
+        Ensemble members, for models that are ensembles (None: the model's own).
+    duration : float or None, default=None
+        Window duration in seconds (None: the model's own choice).
     quick : bool, default=False
-        Fewer recordings and members, for a smoke run.
+        Fewer recordings and at most 3 members, for a smoke run.
     out : file-like, default=sys.stdout
         Where to print.
 
     Returns
     -------
     results : dict
-        ``accuracy``, ``tpr``, ``tnr`` on the balanced held-out set, the confusion table
-        and timings in seconds.
+        ``accuracy``, ``tpr``, ``tnr`` on the balanced held-out set, the confusion table,
+        ``ceiling`` (the oracle's balanced accuracy on the same windows) and timings in
+        seconds.
     """
+    from . import make_camera_pipeline
+    from .labelling import bayes_ceiling, oracle_scores
+
     def say(*args):
         print(*args, file=out, flush=True)
 
@@ -53,16 +64,23 @@ def demo(seed=0, n_estimators=15, duration=1.0, quick=False, out=sys.stdout):
     sim = dict(random_state=seed)
     if quick:
         sim.update(n_experts=2, n_novices=2, duration=300.0)
-        n_estimators = min(n_estimators, 3)
     recordings = simulate_recordings(**sim)
     say(f"Simulated {len(recordings)} recordings "
         f"({sum(len(r.metadata['true_onsets']) for r in recordings)} camera movements, "
         f"{recordings[0].fs:g} Hz, {recordings[0].duration / 60:g} min each).")
 
-    labeller = HorizonLabeller(horizon=0.0, history=2.0, random_state=seed)
+    labeller = HorizonLabeller(horizon=0.0, history=2.0, movements="metadata",
+                               random_state=seed)
     X, y, groups = labeller.fit_resample(recordings)
+    pipe = make_camera_pipeline(model, fs=labeller.fs_, duration=duration, random_state=seed)
+    classifier = pipe.steps[-1][1]
+    if "n_estimators" in classifier.get_params(deep=False):
+        k = classifier.n_estimators if n_estimators is None else n_estimators
+        classifier.set_params(n_estimators=min(k, 3) if quick else k)
+    window = pipe.named_steps["window"].duration if "window" in pipe.named_steps else None
     say(f"Labelled {y.size} anchors: {int(y.sum())} before a camera movement, "
-        f"{int((y == 0).sum())} not; windows of {duration:g} s cut from 2 s histories.")
+        f"{int((y == 0).sum())} not; 2 s histories"
+        + (f", {window:g} s windows." if window else "."))
 
     split = GroupShuffleSplit(n_splits=1, test_size=2, random_state=seed)
     train, test = next(split.split(X, y, groups))
@@ -70,35 +88,36 @@ def demo(seed=0, n_estimators=15, duration=1.0, quick=False, out=sys.stdout):
     say(f"Held-out surgeons: {', '.join(held_out)} "
         f"(train {train.size} anchors, test {test.size}).")
 
-    pipe = make_pipeline(
-        KinematicFilter(fs=labeller.fs_),
-        Windower(duration=duration, fs=labeller.fs_),
-        ZScore(),
-        BalancedEnsembleClassifier(
-            LSTMClassifier(hidden_sizes=(32,), lr=1e-2, max_epochs=10 if quick else 20,
-                           early_stopping=False, n_threads=1, random_state=seed),
-            n_estimators=n_estimators, random_state=seed,
-        ),
-    )
-    say(f"Fitting {n_estimators} LSTM members, each on all {int(y[train].sum())} positives "
-        "and its own equal-sized subset of negatives:")
+    fit_params = {}
+    if "groups" in inspect.signature(classifier.fit).parameters:
+        # the shared balanced validation set is drawn per training recording (the paper's)
+        fit_params[f"{pipe.steps[-1][0]}__groups"] = labeller.anchors_.recording[train]
+    say(f"Fitting {model!r}: {classifier}")
     t_fit = time.perf_counter()
-    pipe.fit(X[train], y[train])
+    pipe.fit(X[train], y[train], **fit_params)
     t_fit = time.perf_counter() - t_fit
 
     balanced = test[balanced_subset(y[test], random_state=seed)]
     y_true, y_pred = y[balanced], pipe.predict(X[balanced])
+    ceiling, ceiling_auc = bayes_ceiling(y_true, oracle_scores(labeller)[balanced],
+                                         base_rate=y.mean())
     results = {
         "accuracy": accuracy_score(y_true, y_pred),
         "tpr": true_positive_rate(y_true, y_pred),
         "tnr": true_negative_rate(y_true, y_pred),
         "confusion": confusion_table(y_true, y_pred),
+        "ceiling": ceiling,
+        "ceiling_auc": ceiling_auc,
         "fit_seconds": t_fit,
     }
+    share = (results["accuracy"] - 0.5) / max(ceiling - 0.5, 1e-12)
     say(f"\nBalanced test set of the held-out surgeons ({y_true.size} windows):")
     say(f"  accuracy {results['accuracy']:.3f}   TPR {results['tpr']:.3f}   "
         f"TNR {results['tnr']:.3f}")
-    say("  (paper, test set: accuracy 0.72 +- 0.02, TPR 0.74 +- 0.02, TNR 0.70 +- 0.04)\n")
+    say(f"  Bayes ceiling on the same windows: accuracy {ceiling:.3f} (AUC {ceiling_auc:.3f});"
+        f" the model reaches {share:.0%} of the gain above chance it allows")
+    say("  (paper, real data, test set: accuracy 0.72 +- 0.02, TPR 0.74 +- 0.02, "
+        "TNR 0.70 +- 0.04)\n")
     say(format_confusion_table(results["confusion"], decimals=0))
     results["total_seconds"] = time.perf_counter() - t0
     say(f"\nFit {t_fit:.0f} s, total {results['total_seconds']:.0f} s.")
@@ -169,9 +188,13 @@ def build_parser():
                             description="Simulate, label, split by surgeon, fit the LSTM "
                             "ensemble and print the paper's metrics.")
     p_demo.add_argument("--seed", type=int, default=0, help="seeds everything (default 0)")
-    p_demo.add_argument("--members", type=int, default=15, help="ensemble size (default 15)")
-    p_demo.add_argument("--duration", type=float, default=1.0,
-                        help="window duration in seconds (default 1)")
+    p_demo.add_argument("--model", default="lstm-ensemble",
+                        help="a model of skcam.make_camera_pipeline (default lstm-ensemble; "
+                        "'best' is the recommended one)")
+    p_demo.add_argument("--members", type=int, default=None,
+                        help="ensemble size (default: the model's own)")
+    p_demo.add_argument("--duration", type=float, default=None,
+                        help="window duration in seconds (default: the model's own)")
     p_demo.add_argument("--quick", action="store_true", help="small smoke run")
     p_study = sub.add_parser(
         "study", help="the paper's study, written to a report folder", parents=[debug],
@@ -288,12 +311,17 @@ def main(argv=None):
         if args.command == "study":
             _study(args)
         elif args.command == "demo":
-            if args.members < 1:
+            from . import camera_model_names
+
+            if args.model not in camera_model_names():
+                raise ValueError(f"--model must be one of {sorted(camera_model_names())}; "
+                                 f"got {args.model!r}.")
+            if args.members is not None and args.members < 1:
                 raise ValueError(f"--members must be at least 1; got {args.members}.")
-            if not args.duration > 0:
+            if args.duration is not None and not args.duration > 0:
                 raise ValueError(f"--duration must be positive; got {args.duration}.")
-            demo(seed=args.seed, n_estimators=args.members, duration=args.duration,
-                 quick=args.quick)
+            demo(seed=args.seed, model=args.model, n_estimators=args.members,
+                 duration=args.duration, quick=args.quick)
     except (ValueError, OSError, ImportError) as exc:
         if args.debug:
             raise

@@ -21,6 +21,8 @@ def test_quick_demo_reports_consistent_paper_metrics(capfd):
     text = out.getvalue()
     assert "Held-out surgeons" in text and "Predicted class" in text
     assert f"accuracy {res['accuracy']:.3f}" in text
+    # The Bayes ceiling is printed beside the model and is a balanced accuracy in [0, 1].
+    assert 0.0 <= res["ceiling"] <= 1.0 and f"accuracy {res['ceiling']:.3f}" in text
     captured = capfd.readouterr()
     assert "[Parallel(" not in captured.out + captured.err + text
 
@@ -29,7 +31,17 @@ def test_main_dispatches_demo(capsys, monkeypatch):
     calls = {}
     monkeypatch.setattr("skcam.cli.demo", lambda **kw: calls.update(kw))
     assert main(["demo", "--seed", "3", "--members", "5", "--quick"]) == 0
-    assert calls == {"seed": 3, "n_estimators": 5, "duration": 1.0, "quick": True}
+    assert calls == {"seed": 3, "model": "lstm-ensemble", "n_estimators": 5, "duration": None,
+                     "quick": True}
+    assert main(["demo", "--model", "best", "--duration", "0.5"]) == 0
+    assert calls["model"] == "best" and calls["duration"] == 0.5 and calls["n_estimators"] is None
+
+
+def test_demo_fits_any_factory_model_and_shows_the_ceiling():
+    out = io.StringIO()
+    res = demo(seed=1, model="geometry-logreg", quick=True, out=out)
+    assert "'geometry-logreg'" in out.getvalue() and "Bayes ceiling" in out.getvalue()
+    assert 0.0 <= res["accuracy"] <= 1.0
 
 
 def test_version_flag_prints_the_package_version(capsys):
@@ -53,6 +65,7 @@ def test_study_help_explains_presets_seeds_and_every_experiment():
     (["study", "--column-map", '{"a": "b"}'], "--column-map needs --data"),
     (["study", "--data", "/nonexistent/folder"], "is not a folder"),
     (["demo", "--members", "0"], "--members must be at least 1"),
+    (["demo", "--model", "nonsense"], "--model must be one of"),
 ])
 def test_user_errors_are_one_line_before_any_work(argv, message, capsys, monkeypatch):
     def fail(*a, **k):  # pragma: no cover - reaching it is the failure

@@ -129,6 +129,28 @@ def test_bayes_rule_maximises_balanced_accuracy():
     assert 0.5 < ba < auc < 1
 
 
+def test_ceiling_on_a_balanced_subset_needs_the_whole_samples_base_rate():
+    # Balanced accuracy does not depend on the class ratio, so the oracle's ceiling on a
+    # balanced test subset (all positives, as many negatives) must match the whole
+    # sample's: TPR is the same, TNR is a binomial estimate over n_sub negatives, so the
+    # two differ by at most 3.29 sd = 3.29 * sqrt(0.25 / n_sub) / 2. Thresholding at the
+    # subset's own rate (0.5) instead lands far below (the bug this guards against).
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=100_000)
+    p = 1 / (1 + np.exp(-(2 * x - 3)))
+    y = (rng.random(x.size) < p).astype(int)
+    full, _ = bayes_ceiling(y, p)
+    pos, neg = np.flatnonzero(y == 1), np.flatnonzero(y == 0)
+    sub = np.concatenate([pos, rng.choice(neg, pos.size, replace=False)])
+    tol = 3.29 * np.sqrt(0.25 / pos.size) / 2
+    right, _ = bayes_ceiling(y[sub], p[sub], base_rate=y.mean())
+    wrong, _ = bayes_ceiling(y[sub], p[sub])
+    assert abs(right - full) < tol, (right, full, tol)
+    assert wrong < full - 5 * tol, (wrong, full)
+    with pytest.raises(ValueError, match="base_rate must be a rate"):
+        bayes_ceiling(y[sub], p[sub], base_rate=1.5)
+
+
 def test_oracle_with_detected_movements_is_an_informative_lower_estimate(small_recordings):
     results = {}
     for movements in ("metadata", "detect"):

@@ -37,7 +37,7 @@ def compare(coupling):
     oracle = oracle_scores(labeller)
     scores = {name: [] for name in ["Bayes ceiling", *MODELS]}
     for train, test in GroupKFold(n_splits=4).split(X, y, groups):
-        scores["Bayes ceiling"].append(bayes_ceiling(y[test], oracle[test])[0])
+        scores["Bayes ceiling"].append(bayes_ceiling(y[test], oracle[test], base_rate=y.mean())[0])
         for name in MODELS:
             pipe = make_camera_pipeline(name, random_state=0).fit(X[train], y[train])
             scores[name].append(balanced_accuracy_score(y[test], pipe.predict(X[test])))

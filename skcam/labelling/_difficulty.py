@@ -202,7 +202,7 @@ def _check_binary_scores(y, scores):
     return y.astype(int), scores
 
 
-def bayes_ceiling(y, oracle_scores):
+def bayes_ceiling(y, oracle_scores, *, base_rate=None):
     """Balanced accuracy and AUC of the oracle: the ceiling of any model on these anchors.
 
     The oracle classifies an anchor positive when its calibrated probability exceeds the
@@ -216,6 +216,12 @@ def bayes_ceiling(y, oracle_scores):
     oracle_scores : array-like of shape (n_anchors,)
         Probabilities calibrated to the labelled sample, as
         :func:`oracle_scores` returns with ``kind="sample"``.
+    base_rate : float in (0, 1) or None, default=None
+        The positive rate of the sample the scores are calibrated to: the labeller's
+        whole output (``y_all.mean()``). The likelihood ratio exceeds 1 where a score
+        exceeds it. None takes ``y.mean()``, right only when ``y`` *is* that sample;
+        for a subset of it (a balanced test set, one fold) pass the whole sample's rate,
+        or the threshold lands at the subset's rate and the "ceiling" drops.
 
     Returns
     -------
@@ -229,7 +235,11 @@ def bayes_ceiling(y, oracle_scores):
     (0.5, 0.75)
     """
     y, scores = _check_binary_scores(y, oracle_scores)
-    pred = (scores > y.mean()).astype(int)
+    if base_rate is None:
+        base_rate = y.mean()
+    elif not (isinstance(base_rate, Real) and 0.0 < base_rate < 1.0):
+        raise ValueError(f"base_rate must be a rate in (0, 1); got {base_rate!r}.")
+    pred = (scores > base_rate).astype(int)
     return float(balanced_accuracy_score(y, pred)), float(roc_auc_score(y, scores))
 
 

@@ -35,14 +35,18 @@ def _oracle(labeller):
         return None
 
 
-def ceiling(y, oracle):
-    """Balanced accuracy of the Bayes-optimal scores on ``y`` (nan when unknown)."""
+def ceiling(y, oracle, base_rate=None):
+    """Balanced accuracy of the Bayes-optimal scores on ``y`` (nan when unknown).
+
+    ``base_rate``: the positive rate of the labelled sample the scores are calibrated to,
+    when ``y`` is a subset of it (a test fold, a balanced test set).
+    """
     if oracle is None:
         return float("nan")
     bayes_ceiling = getattr(labelling, "bayes_ceiling", None)
     if bayes_ceiling is None:
         return float("nan")
-    return float(bayes_ceiling(y, oracle)[0])
+    return float(bayes_ceiling(y, oracle, base_rate=base_rate)[0])
 
 
 class StudyData:

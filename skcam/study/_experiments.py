@@ -126,7 +126,8 @@ def evaluate(pipe, data, splits, cell, *, staged=False, n_members=None):
             pred.setdefault(("hard", n_members), []).append(fitted.predict(data.X[test]))
     seconds = round(time.perf_counter() - start, 2)
     y_test = data.y[test_all]
-    ceil = ceiling(y_test, None if data.oracle is None else data.oracle[test_all])
+    ceil = ceiling(y_test, None if data.oracle is None else data.oracle[test_all],
+                   base_rate=float(np.mean(data.y)))
     rows = []
     for (voting, k), parts in pred.items():
         rows.append({**cell, "voting": voting, "n_members": k, "fit_seconds": seconds,
