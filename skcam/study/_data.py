@@ -13,8 +13,10 @@ from ._protocol import whole_recording_windows
 #: One labelled data set: windows ``X``, labels ``y``, surgeon ``groups``, the
 #: ``recording`` of each window, the fitted ``labeller``, the labeller's anchor index
 #: of each row (``rows``) and the Bayes-optimal score of each row (``oracle``, None
-#: when the recordings carry no ground truth).
-Data = namedtuple("Data", "X y groups recording labeller rows oracle")
+#: when the recordings carry no ground truth or the onsets are detected); ``exact``:
+#: ``(y, recording, oracle)`` of the same recordings labelled with exact onsets, which
+#: gives the ceiling of a scenario with detected onsets.
+Data = namedtuple("Data", "X y groups recording labeller rows oracle exact")
 
 FILTERINGS = ("window", "recording", "causal")
 
@@ -33,6 +35,17 @@ def _oracle(labeller):
         return np.asarray(oracle_scores(labeller), dtype=float)
     except (ValueError, KeyError):  # recordings without ground truth (real data)
         return None
+
+
+def test_ceiling(data, test):
+    """The Bayes ceiling on the test windows ``test`` of ``data`` (nan when unknown)."""
+    if data.oracle is not None:
+        return ceiling(data.y[test], data.oracle[test])
+    if data.exact is not None and data.exact[2] is not None:
+        y, recording, oracle = data.exact
+        keep = np.isin(recording, np.unique(data.recording[test]))
+        return ceiling(y[keep], oracle[keep])
+    return float("nan")
 
 
 def ceiling(y, oracle):
@@ -96,7 +109,18 @@ class StudyData:
                                   movements="metadata" if onsets == "exact" else "detect",
                                   random_state=self.random_state)
             X, y, groups = lab.fit_resample(recs)
-            self._put(key, (recs, lab, X, y, groups, _oracle(lab)))
+            oracle, exact = _oracle(lab), None
+            if onsets != "exact" and oracle is not None:
+                # The simulator's oracle is defined for exact onsets; with detected ones it
+                # measured 0.01 balanced accuracy on the negative control (not a ceiling),
+                # so the ceiling comes from the same recordings labelled with exact onsets.
+                oracle = None
+                ex = HorizonLabeller(horizon=horizon, history=cfg.history,
+                                     negatives_per_positive=cfg.negatives_per_positive,
+                                     movements="metadata", random_state=self.random_state)
+                _, ye, _ = ex.fit_resample(recs)
+                exact = (ye, ex.anchors_.recording, _oracle(ex))
+            self._put(key, (recs, lab, X, y, groups, oracle, exact))
         return self._cache[key]
 
     def get(self, *, horizon=0.0, coupling=None, onsets="detected", camera_start=None,
@@ -115,8 +139,8 @@ class StudyData:
                common_onsets)
         if self._hit(key):
             return self._cache[key]
-        recs, lab, X, y, groups, oracle = self._labelled(horizon, coupling, onsets,
-                                                         camera_start, data_seed)
+        recs, lab, X, y, groups, oracle, exact = self._labelled(horizon, coupling, onsets,
+                                                                camera_start, data_seed)
         recording = lab.anchors_.recording
         if filtering != "window":
             mode = "causal" if filtering == "causal" else "zero-phase"
@@ -133,10 +157,10 @@ class StudyData:
                                                                      strict=True)]
             rows = rows[keep]
         if rows.size == y.size:  # no copy of the full scenario
-            out = Data(X, y, groups, recording, lab, rows, oracle)
+            out = Data(X, y, groups, recording, lab, rows, oracle, exact)
         else:
             out = Data(X[rows], y[rows], groups[rows], recording[rows], lab, rows,
-                       None if oracle is None else oracle[rows])
+                       None if oracle is None else oracle[rows], exact)
         return self._put(key, out)
 
     def common_onsets(self, horizons):

@@ -18,7 +18,7 @@ from ..metrics import true_negative_rate, true_positive_rate
 from ..model_selection import PaperSplit
 from ..nn import PAPER_PARAMS, LSTMClassifier
 from ..preprocessing import FEATURES, KinematicFilter, Windower, ZScore
-from ._data import ceiling
+from ._data import test_ceiling
 from ._figures import label, plot_metrics
 from ._registry import Experiment, register
 from ._report import ceiling_note, has_ceiling, metric_table, msd, stats_block
@@ -63,14 +63,19 @@ def pipeline(model, config, seed, *, network=None, duration=None, features=ALL,
     pre.append(("windower", Windower(duration=duration or config.duration)))
     maj = "auto" if float(undersampling) == 1.0 else float(undersampling)
 
-    def ensemble(est):
+    def ensemble(est, validation="member"):
         return BalancedEnsembleClassifier(est, n_estimators=n_estimators or config.n_estimators,
-                                          majority_per_member=maj, random_state=seed)
+                                          majority_per_member=maj, random_state=seed,
+                                          validation=validation)
 
     if model == "lstm":
         params = {**lstm_params(config, network or config.network_name), "n_threads": 1,
                   "random_state": seed}
-        steps = [("zscore", ZScore()), ("clf", ensemble(LSTMClassifier(**params)))]
+        # Early stopping on one fixed balanced validation set drawn per recording from the
+        # training data, shared by all members (the paper); without early stopping every
+        # training window trains.
+        validation = "shared" if params.get("early_stopping", True) else "member"
+        steps = [("zscore", ZScore()), ("clf", ensemble(LSTMClassifier(**params), validation))]
     elif model == "dummy":
         steps = [("clf", DummyClassifier(strategy="stratified", random_state=seed))]
     elif model == "tracking":
@@ -111,8 +116,12 @@ def evaluate(pipe, data, splits, cell, *, staged=False, n_members=None):
     start = time.perf_counter()
     pred = {}
     test_all = np.concatenate([te for _, te in splits])
+    clf = pipe.steps[-1][1]
+    shared = isinstance(clf, BalancedEnsembleClassifier) and clf.validation == "shared"
     for train, test in splits:
-        fitted = clone(pipe).fit(data.X[train], data.y[train])
+        # The shared validation set takes its share of each training recording.
+        params = {"clf__groups": data.recording[train]} if shared else {}
+        fitted = clone(pipe).fit(data.X[train], data.y[train], **params)
         if staged:
             # One fit gives the whole ensemble-size curve (first k members), and soft
             # voting with the same members.
@@ -126,7 +135,7 @@ def evaluate(pipe, data, splits, cell, *, staged=False, n_members=None):
             pred.setdefault(("hard", n_members), []).append(fitted.predict(data.X[test]))
     seconds = round(time.perf_counter() - start, 2)
     y_test = data.y[test_all]
-    ceil = ceiling(y_test, None if data.oracle is None else data.oracle[test_all])
+    ceil = test_ceiling(data, test_all)
     rows = []
     for (voting, k), parts in pred.items():
         rows.append({**cell, "voting": voting, "n_members": k, "fit_seconds": seconds,
@@ -320,7 +329,7 @@ class Search(_LSTMExperiment):
                   "n_iterations": int(search.n_iterations_),
                   "sampled": bool(config.search_candidates)}
         return [{**cell, "voting": "", "n_members": 1, "accuracy": float(search.best_score_),
-                 "ceiling": ceiling(data.y, data.oracle),
+                 "ceiling": test_ceiling(data, np.arange(data.y.size)),
                  "fit_seconds": round(time.perf_counter() - t0, 1),
                  "detail": json.dumps(detail)}]
 

@@ -200,8 +200,9 @@ PRESETS = {
             "paper's final network, LSTMClassifier.paper(), not the search's result",
             "recurrent dropout is not searched (PyTorch's fused LSTM has none; the paper's "
             "final value was 0)",
-            "early stopping holds out 10 % of each member's own balanced subset (the "
-            "paper: a fixed balanced validation set from the training recordings)",
+            "early stopping on one fixed balanced validation set (15 % of each training "
+            "recording's positives and as many negatives) shared by all members, as the "
+            "paper; the search's single-member fits draw it from the pooled training data",
         ),
     ),
 }

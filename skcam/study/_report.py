@@ -68,8 +68,11 @@ def ceiling_note(df):
     """The sentence stating the Bayes ceiling of the rows' data, or that it is unknown."""
     if has_ceiling(df):
         return ("*Bayes ceiling*: the balanced accuracy of the simulator's true "
-                "probability that each anchor's movement happens, on the same test "
-                "windows — no model beats it in expectation.")
+                "probability that each anchor's movement happens "
+                "(`skcam.labelling.oracle_scores`), on the same test windows — no model "
+                "beats it in expectation. The oracle is defined for exact onsets: for "
+                "detected onsets (the study's default) the ceiling is that of the same "
+                "test recordings labelled with exact onsets.")
     return ("*Bayes ceiling*: not available for these data (real recordings, or a "
             "simulator without ground truth).")
 
