@@ -232,7 +232,10 @@ def test_report_figures_are_300_dpi_with_labelled_axes(tmp_path):
         texts = set(re.findall(r">([^<>]+)</text>", svg))
         assert any("balanced accuracy" in t for t in texts), png
         assert "chance (0.5)" in texts
+        # Simulated data: the simulator's Bayes ceiling is drawn and labelled.
+        assert any(t.startswith("Bayes ceiling") for t in texts), png
         assert not {"logreg_ensemble", "hgb_ensemble", "window/grouped"} & texts
     report = (tmp_path / "report.md").read_text()
     assert "![under-sampling](undersampling.png)" in report
     assert "| coupling | horizon (s) | camera start | onsets |" in report
+    assert "| Bayes ceiling (balanced accuracy) |" in report
