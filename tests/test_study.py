@@ -119,13 +119,16 @@ def test_dask_backend_gives_the_same_rows_as_the_local_run(tmp_path):
     from joblib import parallel_config
 
     recs = simulate_recordings(**TINY.simulator, random_state=0)
-    exps = ["undersampling"]
-    local = run_study(recs, config=TINY, out_dir=tmp_path / "local", verbose=0,
+    # Summary-feature cells only: torch in threaded Dask workers is not bit-reproducible.
+    exps = ["leak"]
+    cfg = TINY.replace(options={"leak": {**TINY.options["leak"], "camera_starts": ("abrupt",),
+                                         "derivatives": ("central",)}})
+    local = run_study(recs, config=cfg, out_dir=tmp_path / "local", verbose=0,
                       experiments=exps)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster), parallel_config(backend="dask"):
-        remote = run_study(recs, config=TINY, out_dir=tmp_path / "dask", verbose=0,
+        remote = run_study(recs, config=cfg, out_dir=tmp_path / "dask", verbose=0,
                            experiments=exps, n_jobs=2)
 
     def metrics(rows):
