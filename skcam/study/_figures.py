@@ -45,6 +45,7 @@ def label(code):
 
 
 SD_NOTE = "Error bars: ± 1 sd over seeds."
+_NO_SERIES = "_no_series"  # the one unlabelled series of a figure without ``series``
 
 
 @contextlib.contextmanager
@@ -106,7 +107,8 @@ def bar_groups(ax, groups, series, values, errors, *, width=0.8):
     w = width / max(len(series), 1)
     for i, s in enumerate(series):
         ax.bar(x + (i - (len(series) - 1) / 2) * w, values[s], w, yerr=errors[s],
-               label=label(s), capsize=2, error_kw={"lw": 0.8})
+               label=None if s == _NO_SERIES else label(s), capsize=2,
+               error_kw={"lw": 0.8})
     ax.set_xticks(x, [label(g) for g in groups])
 
 
@@ -142,7 +144,7 @@ def plot_metrics(frame, x, out, stem, *, xlabel, series=None, metrics=("accuracy
                 mean, sd = mean.reindex(levels), sd.reindex(levels)
                 allvals.append((mean - sd).values)
                 allvals.append((mean + sd).values)
-                key = "all" if name is None else name
+                key = _NO_SERIES if name is None else name
                 values[key], errors[key] = mean.values, sd.values
                 if not categorical:
                     ax.errorbar(levels, mean.values, yerr=sd.values, marker="o", ms=3,
