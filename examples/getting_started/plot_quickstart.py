@@ -38,10 +38,11 @@ print("X:", X.shape, " positives:", y.sum(), " negatives:", (y == 0).sum())
 print("channels:", labeller.channel_names_[:4], "...")
 
 # %%
-# What distinguishes the two classes? On the simulated data the working instruments
-# slow down in the half second before the camera moves (a surgeon stops working before
-# pressing the camera pedal). Single windows are far noisier than these means, which is why the task
-# needs a classifier.
+# What distinguishes the two classes? Not the instruments' speed: as the paper saw on
+# its real data ("the instruments were not idle before camera movements"), simulator v2
+# has no preparatory slowdown, and the two speed profiles below overlap. What predicts a
+# movement is where the instruments are in the view (see ``CameraGeometry`` and the
+# simulator's difficulty card), which is why the task needs a classifier.
 import matplotlib.pyplot as plt
 import numpy as np
 

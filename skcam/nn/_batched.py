@@ -14,8 +14,8 @@ from skorch.helper import predefined_split
 from skorch.history import History
 from torch.nn import functional as F
 
-from ..utils import validate_sequences
-from ._classifier import _MAX_SEED, LSTMClassifier, _stratified_split_feasible, _torch_threads
+from ..utils import torch_threads, validate_sequences
+from ._classifier import _MAX_SEED, LSTMClassifier, _stratified_split_feasible
 from ._precision import autocast, resolve_device
 from ._stacked import StackedLSTMNetwork
 
@@ -255,7 +255,7 @@ def fit_batched(classifiers, Xs, ys, X_valid=None, y_valid=None):
     device = resolve_device(clf0.device)
     on_cuda = device.startswith("cuda")
     fork_devices = None if on_cuda else []
-    with _torch_threads(clf0.n_threads), torch.random.fork_rng(devices=fork_devices):
+    with torch_threads(clf0.n_threads), torch.random.fork_rng(devices=fork_devices):
         nets, dropout_gens = [], []
         for clf, (X, _, torch_seed, shuffle_seed, train_split, _, _, weights) in zip(
             classifiers, preps, strict=True

@@ -3,7 +3,6 @@
 import copy
 import math
 import warnings
-from contextlib import contextmanager
 from numbers import Integral, Real
 
 import numpy as np
@@ -21,7 +20,7 @@ from skorch.dataset import Dataset, ValidSplit
 from skorch.helper import predefined_split
 from skorch.utils import noop
 
-from ..utils import check_finite_in_dtype, validate_sequences
+from ..utils import check_finite_in_dtype, torch_threads, validate_sequences
 from ._module import LSTMNetwork
 from ._precision import PRECISIONS, AutocastMixin, resolve_device
 
@@ -73,24 +72,6 @@ class _PenalisedNet(NeuralNetClassifier):
 
 class _MixedPrecisionNet(AutocastMixin, _PenalisedNet):
     """:class:`_PenalisedNet` under autocast (``LSTMClassifier(precision=...)``)."""
-
-
-@contextmanager
-def _torch_threads(n_threads):
-    """Run the block with ``n_threads`` torch threads, then restore the previous count.
-
-    torch's thread count is process-wide, so it is changed only for the duration
-    of fit/predict: oversubscribed cores slow small torch operations 5-50x.
-    """
-    if n_threads is None:
-        yield
-        return
-    previous = torch.get_num_threads()
-    torch.set_num_threads(n_threads)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
 
 
 def _stratified_split_feasible(y, fraction):
@@ -680,7 +661,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
 
         # fork_rng: seed init and dropout without touching the caller's torch random state
         fork_devices = [] if not resolve_device(self.device).startswith("cuda") else None
-        with _torch_threads(self.n_threads), torch.random.fork_rng(devices=fork_devices):
+        with torch_threads(self.n_threads), torch.random.fork_rng(devices=fork_devices):
             torch.manual_seed(torch_seed)
             self.net_ = self._build_net(X.shape[2], len(self.classes_), train_split, shuffle_seed,
                                         self._class_weights(y_enc))
@@ -704,7 +685,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         check_is_fitted(self)
         X = validate_sequences(self, X, reset=False)
         X = check_finite_in_dtype(X, np.float32, axis_name="window")  # the network's dtype
-        with _torch_threads(self.n_threads):
+        with torch_threads(self.n_threads):
             proba = self.net_.predict_proba(X).astype(np.float64)
         if not np.isfinite(proba).all():  # finite float32 input can still overflow inside
             bad = int(np.flatnonzero(~np.isfinite(proba).all(axis=1))[0])
@@ -736,7 +717,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         check_is_fitted(self)
         X = validate_sequences(self, X, reset=False)
         X = np.ascontiguousarray(X, dtype=np.float32)
-        with _torch_threads(self.n_threads):
+        with torch_threads(self.n_threads):
             logits = self.net_.forward(X, training=False)
         return logits.detach().cpu().numpy().astype(np.float64)
 

@@ -26,8 +26,7 @@ from torch import nn
 
 from ..labelling import detect_camera_movements
 from ..metrics import onset_targets
-from ..utils import validate_sequences
-from ._classifier import _torch_threads
+from ..utils import torch_threads, validate_sequences
 
 __all__ = ["RecurrentStream", "StreamingLSTMClassifier", "StreamingLSTMNetwork",
            "make_step_sequences"]
@@ -483,7 +482,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
             if self.class_weight == "balanced" else 1.0
         torch_seed, shuffle_seed = (
             int(s) for s in check_random_state(self.random_state).randint(_MAX_SEED, size=2))
-        with _torch_threads(self.n_threads), torch.random.fork_rng(devices=[]):
+        with torch_threads(self.n_threads), torch.random.fork_rng(devices=[]):
             torch.manual_seed(torch_seed)
             self.net_ = _SequenceNet(
                 module=StreamingLSTMNetwork,
@@ -533,7 +532,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         was_training = module.training
         module.eval()
         try:
-            with _torch_threads(self.n_threads), torch.inference_mode():
+            with torch_threads(self.n_threads), torch.inference_mode():
                 logits = module.forward_sequence(torch.from_numpy(X))[0]
         finally:
             module.train(was_training)
@@ -683,7 +682,7 @@ class RecurrentStream:
         was_training = module.training
         module.eval()
         try:
-            with _torch_threads(self.classifier.n_threads), torch.inference_mode():
+            with torch_threads(self.classifier.n_threads), torch.inference_mode():
                 if x.shape[0] == 1:
                     logit, *self._state = module.step(torch.from_numpy(x), *self._state)
                     logits = logit

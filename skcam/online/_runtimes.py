@@ -6,26 +6,12 @@ overhead dominates. :class:`CompiledClassifier` runs the member networks directl
 several windows at once, and combines them by the ensemble's own rule.
 """
 
-import contextlib
-
 import numpy as np
 import torch
 
-__all__ = ["CompiledClassifier", "TorchRuntime", "torch_threads"]
+from ..utils import torch_threads
 
-
-@contextlib.contextmanager
-def torch_threads(n_threads):
-    """Run the block with ``n_threads`` torch threads (None: unchanged), then restore."""
-    if n_threads is None:
-        yield
-        return
-    previous = torch.get_num_threads()
-    torch.set_num_threads(n_threads)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
+__all__ = ["CompiledClassifier", "TorchRuntime"]
 
 
 class TorchRuntime:

@@ -1,5 +1,6 @@
 """Shared helpers: validation of sequence arrays, their layout and the sampling rate they carry."""
 
+from ._torch import torch_threads
 from ._validation import (
     SampledArray,
     check_finite_in_dtype,
@@ -17,5 +18,6 @@ __all__ = [
     "check_sampling_rate",
     "from_aeon",
     "to_aeon",
+    "torch_threads",
     "validate_sequences",
 ]
