@@ -131,6 +131,18 @@ def write_api(out_path, package="skcam"):
     folder.mkdir(parents=True, exist_ok=True)
     stubs = set()
     lines = []
+    root = importlib.import_module(package)
+    # Names the top-level package defines itself (in a private top-level module such as
+    # skcam._factory), not re-exports of a subpackage's: the factory.
+    own = [n for n in root.__all__ if callable(getattr(root, n))
+           and getattr(getattr(root, n), "__module__", "").startswith(f"{package}._")]
+    if own:
+        title = f":mod:`{package}`"
+        lines += [f".. _api_{package}:", "", title, "-" * len(title), "",
+                  f".. currentmodule:: {package}", "", ".. rubric:: Functions", "",
+                  ".. autosummary::", "   :toctree: generated/", "   :nosignatures:", ""]
+        lines += [f"   {name}" for name in own] + ["", ""]
+        stubs.update(write_stub(folder, package, name, "function") for name in own)
     for sub in public_subpackages(package):
         full = f"{package}.{sub}"
         module = importlib.import_module(full)
