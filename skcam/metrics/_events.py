@@ -275,6 +275,7 @@ def event_scores(alarms, movements, *, span, horizon=0.0, tolerance=1.0, lead_wi
 
     Without it, the window is ``(0, horizon + tolerance)``: ``horizon`` is the lead
     the model was trained for, ``tolerance`` the extra lead accepted. Further:
+
     * Alarms raised while the camera moves (``onset < a < end``) are neither: they
       are counted in ``n_alarms_during_movement`` and left out. (An alarm *at* the
       onset is a prediction made from the samples before it: with ``horizon=0`` it is
