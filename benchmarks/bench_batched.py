@@ -231,17 +231,22 @@ def paper_workload(n_pos):
     train = (config.n_splits - 1) / config.n_splits * n_pos
     rows = []
     for cell in study_cells(config):
-        if cell["model"] != "lstm":
+        if cell["model"] != "lstm" or cell["experiment"] == "search":  # search: below
             continue
-        arch = config.architectures[cell["arch"]]["hidden_sizes"]
+        arch = (LSTMClassifier.paper().hidden_sizes if cell["arch"] == "paper"
+                else config.architectures[cell["arch"]]["hidden_sizes"])
         folds = 1 if cell.get("split") == "paper" else config.n_splits
         windows = train * (1 + cell.get("undersampling", 1.0))
-        rows.append((arch, round(cell["duration"] * FS), windows, folds * config.n_estimators,
-                     None))
+        # one fit of the largest ensemble gives the ensemble-size curve (lstm_core)
+        members = config.curve_members if cell["experiment"] == "lstm_core" else (
+            config.n_estimators)
+        rows.append((arch, round(cell.get("duration", config.duration) * FS), windows,
+                     folds * members, None))
     # HalvingGridSearchCV(factor=2): iteration i fits ceil(n / 2**i) candidates with
     # lo * 2**i epochs, for as many iterations as both the candidates and resources allow
     grid = config.grid
-    n_cand = math.prod(len(v) for v in grid.values())
+    # the preset samples search_candidates of the grid (HalvingRandomSearchCV), if set
+    n_cand = config.search_candidates or math.prod(len(v) for v in grid.values())
     lo, hi = config.halving_epochs
     n_iter = min(1 + int(math.log2(n_cand)), 1 + int(math.log2(hi / lo)))
     per_arch = n_cand // len(grid["hidden_sizes"])  # each architecture equally often
