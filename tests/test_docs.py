@@ -146,7 +146,7 @@ def test_own_recordings_page_runs():
 
 
 def test_online_page_saves_and_loads_a_model():
-    pytest.importorskip("safetensors")
+    pytest.importorskip("skops")
     _run_page("user_guide/online.rst")
 
 
