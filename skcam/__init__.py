@@ -13,11 +13,6 @@ The data flow, one subpackage per step::
 probabilities, in one call.
 """
 
-try:  # pyarrow (skcam[io]'s table reader) crashes intermittently when it loads after torch
-    import pyarrow  # noqa: F401  (apache/arrow#2637): where installed, load it first.
-except ImportError:  # pragma: no cover - the io extra is optional
-    pass
-
 from ._factory import camera_model_names, make_camera_pipeline, register_camera_model
 from .datasets import Recording, simulate_recordings
 from .ensemble import BalancedEnsembleClassifier

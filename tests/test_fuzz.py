@@ -116,8 +116,11 @@ def test_read_table_on_generated_tables(tmp_path, n, dt, jitter, nan_rows, drop,
     elif kind == "big":
         frame["psm1_z"] = 1e300
     frame = frame.drop(columns=drop)
-    path = tmp_path / "gen.parquet"
-    frame.to_parquet(path)
+    # CSV, not Parquet: reading Parquet under tracemalloc (see _bounded) crashed the
+    # interpreter intermittently (pyarrow's reader threads, a segfault in the next pandas
+    # call); the Parquet reader is tested without tracemalloc in tests/test_io_table.py.
+    path = tmp_path / "gen.csv"
+    frame.to_csv(path, index=False)
     try:
         _valid(_bounded(lambda: read_table(path, time_unit=unit, fs=fs)))
     except ValueError:
