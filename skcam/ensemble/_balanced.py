@@ -14,11 +14,10 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..nn import LSTMClassifier, fit_batched
-from ..utils import check_layout
+from ..utils import MAX_SEED, check_layout
 
 __all__ = ["BalancedEnsembleClassifier"]
 
-_MAX_SEED = np.iinfo(np.int32).max
 
 
 def _set_member_params(estimator, seed, single_thread):
@@ -34,7 +33,7 @@ def _set_member_params(estimator, seed, single_thread):
     new = {}
     for key in sorted(params):
         if key == "random_state" or key.endswith("__random_state"):
-            new[key] = int(rng.randint(_MAX_SEED))
+            new[key] = int(rng.randint(MAX_SEED))
         elif single_thread and (key == "n_threads" or key.endswith("__n_threads")):
             if params[key] is None:
                 new[key] = 1
@@ -386,9 +385,9 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
                 )
 
         rng = check_random_state(self.random_state)
-        sampler_seeds = rng.randint(_MAX_SEED, size=self.n_estimators)
-        member_seeds = rng.randint(_MAX_SEED, size=self.n_estimators)
-        valid_rng = np.random.RandomState(rng.randint(_MAX_SEED))
+        sampler_seeds = rng.randint(MAX_SEED, size=self.n_estimators)
+        member_seeds = rng.randint(MAX_SEED, size=self.n_estimators)
+        valid_rng = np.random.RandomState(rng.randint(MAX_SEED))
         takes_valid = "X_valid" in inspect.signature(estimator.fit).parameters
         self.validation_samples_ = (
             self._draw_validation(y_enc, groups, minority, valid_rng)

@@ -14,8 +14,8 @@ from skorch.helper import predefined_split
 from skorch.history import History
 from torch.nn import functional as F
 
-from ..utils import torch_threads, validate_sequences
-from ._classifier import _MAX_SEED, LSTMClassifier, _stratified_split_feasible
+from ..utils import MAX_SEED, torch_threads, validate_sequences
+from ._classifier import LSTMClassifier, _stratified_split_feasible
 from ._precision import autocast, resolve_device
 from ._stacked import StackedLSTMNetwork
 
@@ -84,7 +84,7 @@ def _prepare(clf, X, y, X_valid=None, y_valid=None):
         )
     y_enc = encoder.transform(y).astype(np.int64)
     torch_seed, shuffle_seed, split_seed = (
-        int(s) for s in check_random_state(clf.random_state).randint(_MAX_SEED, size=3)
+        int(s) for s in check_random_state(clf.random_state).randint(MAX_SEED, size=3)
     )
     train_split = valid = None
     if (X_valid is None) != (y_valid is None):

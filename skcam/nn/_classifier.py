@@ -20,13 +20,12 @@ from skorch.dataset import Dataset, ValidSplit
 from skorch.helper import predefined_split
 from skorch.utils import noop
 
-from ..utils import check_finite_in_dtype, torch_threads, validate_sequences
+from ..utils import MAX_SEED, check_finite_in_dtype, torch_threads, validate_sequences
 from ._module import LSTMNetwork
 from ._precision import PRECISIONS, AutocastMixin, resolve_device
 
 __all__ = ["LSTMClassifier", "PAPER_PARAMS"]
 
-_MAX_SEED = np.iinfo(np.int32).max
 
 #: The final network of the paper (section "Hyperparameter Tuning" of RESULTS).
 #: ``max_epochs`` is not given there: early stopping (patience 3) ends training.
@@ -630,7 +629,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         y_enc = encoder.transform(y).astype(np.int64)
         # separate streams for init/dropout, shuffling and the split (all mt19937 otherwise)
         torch_seed, shuffle_seed, split_seed = (
-            int(s) for s in check_random_state(self.random_state).randint(_MAX_SEED, size=3)
+            int(s) for s in check_random_state(self.random_state).randint(MAX_SEED, size=3)
         )
 
         train_split = None

@@ -26,12 +26,11 @@ from torch import nn
 
 from ..labelling import detect_camera_movements
 from ..metrics import onset_targets
-from ..utils import torch_threads, validate_sequences
+from ..utils import MAX_SEED, torch_threads, validate_sequences
 
 __all__ = ["RecurrentStream", "StreamingLSTMClassifier", "StreamingLSTMNetwork",
            "make_step_sequences"]
 
-_MAX_SEED = np.iinfo(np.int32).max
 MASKED = -1.0
 """Target value of a step that carries no loss (burn-in, camera moving, padding)."""
 
@@ -481,7 +480,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         self.pos_weight_ = float((kept.size - n_pos) / n_pos) \
             if self.class_weight == "balanced" else 1.0
         torch_seed, shuffle_seed = (
-            int(s) for s in check_random_state(self.random_state).randint(_MAX_SEED, size=2))
+            int(s) for s in check_random_state(self.random_state).randint(MAX_SEED, size=2))
         with torch_threads(self.n_threads), torch.random.fork_rng(devices=[]):
             torch.manual_seed(torch_seed)
             self.net_ = _SequenceNet(

@@ -9,13 +9,13 @@ from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
+from ..datasets import ARM_CHANNELS
 from ..utils import SampledArray, check_sampling_rate, validate_sequences
 from ._windower import _channel_names_in, _sequence_tags
 
 FEATURES = ("position", "velocity", "gripper")
 """Feature groups :class:`KinematicFilter` can output, in output order."""
 
-_PSM_CHANNELS = ("x", "y", "z", "gripper")
 _BLOCK = 256  # windows filtered per call
 _AXIS_NAME = re.compile(r"(.*)_([xyz])")
 
@@ -244,14 +244,14 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
         n_windows, n_timesteps, n_channels = X.shape
 
         if self.channel_layout == "psm":
-            if n_channels % len(_PSM_CHANNELS):
+            if n_channels % len(ARM_CHANNELS):
                 raise ValueError(
                     "channel_layout='psm' expects 4 channels per instrument arm "
                     "(psm{i}_x, psm{i}_y, psm{i}_z, psm{i}_gripper), i.e. a multiple of 4; "
                     f"got {n_channels} channels. Use channel_layout='position' when every "
                     "channel is a position coordinate."
                 )
-            n_arms = n_channels // len(_PSM_CHANNELS)
+            n_arms = n_channels // len(ARM_CHANNELS)
             per_arm = 3 * (("position" in features) + ("velocity" in features))
             n_channels_out = n_arms * (per_arm + ("gripper" in features))
         else:
@@ -330,7 +330,7 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
         n_windows, n_timesteps, _ = X.shape
         values = X.astype(np.float64, copy=False)
         if self.channel_layout == "psm":
-            arms = values.reshape(n_windows, n_timesteps, self.n_arms_, len(_PSM_CHANNELS))
+            arms = values.reshape(n_windows, n_timesteps, self.n_arms_, len(ARM_CHANNELS))
             position, gripper = arms[..., :3], arms[..., 3:]
         else:
             position, gripper = values[:, :, np.newaxis, :], None
@@ -364,7 +364,7 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
         check_is_fitted(self)
         if input_features is None and self.channel_layout == "psm":
             input_features = [f"psm{arm + 1}_{channel}" for arm in range(self.n_arms_)
-                              for channel in _PSM_CHANNELS]
+                              for channel in ARM_CHANNELS]
         names = _channel_names_in(self, input_features)
         features = self._selected_features()
         if self.channel_layout == "psm":

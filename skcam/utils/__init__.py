@@ -1,5 +1,6 @@
 """Shared helpers: validation of sequence arrays, their layout and the sampling rate they carry."""
 
+from ._seeds import MAX_SEED
 from ._torch import torch_threads
 from ._validation import (
     SampledArray,
@@ -12,6 +13,7 @@ from ._validation import (
 )
 
 __all__ = [
+    "MAX_SEED",
     "SampledArray",
     "check_finite_in_dtype",
     "check_layout",
