@@ -2,20 +2,15 @@
 
 import math
 import time
-import warnings
 
 import numpy as np
 import torch
-from sklearn.preprocessing import LabelEncoder
-from sklearn.utils import check_random_state
-from sklearn.utils.multiclass import check_classification_targets
-from skorch.dataset import Dataset, ValidSplit
-from skorch.helper import predefined_split
+from skorch.dataset import ValidSplit
 from skorch.history import History
 from torch.nn import functional as F
 
-from ..utils import MAX_SEED, torch_threads, validate_sequences
-from ._classifier import LSTMClassifier, _stratified_split_feasible
+from ..utils import torch_threads
+from ._classifier import LSTMClassifier
 from ._precision import autocast, resolve_device
 from ._stacked import StackedLSTMNetwork
 
@@ -65,58 +60,20 @@ def _same(a, b):
 
 
 def _prepare(clf, X, y, X_valid=None, y_valid=None):
-    """What ``LSTMClassifier.fit`` computes before training, in the same order.
+    """What ``LSTMClassifier.fit`` computes before training (its own ``_prepare_fit``).
 
     Returns the member's windows, encoded labels, seeds, skorch ``train_split``,
     training data ``(X, y)``, validation data ``(X, y)`` or None, and the class
     weights of the training loss (None: unweighted).
     """
-    clf._validate_params()
-    clf._check_hidden_sizes()
-    X, y = validate_sequences(clf, X, y, reset=True)
-    check_classification_targets(y)
-    encoder = LabelEncoder().fit(y)
-    clf.classes_ = encoder.classes_
-    if len(clf.classes_) < 2:
-        raise ValueError(
-            f"LSTMClassifier needs samples of at least 2 classes; got 1 class "
-            f"({np.asarray(clf.classes_[0]).tolist()!r})."
-        )
-    y_enc = encoder.transform(y).astype(np.int64)
-    torch_seed, shuffle_seed, split_seed = (
-        int(s) for s in check_random_state(clf.random_state).randint(MAX_SEED, size=3)
-    )
-    train_split = valid = None
-    if (X_valid is None) != (y_valid is None):
-        raise ValueError("Pass both X_valid and y_valid, or neither.")
-    if clf.early_stopping and X_valid is not None:
-        # the fixed validation set: skorch's predefined_split, all of X is trained on
-        X_valid = validate_sequences(clf, X_valid, reset=False)
-        unknown = np.setdiff1d(np.asarray(y_valid), clf.classes_)
-        if unknown.size:
-            raise ValueError(f"y_valid has classes {unknown.tolist()} absent from y.")
-        valid = (np.ascontiguousarray(X_valid, dtype=np.float32),
-                 encoder.transform(np.asarray(y_valid)).astype(np.int64))
-        train_split = predefined_split(Dataset(*valid))
-    elif clf.early_stopping:
-        if _stratified_split_feasible(y_enc, clf.validation_fraction):
-            train_split = ValidSplit(
-                clf.validation_fraction, stratified=True, random_state=split_seed
-            )
-        else:
-            warnings.warn(
-                f"Too few windows per class to hold out a stratified validation_fraction="
-                f"{clf.validation_fraction} for early stopping; training on all "
-                f"{len(y_enc)} windows for max_epochs={clf.max_epochs} epochs instead.",
-                UserWarning, stacklevel=3,
-            )
-    X = np.ascontiguousarray(X, dtype=np.float32)
+    clf._validate_params()  # fit's _fit_context does this
+    X, y_enc, torch_seed, shuffle_seed, train_split, valid, weights = clf._prepare_fit(
+        X, y, X_valid, y_valid)
     train = (X, y_enc)
-    if isinstance(train_split, ValidSplit):
+    if isinstance(train_split, ValidSplit):  # the member's own random split
         subsets = train_split(X, y_enc)
         idx_train, idx_valid = (np.asarray(s.indices) for s in subsets)
         train, valid = (X[idx_train], y_enc[idx_train]), (X[idx_valid], y_enc[idx_valid])
-    weights = clf._class_weights(y_enc)  # of all of y, as fit computes them
     return X, y_enc, torch_seed, shuffle_seed, train_split, train, valid, weights
 
 

@@ -594,6 +594,56 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
             **extra,
         )
 
+    def _prepare_fit(self, X, y, X_valid, y_valid):
+        """Everything ``fit`` computes before training (also replayed by ``fit_batched``).
+
+        Returns the float32 windows, encoded labels, torch and shuffle seeds, skorch's
+        ``train_split``, the fixed validation data ``(X, y)`` or None, and the class
+        weights of the training loss (None: unweighted).
+        """
+        self._check_hidden_sizes()
+        X, y = validate_sequences(self, X, y, reset=True)
+        check_classification_targets(y)
+        encoder = LabelEncoder().fit(y)
+        self.classes_ = encoder.classes_
+        if len(self.classes_) < 2:
+            raise ValueError(
+                f"{type(self).__name__} needs samples of at least 2 classes; got 1 class "
+                f"({np.asarray(self.classes_[0]).tolist()!r})."
+            )
+        y_enc = encoder.transform(y).astype(np.int64)
+        # separate streams for init/dropout, shuffling and the split (all mt19937 otherwise)
+        torch_seed, shuffle_seed, split_seed = (
+            int(s) for s in check_random_state(self.random_state).randint(MAX_SEED, size=3)
+        )
+
+        train_split = valid = None
+        if (X_valid is None) != (y_valid is None):
+            raise ValueError("Pass both X_valid and y_valid, or neither.")
+        if self.early_stopping and X_valid is not None:
+            X_valid = validate_sequences(self, X_valid, reset=False)
+            unknown = np.setdiff1d(np.asarray(y_valid), self.classes_)
+            if unknown.size:
+                raise ValueError(f"y_valid has classes {unknown.tolist()} absent from y.")
+            valid = (np.ascontiguousarray(X_valid, dtype=np.float32),
+                     encoder.transform(np.asarray(y_valid)).astype(np.int64))
+            train_split = predefined_split(Dataset(*valid))
+        elif self.early_stopping:
+            if _stratified_split_feasible(y_enc, self.validation_fraction):
+                train_split = ValidSplit(
+                    self.validation_fraction, stratified=True, random_state=split_seed
+                )
+            else:
+                warnings.warn(
+                    f"Too few windows per class to hold out a stratified validation_fraction="
+                    f"{self.validation_fraction} for early stopping; training on all "
+                    f"{len(y_enc)} windows for max_epochs={self.max_epochs} epochs instead.",
+                    UserWarning, stacklevel=4,  # past fit and _fit_context to the caller
+                )
+        # RNNs need float32; a value finite in float64 may not be
+        X = np.ascontiguousarray(check_finite_in_dtype(X, np.float32, axis_name="window"))
+        return X, y_enc, torch_seed, shuffle_seed, train_split, valid, self._class_weights(y_enc)
+
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y, X_valid=None, y_valid=None):
         """Train the network.
@@ -616,54 +666,15 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         self : LSTMClassifier
             The fitted classifier.
         """
-        self._check_hidden_sizes()
-        X, y = validate_sequences(self, X, y, reset=True)
-        check_classification_targets(y)
-        encoder = LabelEncoder().fit(y)
-        self.classes_ = encoder.classes_
-        if len(self.classes_) < 2:
-            raise ValueError(
-                f"{type(self).__name__} needs samples of at least 2 classes; got 1 class "
-                f"({np.asarray(self.classes_[0]).tolist()!r})."
-            )
-        y_enc = encoder.transform(y).astype(np.int64)
-        # separate streams for init/dropout, shuffling and the split (all mt19937 otherwise)
-        torch_seed, shuffle_seed, split_seed = (
-            int(s) for s in check_random_state(self.random_state).randint(MAX_SEED, size=3)
-        )
-
-        train_split = None
-        if (X_valid is None) != (y_valid is None):
-            raise ValueError("Pass both X_valid and y_valid, or neither.")
-        if self.early_stopping and X_valid is not None:
-            X_valid = validate_sequences(self, X_valid, reset=False)
-            unknown = np.setdiff1d(np.asarray(y_valid), self.classes_)
-            if unknown.size:
-                raise ValueError(f"y_valid has classes {unknown.tolist()} absent from y.")
-            train_split = predefined_split(Dataset(
-                np.ascontiguousarray(X_valid, dtype=np.float32),
-                encoder.transform(np.asarray(y_valid)).astype(np.int64),
-            ))
-        elif self.early_stopping:
-            if _stratified_split_feasible(y_enc, self.validation_fraction):
-                train_split = ValidSplit(
-                    self.validation_fraction, stratified=True, random_state=split_seed
-                )
-            else:
-                warnings.warn(
-                    f"Too few windows per class to hold out a stratified validation_fraction="
-                    f"{self.validation_fraction} for early stopping; training on all "
-                    f"{len(y_enc)} windows for max_epochs={self.max_epochs} epochs instead.",
-                    UserWarning, stacklevel=3,  # past _fit_context to the caller
-                )
-        X = check_finite_in_dtype(X, np.float32, axis_name="window")  # RNNs need float32
+        X, y_enc, torch_seed, shuffle_seed, train_split, _, weights = self._prepare_fit(
+            X, y, X_valid, y_valid)
 
         # fork_rng: seed init and dropout without touching the caller's torch random state
         fork_devices = [] if not resolve_device(self.device).startswith("cuda") else None
         with torch_threads(self.n_threads), torch.random.fork_rng(devices=fork_devices):
             torch.manual_seed(torch_seed)
             self.net_ = self._build_net(X.shape[2], len(self.classes_), train_split, shuffle_seed,
-                                        self._class_weights(y_enc))
+                                        weights)
             self.net_.fit(X, y_enc)
         self.n_iter_ = len(self.net_.history)
         return self
