@@ -242,3 +242,108 @@ def test_report_figures_are_300_dpi_with_labelled_axes(tmp_path):
     assert "![under-sampling](undersampling.png)" in report
     assert "| coupling | horizon (s) | camera start | onsets |" in report
     assert "| Bayes ceiling (balanced accuracy) |" in report
+
+
+# --- the model comparison: every factory model -------------------------------------------
+
+
+def test_model_comparison_selects_every_factory_model_by_preset():
+    from skcam import camera_model_names
+
+    models = EXPERIMENTS["models"]
+    quick = models.models(PRESETS["quick"])
+    # "best" is an alias (counted once, under its own name); the paper's ensemble is too
+    # slow for the quick preset; the tracking rule is a reference row.
+    assert quick == [n for n in camera_model_names() if n not in ("best", "paper")] + [
+        "tracking"]
+    assert "paper" in models.models(PRESETS["paper"])
+    cells = [c for c in study_cells(PRESETS["quick"]) if c["experiment"] == "models"]
+    assert len(cells) == len(quick) * 2 * len(PRESETS["quick"].seeds)  # + coupling 0
+    assert {c["coupling"] for c in cells} == {None, 0.0}
+    bad = TINY.replace(options={"models": {"models": ["nope"]}})
+    with pytest.raises(ValueError, match="Unknown models \\['nope'\\]"):
+        models.cells(bad)
+
+
+def test_model_comparison_scores_each_fold_beside_the_ceiling_and_at_coupling_0(
+        tmp_path, monkeypatch):
+    import json
+    import re
+
+    from PIL import Image
+    from sklearn.dummy import DummyClassifier
+
+    import skcam._factory as factory
+    from skcam import register_camera_model
+
+    # A model registered after the study was written joins the comparison by its name.
+    monkeypatch.setitem(factory._MODELS, "prior-floor", None)  # removed after the test
+    register_camera_model("prior-floor", lambda *, fs, duration, random_state: [
+        ("classifier", DummyClassifier())], default_duration=None,
+        description="class prior", overwrite=True)
+    recs = simulate_recordings(**TINY.simulator, random_state=0)
+    cfg = TINY.replace(options={"models": {"models": ["geometry-logreg", "prior-floor"]}})
+    rows = run_study(recs, config=cfg, out_dir=tmp_path, verbose=0, experiments=["models"])
+    # 3 models (the tracking rule added) x 2 data sets x 2 seeds x 2 folds
+    assert len(rows) == 3 * 2 * 2 * 2
+    by = {}
+    for r in rows:
+        d = json.loads(r["detail"])
+        assert 0.0 <= d["auc"] <= 1.0 and d["predict_seconds"] >= 0
+        assert float(r["fit_seconds"]) >= 0 and r["onsets"] == "exact"
+        data = "study" if r["coupling"] is None else float(r["coupling"])
+        by.setdefault((r["model"], data), []).append((float(r["accuracy"]), d))
+    # The class prior predicts the majority class everywhere: exactly chance, both scores.
+    for data in ("study", 0.0):
+        assert all(a == 0.5 and d["auc"] == 0.5 for a, d in by[("prior-floor", data)])
+    # The ceiling is that of each fold's anchors; on the negative control it is at chance
+    # within a two-sided 99.9 % binomial interval of one fold's balanced accuracy.
+    control = [r for r in rows if r["coupling"] is not None]
+    for r in control:
+        sd = np.sqrt(0.25 / int(r["n_test_pos"]) + 0.25 / int(r["n_test_neg"])) / 2
+        assert abs(float(r["ceiling"]) - 0.5) < 3.29 * sd
+    before = (tmp_path / "runs.csv").read_text()
+    run_study(recs, config=cfg, out_dir=tmp_path, verbose=0, experiments=["models"])
+    assert (tmp_path / "runs.csv").read_text() == before  # resumed: nothing re-run
+    report = (tmp_path / "report.md").read_text()
+    assert "| study data | **Bayes ceiling** |" in report
+    assert "| coupling 0 (negative control) | **Bayes ceiling** |" in report
+    assert re.search(r"\| coupling 0 \(negative control\) \| prior-floor \| 0\.500 ± 0\.000 \|",
+                     report)
+    assert "`prior-floor`: class prior" in report
+    assert round(Image.open(tmp_path / "models.png").info["dpi"][0]) == 300
+    texts = set(re.findall(r">([^<>]+)</text>", (tmp_path / "models.svg").read_text()))
+    assert {"chance (0.5)", "Bayes ceiling, study data", "ROC AUC of predict_proba",
+            "Bayes ceiling, coupling 0 (negative control)", "model"} <= texts
+
+
+def test_study_pipelines_of_factory_names_are_the_factorys(tmp_path):
+    from skcam import make_camera_pipeline
+    from skcam.study._experiments import pipeline
+
+    def flat(pipe):  # every parameter, estimators by their class
+        return {k: type(v).__name__ if hasattr(v, "get_params") else v
+                for k, v in pipe.get_params(deep=True).items()
+                if k not in ("steps", "features__transformer_list")}
+
+    for name in ("features-hgb", "geometry-logreg", "minirocket"):
+        ours = pipeline(name, TINY, 0, duration=1.0, fs=50.0)
+        assert flat(ours) == flat(make_camera_pipeline(name, random_state=0))
+    with pytest.raises(ValueError, match="filters each window itself"):
+        pipeline("features-hgb", TINY, 0, filtering="recording")
+    recs = simulate_recordings(**TINY.simulator, random_state=0)
+    cfg = TINY.replace(seeds=(0,), options={"baselines": {"models": ("tracking",
+                                                                     "geometry-logreg")}})
+    rows = run_study(recs, config=cfg, out_dir=tmp_path, verbose=0, experiments=["baselines"])
+    assert [r["model"] for r in rows] == ["tracking", "geometry-logreg"]
+    assert all(0.0 <= float(r["accuracy"]) <= 1.0 for r in rows)
+
+
+def test_dry_run_lists_the_model_comparison_with_each_models_description():
+    from skcam import camera_model_names
+
+    plan = dry_run(config=TINY, experiments=["models"])
+    names = camera_model_names()
+    assert {p["cell"]["model"] for p in plan} == set(EXPERIMENTS["models"].models(TINY))
+    assert all(p["network"] == names[p["cell"]["model"]] for p in plan
+               if p["cell"]["model"] in names)

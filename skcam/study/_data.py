@@ -43,13 +43,20 @@ def test_ceiling(data, test):
     The oracle's scores are calibrated to the whole labelled sample, so its
     likelihood-ratio-1 threshold is that sample's base rate, not the test subset's.
     """
+    return test_ceiling_scores(data, test)[0]
+
+
+def test_ceiling_scores(data, test):
+    """``(balanced_accuracy, roc_auc)`` of the Bayes-optimal scores on ``test`` (nans when
+    unknown); see :func:`test_ceiling`."""
     if data.oracle is not None:
-        return ceiling(data.y[test], data.oracle[test], base_rate=float(np.mean(data.y)))
+        return ceiling_scores(data.y[test], data.oracle[test],
+                              base_rate=float(np.mean(data.y)))
     if data.exact is not None and data.exact[2] is not None:
         y, recording, oracle = data.exact
         keep = np.isin(recording, np.unique(data.recording[test]))
-        return ceiling(y[keep], oracle[keep], base_rate=float(np.mean(y)))
-    return float("nan")
+        return ceiling_scores(y[keep], oracle[keep], base_rate=float(np.mean(y)))
+    return float("nan"), float("nan")
 
 
 def ceiling(y, oracle, base_rate=None):
@@ -58,12 +65,16 @@ def ceiling(y, oracle, base_rate=None):
     ``base_rate``: the positive rate of the labelled sample the scores are calibrated to,
     when ``y`` is a subset of it (a test fold, a balanced test set).
     """
-    if oracle is None:
-        return float("nan")
+    return ceiling_scores(y, oracle, base_rate)[0]
+
+
+def ceiling_scores(y, oracle, base_rate=None):
+    """``(balanced_accuracy, roc_auc)`` of the Bayes-optimal scores (nans when unknown)."""
     bayes_ceiling = getattr(labelling, "bayes_ceiling", None)
-    if bayes_ceiling is None:
-        return float("nan")
-    return float(bayes_ceiling(y, oracle, base_rate=base_rate)[0])
+    if oracle is None or bayes_ceiling is None:
+        return float("nan"), float("nan")
+    ba, auc = bayes_ceiling(y, oracle, base_rate=base_rate)
+    return float(ba), float(auc)
 
 
 class StudyData:

@@ -12,19 +12,27 @@ from sklearn.model_selection import GroupKFold
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
 
+from .. import camera_model_names, make_camera_pipeline
 from ..baselines import TrackingRule, WindowFeatures
 from ..ensemble import BalancedEnsembleClassifier
 from ..metrics import true_negative_rate, true_positive_rate
 from ..model_selection import PaperSplit
 from ..nn import PAPER_PARAMS, LSTMClassifier
 from ..preprocessing import FEATURES, KinematicFilter, Windower, ZScore
-from ._data import test_ceiling
-from ._figures import label, plot_metrics
+from ._data import test_ceiling, test_ceiling_scores
+from ._figures import label, plot_comparison, plot_metrics
 from ._registry import Experiment, register
 from ._report import ceiling_note, has_ceiling, metric_table, msd, stats_block
 
 ALL = "+".join(FEATURES)
-BASELINES = ("lstm", "dummy", "tracking", "logreg", "logreg_ensemble", "hgb", "hgb_ensemble")
+#: The baselines experiment's models: the preset's LSTM ensemble, a stratified guess, the
+#: tracking rule and the factory's classical models (:func:`skcam.make_camera_pipeline`).
+BASELINES = ("lstm", "dummy", "tracking", "features-logreg", "geometry-logreg", "features-hgb",
+             "minirocket")
+#: The study's own models, beside the factory's: the LSTM ensemble of the preset's network
+#: (varied by the LSTM experiments) and the summary-feature models of the protocol and leak
+#: experiments, which also run on windows filtered over whole recordings.
+OWN_MODELS = ("lstm", "dummy", "tracking", "logreg", "logreg_ensemble", "hgb", "hgb_ensemble")
 
 # Cost model of the dry run: the LSTM layers' floating-point operations, forward and
 # backward (x3), at 100 GFLOP/s per core: calibrated on the measured 13.6 s per epoch of
@@ -54,9 +62,26 @@ def network_text(config, network):
             + (", early stopping" if p.get("early_stopping", True) else "") + ")")
 
 
+def factory_models():
+    """The model names of :func:`skcam.make_camera_pipeline`, "best" included."""
+    return list(camera_model_names())
+
+
 def pipeline(model, config, seed, *, network=None, duration=None, features=ALL,
-             filtering="window", derivative="central", n_estimators=None, undersampling=1.0):
-    """The pipeline of one cell; ``filtering != "window"`` expects pre-filtered windows."""
+             filtering="window", derivative="central", n_estimators=None, undersampling=1.0,
+             fs=50.0):
+    """The pipeline of one cell; ``filtering != "window"`` expects pre-filtered windows.
+
+    A name of :func:`skcam.make_camera_pipeline` (``model`` in :func:`factory_models`) is
+    built by the factory (its own filter, window, features and classifier); the others
+    (:data:`OWN_MODELS`) here, where the LSTM experiments vary network, duration and
+    features, and the protocol and leak experiments feed windows filtered beforehand.
+    """
+    if model in factory_models() and model not in OWN_MODELS:
+        if filtering != "window":
+            raise ValueError(f"The factory's model {model!r} filters each window itself; "
+                             f"filtering={filtering!r} needs one of {OWN_MODELS}.")
+        return make_camera_pipeline(model, fs=fs, duration=duration, random_state=seed)
     feats = tuple(features.split("+"))
     pre = [] if filtering != "window" else [("kinematicfilter", KinematicFilter(
         features=feats, derivative=derivative))]
@@ -79,6 +104,9 @@ def pipeline(model, config, seed, *, network=None, duration=None, features=ALL,
     elif model == "dummy":
         steps = [("clf", DummyClassifier(strategy="stratified", random_state=seed))]
     elif model == "tracking":
+        # Positions in metres (no ZScore), found by name in the filter's default output.
+        if feats != FEATURES:
+            raise ValueError("The tracking rule reads positions: it needs all features.")
         steps = [("clf", TrackingRule())]
     elif model in ("logreg", "logreg_ensemble"):
         clf = ensemble(make_pipeline(StandardScaler(), LogisticRegression(max_iter=1000))) \
@@ -91,7 +119,8 @@ def pipeline(model, config, seed, *, network=None, duration=None, features=ALL,
             max_iter=100, class_weight="balanced", random_state=seed)
         steps = [("features", WindowFeatures()), ("clf", clf)]
     else:
-        raise ValueError(f"Unknown model {model!r}; choose from {BASELINES}.")
+        raise ValueError(f"Unknown model {model!r}; choose from {OWN_MODELS} or "
+                         f"{factory_models()}.")
     return Pipeline(pre + steps)
 
 
@@ -116,12 +145,8 @@ def evaluate(pipe, data, splits, cell, *, staged=False, n_members=None):
     start = time.perf_counter()
     pred = {}
     test_all = np.concatenate([te for _, te in splits])
-    clf = pipe.steps[-1][1]
-    shared = isinstance(clf, BalancedEnsembleClassifier) and clf.validation == "shared"
     for train, test in splits:
-        # The shared validation set takes its share of each training recording.
-        params = {"clf__groups": data.recording[train]} if shared else {}
-        fitted = clone(pipe).fit(data.X[train], data.y[train], **params)
+        fitted = clone(pipe).fit(data.X[train], data.y[train], **fit_params(pipe, data, train))
         if staged:
             # One fit gives the whole ensemble-size curve (first k members), and soft
             # voting with the same members.
@@ -140,6 +165,36 @@ def evaluate(pipe, data, splits, cell, *, staged=False, n_members=None):
     for (voting, k), parts in pred.items():
         rows.append({**cell, "voting": voting, "n_members": k, "fit_seconds": seconds,
                      "ceiling": ceil, **scores(y_test, np.concatenate(parts))})
+    return rows
+
+
+def fit_params(pipe, data, train):
+    """``fit`` parameters of a pipeline ending in an ensemble with a shared validation set:
+    the set takes its share of each training recording (the paper's)."""
+    name, clf = pipe.steps[-1]
+    shared = isinstance(clf, BalancedEnsembleClassifier) and clf.validation == "shared"
+    return {f"{name}__groups": data.recording[train]} if shared else {}
+
+
+def fold_rows(pipe, data, splits, cell):
+    """Fit ``pipe`` on each split's training windows; one row per fold, with the ROC AUC
+    of ``predict_proba``, fit and predict seconds and the fold's Bayes ceiling."""
+    from sklearn.metrics import roc_auc_score
+
+    rows = []
+    for fold, (train, test) in enumerate(splits):
+        t0 = time.perf_counter()
+        fitted = clone(pipe).fit(data.X[train], data.y[train], **fit_params(pipe, data, train))
+        t1 = time.perf_counter()
+        proba = fitted.predict_proba(data.X[test])[:, 1]
+        t2 = time.perf_counter()
+        y_test = data.y[test]
+        ceil, ceil_auc = test_ceiling_scores(data, test)
+        detail = {"fold": fold, "auc": float(roc_auc_score(y_test, proba)),
+                  "predict_seconds": round(t2 - t1, 3), "ceiling_auc": ceil_auc}
+        rows.append({**cell, "voting": "", "n_members": "", "fit_seconds": round(t1 - t0, 2),
+                     "ceiling": ceil, **scores(y_test, fitted.predict(data.X[test])),
+                     "detail": json.dumps(detail)})
     return rows
 
 
@@ -473,29 +528,166 @@ register(Undersampling())
 class Baselines(_LSTMExperiment):
     name = "baselines"
     title = "Baselines"
-    help = ("the LSTM ensemble against a stratified guess, the tracking rule, logistic "
-            "regression and gradient boosting on window summaries (same anchors and folds)")
+    help = ("the LSTM ensemble against a stratified guess, the tracking rule and the "
+            "factory's classical models (window statistics and camera-frame geometry with "
+            "logistic regression or gradient boosting, MiniRocket), same anchors and folds")
+    defaults = {"models": BASELINES}
 
     def cells(self, config):
         return _seeded(config, [{"model": m, "arch": config.network_name,
-                                 "duration": config.duration} for m in BASELINES])
+                                 "duration": config.duration}
+                                for m in self.params(config)["models"]])
 
     def run(self, cell, data, config):
-        pipe = pipeline(cell["model"], config, cell["seed"], network=cell["arch"])
+        pipe = pipeline(cell["model"], config, cell["seed"], network=cell["arch"],
+                        duration=cell["duration"], fs=data.labeller.fs_)
         return evaluate(pipe, data, grouped_splits(data, config), cell,
                         n_members=config.n_estimators)
 
     def report(self, frame, ctx):
-        levels = [m for m in BASELINES if m in set(frame.model)]
+        levels = list(dict.fromkeys(frame.model))
         fig = plot_metrics(frame, "model", ctx.out, "baselines", xlabel="model",
                            categorical=True)
         return [("Baselines (same anchors, same grouped splits)", [
             f"LSTM ensemble: {ctx.config.n_estimators} x "
-            f"{network_text(ctx.config, frame.arch.iloc[0])}.", f"![baselines]({fig})",
+            f"{network_text(ctx.config, frame.arch.iloc[0])}. The other models are "
+            "`skcam.make_camera_pipeline`'s of the same name (see the model comparison), "
+            "the tracking rule (`TrackingRule` on filtered windows) and a stratified guess.",
+            f"![baselines]({fig})",
             metric_table(frame, "model", levels, "metric \\ model"), ceiling_note(frame)])]
 
 
 register(Baselines())
+
+
+# -- 6b. the model comparison: every factory model ---------------------------------------
+class Models(Experiment):
+    name = "models"
+    title = "Model comparison"
+    help = ("every model of skcam.make_camera_pipeline (skcam.camera_model_names(), 'best' "
+            "counted once) and the tracking rule on the same anchors and surgeon-grouped "
+            "folds, mean +- sd over folds and seeds, ROC AUC, fit and predict seconds, beside "
+            "the Bayes ceiling, on the study's data and on the negative control (coupling 0)")
+    #: ``models``: the names to compare (None: every name of ``camera_model_names()``
+    #: but "best", an alias, and those in ``slow``); ``references``: the study's own
+    #: models added as reference rows; ``couplings``: None is the study's data, a number
+    #: simulates recordings at that coupling (0: the negative control); ``onsets``:
+    #: "auto" labels exact onsets where every recording carries them (the simulator's),
+    #: so that the ceiling is that of the same anchors, else detected ones.
+    defaults = {"models": None, "slow": ("paper",), "references": ("tracking",),
+                "couplings": (None, 0.0), "onsets": "auto", "duration": None}
+
+    def models(self, config):
+        """The compared model names, in ``camera_model_names()`` order, then references."""
+        p = self.params(config)
+        names = factory_models()
+        chosen = list(p["models"]) if p["models"] is not None else [
+            n for n in names if n != "best" and n not in p["slow"]]
+        unknown = [m for m in chosen if m not in names]
+        if unknown:
+            raise ValueError(f"Unknown models {unknown} for the model comparison; choose "
+                             f"from {names}.")
+        return chosen + [r for r in p["references"] if r not in chosen]
+
+    def cells(self, config):
+        p = self.params(config)
+        return [{"model": m, "coupling": c, "onsets": p["onsets"], "duration": p["duration"],
+                 "seed": s} for s in config.seeds for c in p["couplings"]
+                for m in self.models(config)]
+
+    def describe(self, cell, config, sizes=None):
+        text = camera_model_names().get(cell["model"], label(cell["model"]))
+        if cell["model"] != "paper":  # the others: seconds to minutes a fold
+            return text, float(config.n_splits)
+        n_pos = (sizes or {}).get("n_pos", 0) * (config.n_splits - 1) / config.n_splits
+        return text, lstm_cost(config, "paper", 2 * n_pos, cell["duration"] or 1.0, 15,
+                               config.n_splits)
+
+    def data(self, cell, store):
+        onsets = cell["onsets"]
+        if onsets == "auto":
+            recs = store.recordings_for(cell["coupling"], camera_start="smooth")
+            onsets = "exact" if all("camera_movements" in r.metadata for r in recs) \
+                else "detected"
+        return store.get(coupling=cell["coupling"], onsets=onsets, camera_start="smooth")
+
+    def run(self, cell, data, config):
+        pipe = pipeline(cell["model"], config, cell["seed"], duration=cell["duration"],
+                        fs=data.labeller.fs_)
+        # runs.csv says which onsets "auto" labelled
+        onsets = "exact" if data.labeller.movements == "metadata" else "detected"
+        return fold_rows(pipe, data, grouped_splits(data, config), {**cell, "onsets": onsets})
+
+    def report(self, frame, ctx):
+        import pandas as pd
+
+        detail = frame.detail.map(json.loads)
+        frame = frame.assign(
+            fold=detail.map(lambda d: d["fold"]), auc=detail.map(lambda d: d["auc"]),
+            predict_seconds=detail.map(lambda d: d["predict_seconds"]),
+            ceiling_auc=detail.map(lambda d: d.get("ceiling_auc", np.nan)).astype(float),
+            fit_seconds=pd.to_numeric(frame.fit_seconds, errors="coerce"),
+            data=frame.coupling.map(_scenario))
+        scenarios = list(dict.fromkeys(frame.data))
+        main = frame[frame.data == scenarios[0]]
+        order = list(main.groupby("model", sort=False)["accuracy"].mean()
+                     .sort_values(ascending=False).index)
+        order += [m for m in dict.fromkeys(frame.model) if m not in order]
+        folds = frame.drop_duplicates(["data", "fold"])
+        ceilings = {d: {"accuracy": g.ceiling.mean(), "auc": g.ceiling_auc.mean()}
+                    for d, g in folds.groupby("data", sort=False)}
+        frame = frame.assign(model=pd.Categorical(frame.model, categories=order))
+        fig = plot_comparison(frame.sort_values("model"), ctx.out, "models", x="model",
+                              series="data", ceilings=ceilings)
+        lines = ["| data | model | balanced accuracy | TPR | TNR | ROC AUC | fit s / fold | "
+                 "predict s / fold |", "|---" * 8 + "|"]
+        for d in scenarios:
+            g = frame[frame.data == d]
+            c = folds[folds.data == d]
+            if np.isfinite(c.ceiling.astype(float)).any():
+                lines.append(f"| {d} | **Bayes ceiling** | {msd(c.ceiling)} | | | "
+                             f"{msd(c.ceiling_auc)} | | |")
+            for m in order:
+                r = g[g.model == m]
+                if r.empty:
+                    continue
+                lines.append(
+                    f"| {d} | {label(m)} | {msd(r.accuracy)} | {msd(r.tpr)} | {msd(r.tnr)} | "
+                    f"{msd(r.auc)} | {r.fit_seconds.mean():.2f} | "
+                    f"{r.predict_seconds.mean():.2f} |")
+        names = camera_model_names()
+        described = "\n".join(f"- `{m}`: {names[m]}" for m in order if m in names)
+        n_pos = frame.groupby("data", sort=False).n_test_pos.mean()
+        n_neg = frame.groupby("data", sort=False).n_test_neg.mean()
+        # balanced accuracy at chance: (TPR + TNR) / 2 of two binomial proportions at 0.5
+        half = {d: 1.96 * np.sqrt(0.25 / n_pos[d] + 0.25 / n_neg[d]) / 2 for d in scenarios}
+        chance = "; ".join(f"{d}: 0.5 ± {half[d]:.3f}" for d in scenarios)
+        seeds = sorted(frame.seed.unique())
+        return [("Model comparison (every factory model, same anchors and folds)", [
+            f"Each model is `skcam.make_camera_pipeline(name, fs, duration, random_state=seed)` "
+            f"refitted on each training fold ({ctx.config.n_splits} folds grouped by surgeon: "
+            "leave-one-surgeon-out when there are as many folds as surgeons) and scored on "
+            f"the held-out surgeons' anchors; cells are mean ± sd over folds and {len(seeds)} "
+            "seed(s) (the seeds vary the models' randomness, not the data or the folds). "
+            "*ROC AUC* is that of `predict_proba`; seconds are per fold on one thread, "
+            "including the model's own filtering and features. *Coupling 0* is the negative "
+            "control: simulated recordings whose camera timing is independent of the "
+            "instruments, where every model should be within chance (95 % interval of one "
+            f"fold's balanced accuracy: {chance}). The tracking rule (`TrackingRule`, the "
+            "reactive dead-zone rule) is a reference row. Error bars: ± 1 sd over folds and "
+            "seeds; dotted lines: the Bayes ceiling of each data set.",
+            f"![model comparison]({fig})", "\n".join(lines),
+            f"Models (`skcam.camera_model_names()`; \"best\" is {names['best']}):",
+            described, ceiling_note(frame)])]
+
+
+def _scenario(coupling):
+    if coupling is None or not np.isfinite(float(coupling)):
+        return "study data"
+    return "coupling 0 (negative control)" if float(coupling) == 0 else f"coupling {coupling:g}"
+
+
+register(Models())
 
 
 # -- 7. the paper's protocol against the leak-free one --------------------------------------

@@ -36,6 +36,7 @@ LABELS = {
     "accuracy": "balanced accuracy",
     "tpr": "TPR",
     "tnr": "TNR",
+    "auc": "ROC AUC",
 }
 
 
@@ -113,7 +114,8 @@ def bar_groups(ax, groups, series, values, errors, *, width=0.8):
 
 
 _METRIC_AXIS = {"accuracy": "balanced accuracy\n(TPR + TNR) / 2",
-                "tpr": "TPR (recall of class 1)", "tnr": "TNR (recall of class 0)"}
+                "tpr": "TPR (recall of class 1)", "tnr": "TNR (recall of class 0)",
+                "auc": "ROC AUC of predict_proba"}
 
 
 def _ceiling_by(frame, by):
@@ -169,6 +171,51 @@ def plot_metrics(frame, x, out, stem, *, xlabel, series=None, metrics=("accuracy
         axes[0][0].set_ylim(*y_range(*allvals))
         if title:
             axes[0][0].set_title(title)
+        fig.tight_layout()
+        handles, labels_ = axes[0][0].get_legend_handles_labels()
+        fig.legend(handles, labels_, loc="center left", frameon=False,
+                   bbox_to_anchor=(1.0, 0.5))
+        return save(fig, out, stem)
+
+
+def plot_comparison(frame, out, stem, *, x, series, ceilings, metrics=("accuracy", "auc"),
+                    xlabel="model"):
+    """Grouped bars, one panel per metric (shared y-range): mean ± 1 sd over the rows
+    (folds and seeds) at each ``x`` level, one bar per ``series`` level; the chance line
+    and each series' Bayes ceiling (``ceilings[level][metric]``, dotted, in the series'
+    colour) labelled.
+
+    Returns the PNG's file name.
+    """
+    with style() as plt:
+        levels = list(dict.fromkeys(frame[x]))
+        names = list(dict.fromkeys(frame[series]))
+        colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        width = max(3.0, 0.22 * len(levels) * len(names) + 1.2)
+        fig, axes = plt.subplots(1, len(metrics), figsize=(width * len(metrics), 3.1),
+                                 sharey=True, squeeze=False)
+        allvals = []
+        for ax, m in zip(axes[0], metrics, strict=True):
+            values, errors = {}, {}
+            for name in names:
+                mean, sd = mean_sd(frame[frame[series] == name], x, m)
+                values[name] = mean.reindex(levels).values
+                errors[name] = sd.reindex(levels).values
+                allvals += [values[name] - errors[name], values[name] + errors[name]]
+            bar_groups(ax, levels, names, values, errors)
+            ax.tick_params(axis="x", labelrotation=30)
+            for t in ax.get_xticklabels():
+                t.set_ha("right")
+            ax.axhline(0.5, color="0.4", lw=0.8, ls="--", label="chance (0.5)")
+            for i, name in enumerate(names):
+                c = ceilings.get(name, {}).get(m, np.nan)
+                if np.isfinite(c):
+                    ax.axhline(c, color=colours[i % len(colours)], lw=1.0, ls=":",
+                               label=f"Bayes ceiling, {label(name)}")
+                    allvals.append([c])
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(_METRIC_AXIS[m])
+        axes[0][0].set_ylim(*y_range(*allvals))
         fig.tight_layout()
         handles, labels_ = axes[0][0].get_legend_handles_labels()
         fig.legend(handles, labels_, loc="center left", frameon=False,

@@ -178,6 +178,8 @@ PRESETS = {
             "under-sampling ratios 1 and 3 only",
             "the protocol's LSTM runs with exact onsets only; the summary-feature model "
             "with both",
+            "the model comparison leaves out the paper's ensemble (15 x 1100-300 LSTM, hours "
+            "a fold on a CPU; paper preset: included)",
         ),
     ),
     "paper": StudyConfig(
@@ -193,6 +195,7 @@ PRESETS = {
         network="paper",
         max_members=30,
         search_candidates=512,
+        options={"models": {"slow": ()}},  # the comparison includes the paper's ensemble
         simplifications=(
             "simulated data unless recordings are given (the paper: 28 real recordings)",
             "the search samples 512 of the grid's candidates and halves them with epochs "
