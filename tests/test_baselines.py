@@ -58,10 +58,37 @@ def test_tracking_rule_learns_the_radius_that_separates_the_classes():
     assert np.all((proba[:, 1] > 0.5) == (rule.predict(X) == 1))
 
 
+def test_tracking_rule_finds_the_tool_tips_by_name_wherever_they_are():
+    rng = np.random.default_rng(1)
+    raw = rng.normal(0, 0.02, (300, 6, 12))  # raw histories of 3 arms
+    wp = (raw[:, -1, [0, 1]] + raw[:, -1, [4, 5]]) / 2
+    y = (np.hypot(*wp.T) > 0.02).astype(int)
+    by_name = TrackingRule(channel_names="raw").fit(raw, y)
+    explicit = TrackingRule(position_channels=[[0, 1], [4, 5]]).fit(raw, y)
+    assert by_name.position_channels_.tolist() == [[0, 1], [4, 5]]
+    assert by_name.threshold_ == explicit.threshold_
+    # The same channels in another order, with their names: the same rule.
+    from skcam.datasets import raw_channel_names
+
+    order = rng.permutation(12)
+    names = list(np.asarray(raw_channel_names(3))[order])
+    shuffled = TrackingRule(channel_names=names).fit(raw[:, :, order], y)
+    assert shuffled.threshold_ == by_name.threshold_
+    np.testing.assert_array_equal(shuffled.predict(raw[:, :, order]), by_name.predict(raw))
+    # Other working arms: psm3 and psm1.
+    other = TrackingRule(channel_names="raw", working_arms=("psm3", "psm1")).fit(raw, y)
+    assert other.position_channels_.tolist() == [[8, 9], [0, 1]]
+
+
 def test_tracking_rule_bad_input():
     X = np.zeros((10, 5, 3))
-    with pytest.raises(ValueError, match="outside the 3 channels"):
+    with pytest.raises(ValueError, match="TrackingRule: channel_names='filtered' expects"):
         TrackingRule().fit(X, np.tile([0, 1], 5))
+    names = ["psm1_x", "psm1_y", "psm1_z", "psm2_gripper"]
+    with pytest.raises(ValueError, match=r"psm2_pos_x \(or psm2_x\)"):
+        TrackingRule(channel_names=names).fit(np.zeros((10, 5, 4)), np.tile([0, 1], 5))
+    with pytest.raises(ValueError, match="outside the 3 channels"):
+        TrackingRule(position_channels=[[0, 3]]).fit(X, np.tile([0, 1], 5))
     with pytest.raises(ValueError, match="binary rule"):
         TrackingRule(position_channels=[[0]]).fit(X, np.arange(10) % 3)
 

@@ -1,11 +1,14 @@
 """The reactive "tracking" rule of autonomous camera systems, as a classifier."""
 
+from numbers import Integral
+
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
 from sklearn.utils._param_validation import StrOptions
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted
 
+from ..preprocessing import CameraGeometry
 from ..utils import validate_sequences
 
 
@@ -23,17 +26,29 @@ class TrackingRule(ClassifierMixin, BaseEstimator):
 
     Use it on unscaled windows (after :class:`~skcam.preprocessing.KinematicFilter`
     and :class:`~skcam.preprocessing.Windower`, without ``ZScore``), so distances are
-    in metres.
+    in metres. The distance is :class:`~skcam.preprocessing.CameraGeometry`'s
+    ``wp_centre_distance`` at the last sample, and the channels are found by name the
+    way ``CameraGeometry`` finds them (it resolves them, once, in ``fit``).
 
     Parameters
     ----------
-    position_channels : "psm" or list of list of int, default="psm"
-        Channel indices of each tool tip's coordinates. ``"psm"`` reads the default
-        ``KinematicFilter`` output (7 channels per arm, position first) and uses the
-        x, y of the first two arms: ``[[0, 1], [7, 8]]``.
+    channel_names : {"filtered", "raw"} or list of str, default="filtered"
+        Names of the input channels: ``"filtered"``, the default output of
+        :class:`~skcam.preprocessing.KinematicFilter` (``psm{i}_pos_x, ...``, 7 per
+        arm); ``"raw"``, the labeller's histories (``psm{i}_x, _y, _z, _gripper``); or
+        one name per channel, e.g. ``KinematicFilter(...).get_feature_names_out()``.
+        The x and y channels of each working arm are found among them.
+    working_arms : tuple of 2 str, default=("psm1", "psm2")
+        Name prefixes of the two working instruments.
+    position_channels : list of list of int or None, default=None
+        Explicit channel indices of each tool tip's coordinates (overrides
+        ``channel_names`` and ``working_arms``), e.g. ``[[0, 1], [7, 8]]``; None finds
+        them by name.
 
     Attributes
     ----------
+    position_channels_ : ndarray of shape (n_tips, n_coordinates), dtype int
+        Indices of the coordinates of each tool tip that the rule reads.
     threshold_ : float
         Fitted radius.
     scale_ : float
@@ -44,6 +59,8 @@ class TrackingRule(ClassifierMixin, BaseEstimator):
     See Also
     --------
     WindowFeatures : Summary features for learned classical baselines.
+    skcam.preprocessing.CameraGeometry : The camera-frame geometry, ``wp_centre_distance``
+        among it.
 
     Examples
     --------
@@ -55,11 +72,26 @@ class TrackingRule(ClassifierMixin, BaseEstimator):
     >>> rule = TrackingRule(position_channels=[[0]]).fit(X, y)
     >>> float(rule.score(X, y)) > 0.95
     True
+
+    By name, on raw histories of three arms (``psm1_x, psm1_y, psm1_z, psm1_gripper,
+    psm2_x, ...``):
+
+    >>> X = rng.normal(0, 0.01, (200, 5, 12))
+    >>> rule = TrackingRule(channel_names="raw").fit(X, rng.integers(0, 2, 200))
+    >>> rule.position_channels_.tolist()
+    [[0, 1], [4, 5]]
     """
 
-    _parameter_constraints = {"position_channels": [StrOptions({"psm"}), list]}
+    _parameter_constraints = {
+        "channel_names": [StrOptions({"raw", "filtered"}), list, tuple, np.ndarray],
+        "working_arms": [tuple, list],
+        "position_channels": [list, None],
+    }
 
-    def __init__(self, position_channels="psm"):
+    def __init__(self, channel_names="filtered", working_arms=("psm1", "psm2"),
+                 position_channels=None):
+        self.channel_names = channel_names
+        self.working_arms = working_arms
         self.position_channels = position_channels
 
     def __sklearn_tags__(self):
@@ -68,27 +100,36 @@ class TrackingRule(ClassifierMixin, BaseEstimator):
         tags.classifier_tags.multi_class = False
         return tags
 
-    def _tips(self, n_channels):
-        tips = [[0, 1], [7, 8]] if self.position_channels == "psm" else self.position_channels
-        flat = [c for tip in tips for c in tip]
+    def _find_tips(self, X):
+        """The tool tips' coordinate channels: given, or found by name (x, y per arm)."""
+        n_channels = X.shape[2]
+        if self.position_channels is None:
+            geometry = CameraGeometry(channel_names=self.channel_names,
+                                      working_arms=self.working_arms)
+            try:
+                geometry.fit(X[:1])
+            except ValueError as exc:
+                raise ValueError(f"TrackingRule: {exc}") from exc
+            return geometry.position_channels_[:, :2]
+        tips = self.position_channels
         if not tips or not all(isinstance(t, list | tuple) and len(t) > 0 for t in tips):
             raise ValueError(
-                f"position_channels must be 'psm' or a non-empty list of lists of channel "
-                f"indices; got {self.position_channels!r}."
+                f"position_channels must be None or a non-empty list of lists of channel "
+                f"indices; got {tips!r}."
             )
-        if any(not isinstance(c, int | np.integer) or c < 0 or c >= n_channels for c in flat):
+        flat = [c for tip in tips for c in tip]
+        if any(not isinstance(c, Integral) or c < 0 or c >= n_channels for c in flat):
             raise ValueError(
-                f"position_channels {tips} name channels outside the {n_channels} channels of "
-                "X (the 'psm' default needs the KinematicFilter output with positions)."
+                f"position_channels {tips} name channels outside the {n_channels} channels "
+                "of X."
             )
         if len({len(t) for t in tips}) != 1:
             raise ValueError("Every tool tip in position_channels needs the same coordinates.")
-        return np.asarray(tips)
+        return np.asarray(tips, dtype=int)
 
     def _distance(self, X):
-        tips = self._tips(X.shape[2])
         last = X[:, -1, :].astype(np.float64)
-        working_point = last[:, tips].mean(axis=1)
+        working_point = last[:, self.position_channels_].mean(axis=1)
         return np.linalg.norm(working_point, axis=1)
 
     @_fit_context(prefer_skip_nested_validation=True)
@@ -114,6 +155,7 @@ class TrackingRule(ClassifierMixin, BaseEstimator):
                 "Only binary classification is supported: TrackingRule is a binary rule; "
                 f"y has {self.classes_.size} class(es): {self.classes_.tolist()}."
             )
+        self.position_channels_ = self._find_tips(X)
         d = self._distance(X)
         order = np.argsort(d, kind="stable")
         d_sorted, y_sorted = d[order], y_enc[order]
