@@ -9,7 +9,6 @@ sampling rate. What was done is returned as a report that the loaders store in
 ``Recording.metadata["checks"]``.
 """
 
-import importlib
 import warnings
 from dataclasses import asdict, dataclass
 from numbers import Real
@@ -25,17 +24,6 @@ _OPTIONS = {
     "repeated": ("keep", "drop"),
     "units": ("warn", "ignore"),
 }
-
-
-def _import_optional(module, extra="io"):
-    """Import an optional dependency, or raise an ImportError naming the extra."""
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        raise ImportError(
-            f"This skcam.io reader needs the optional dependency {module.split('.')[0]!r}; "
-            f"install it with `pip install skcam[{extra}]`."
-        ) from exc
 
 
 @dataclass(frozen=True)

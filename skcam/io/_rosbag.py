@@ -5,7 +5,8 @@ from pathlib import Path
 import numpy as np
 
 from ..datasets import Recording
-from ._checks import SampleChecks, _import_optional, check_units, regularize
+from ..utils import import_optional
+from ._checks import SampleChecks, check_units, regularize
 
 __all__ = ["pedal_intervals", "read_rosbag", "write_rosbag"]
 
@@ -192,7 +193,7 @@ def read_rosbag(path, *, arms=("PSM1", "PSM2"), pose_topic="/{arm}/setpoint_cp",
     >>> bool(abs(back.position - rec.position).max() < 1e-12)
     True
     """
-    _import_optional("rosbags")
+    import_optional("rosbags", "io", purpose="Reading and writing ROS bags")
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
@@ -354,7 +355,7 @@ def write_rosbag(recording, path, *, ros_version=2, arms=None, pose_topic="/{arm
     >>> read_rosbag(bag, arms=("PSM1",))[0].position[0].tolist()
     [[0.05, 0.05, 0.05]]
     """
-    _import_optional("rosbags")
+    import_optional("rosbags", "io", purpose="Reading and writing ROS bags")
     from rosbags.typesys import Stores, get_typestore
 
     if not isinstance(recording, Recording):

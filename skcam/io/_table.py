@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from ..datasets import Recording
-from ._checks import FS_RANGE, SampleChecks, _import_optional, check_units, regularize
+from ..utils import import_optional
+from ._checks import FS_RANGE, SampleChecks, check_units, regularize
 
 __all__ = ["read_folder", "read_manifest", "read_table", "table_columns", "write_folder",
            "write_table"]
@@ -79,7 +80,7 @@ def check_fs(fs, where):
 
 def _datetime_seconds(series):
     """A datetime or timedelta column as float seconds; None for any other column."""
-    pd = _import_optional("pandas")
+    pd = import_optional("pandas", "io", purpose="Reading and writing tables")
     dtype = series.dtype
     if isinstance(dtype, pd.DatetimeTZDtype):
         series = series.dt.tz_convert(None)
@@ -188,9 +189,9 @@ def _apply_column_map(columns, column_map, source):
 
 
 def _read_frame(path, format):
-    pd = _import_optional("pandas")
+    pd = import_optional("pandas", "io", purpose="Reading and writing tables")
     if format == "parquet":
-        _import_optional("pyarrow")
+        import_optional("pyarrow", "io", purpose="Parquet tables")
         return pd.read_parquet(path)
     # Exact float round trip; not the C parser's default in every pandas release (3.0.6's
     # default differs by up to 1 ulp).
@@ -431,7 +432,7 @@ def write_table(recording, path, *, format=None):
     """
     if not isinstance(recording, Recording):
         raise ValueError(f"write_table takes a Recording; got {type(recording).__name__}.")
-    pd = _import_optional("pandas")
+    pd = import_optional("pandas", "io", purpose="Reading and writing tables")
     path = Path(path)
     fmt = _table_format(path, format)
     rec = recording
@@ -451,7 +452,7 @@ def write_table(recording, path, *, format=None):
             data[c] = rec.camera[:, j]
     frame = pd.DataFrame(data)
     if fmt == "parquet":
-        _import_optional("pyarrow")
+        import_optional("pyarrow", "io", purpose="Parquet tables")
         frame.to_parquet(path, index=False)
     else:
         frame.to_csv(path, index=False)

@@ -39,6 +39,8 @@ from pathlib import Path
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from ..utils import import_optional
+
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "LIMITS", "TRUSTED_CLASSES", "load_model",
            "model_info", "save_model"]
 
@@ -81,16 +83,6 @@ LIMITS = {
 _OUTER = ("manifest.json", "model.skops", "signature.json")
 _RATIO_FLOOR = 2**20  # small members may compress arbitrarily well (zeros): no ratio check
 _CHUNK = 2**20
-
-
-def _import_optional(module):
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        raise ImportError(
-            f"Saving and loading skcam models needs the optional dependency "
-            f"{module.split('.')[0]!r}; install it with `pip install skcam[persist]`."
-        ) from exc
 
 
 def _trusted_names(trusted):
@@ -482,7 +474,7 @@ def save_model(model, path, *, key=None, trusted=()):
     >>> bool(np.array_equal(loaded.predict_proba(X), model.predict_proba(X)))
     True
     """
-    sio = _import_optional("skops.io")
+    sio = import_optional("skops.io", "persist", purpose="Saving and loading skcam models")
     if not isinstance(model, BaseEstimator):
         raise ValueError(f"save_model saves estimators; got {type(model).__name__}.")
     allowed = _trusted_names(trusted)
@@ -679,7 +671,7 @@ def load_model(path, *, key=None, trusted=(), limits=None):
     >>> bool(np.array_equal(load_model(path).transform(X), ZScore().fit(X).transform(X)))
     True
     """
-    sio = _import_optional("skops.io")
+    sio = import_optional("skops.io", "persist", purpose="Saving and loading skcam models")
     limits = _limits(limits)
     allowed = _trusted_names(trusted)
     manifest, inner = _open(path, key, limits)

@@ -1,5 +1,7 @@
-"""Shared helpers: validation of sequence arrays, their layout and the sampling rate they carry."""
+"""Shared helpers: validation of sequence arrays, their layout and the sampling rate they carry,
+optional dependencies, seeds and torch threads."""
 
+from ._optional import import_optional
 from ._seeds import MAX_SEED
 from ._torch import torch_threads
 from ._validation import (
@@ -19,6 +21,7 @@ __all__ = [
     "check_layout",
     "check_sampling_rate",
     "from_aeon",
+    "import_optional",
     "to_aeon",
     "torch_threads",
     "validate_sequences",
