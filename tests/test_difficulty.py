@@ -147,7 +147,8 @@ def test_ceiling_on_a_balanced_subset_needs_the_whole_samples_base_rate():
     wrong, _ = bayes_ceiling(y[sub], p[sub])
     assert abs(right - full) < tol, (right, full, tol)
     assert wrong < full - 5 * tol, (wrong, full)
-    with pytest.raises(ValueError, match="base_rate must be a rate"):
+    with pytest.raises(ValueError, match=r"'base_rate' parameter of bayes_ceiling must be a "
+                                         r"float in the range \(0.0, 1.0\)"):
         bayes_ceiling(y[sub], p[sub], base_rate=1.5)
 
 

@@ -115,7 +115,7 @@ def test_window_features_with_hist_gradient_boosting_round_trips(windows, tmp_pa
 
 def test_tracking_rule_round_trips(windows, tmp_path):
     X, y = windows
-    model = TrackingRule().fit(X, y)
+    model = TrackingRule(channel_names="raw").fit(X, y)  # the labeller's raw histories
     loaded = load_model(save_model(model, tmp_path / "rule.skcam"))
     np.testing.assert_array_equal(loaded.predict_proba(X), model.predict_proba(X))
 

@@ -313,6 +313,15 @@ def test_feature_order_in_parameter_does_not_change_output_order():
     assert_array_equal(a, b)
 
 
+def test_features_are_checked_once_in_fit_and_kept_in_output_order():
+    X = _random_walk()
+    kf = KinematicFilter(features=["velocity", "position"]).fit(X)
+    assert kf.features_ == ("position", "velocity")
+    # transform and the names read the checked features_, not the parameter again
+    kf.features = "not checked again"
+    assert kf.transform(X).shape[2] == len(kf.get_feature_names_out()) == 6 * X.shape[2] // 4
+
+
 def test_position_layout_and_2d_convention():
     X = _random_walk(n_arms=1)[:, :, 0]  # (n_windows, n_timesteps)
     kf = KinematicFilter(channel_layout="position", features=["position", "velocity"])

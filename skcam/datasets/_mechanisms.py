@@ -14,6 +14,8 @@ Every mechanism draws its surgeon-specific parameters (thresholds, time constant
 camera, as Jarc & Curet (2017) measured.
 """
 
+from numbers import Real
+
 import numpy as np
 from scipy import signal
 
@@ -455,7 +457,7 @@ def check_scenario(scenario):
                 f"scenario items must be CameraMechanism objects; got {type(m).__name__}."
             )
         w = m.weight
-        if isinstance(w, bool) or not isinstance(w, (int, float, np.number)) or not (
+        if isinstance(w, bool) or not isinstance(w, Real) or not (
                 np.isfinite(w) and w >= 0):
             raise ValueError(f"Mechanism {m.name!r} needs a finite weight >= 0; got {w!r}.")
         if m.kind == "preparatory" and w > 1:

@@ -202,6 +202,11 @@ def _check_binary_scores(y, scores):
     return y.astype(int), scores
 
 
+@validate_params(
+    {"y": ["array-like"], "oracle_scores": ["array-like"],
+     "base_rate": [Interval(Real, 0.0, 1.0, closed="neither"), None]},
+    prefer_skip_nested_validation=True,
+)
 def bayes_ceiling(y, oracle_scores, *, base_rate=None):
     """Balanced accuracy and AUC of the oracle: the ceiling of any model on these anchors.
 
@@ -237,8 +242,6 @@ def bayes_ceiling(y, oracle_scores, *, base_rate=None):
     y, scores = _check_binary_scores(y, oracle_scores)
     if base_rate is None:
         base_rate = y.mean()
-    elif not (isinstance(base_rate, Real) and 0.0 < base_rate < 1.0):
-        raise ValueError(f"base_rate must be a rate in (0, 1); got {base_rate!r}.")
     pred = (scores > base_rate).astype(int)
     return float(balanced_accuracy_score(y, pred)), float(roc_auc_score(y, scores))
 

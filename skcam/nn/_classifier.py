@@ -455,14 +455,14 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
 
         def positive_int(name):
             value = attributes.get(name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            if not isinstance(value, Integral) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"The fitted state's {name} must be a positive int; "
                                  f"got {value!r}.")
             return value
 
         n_features, n_channels = positive_int("n_features_in_"), positive_int("n_channels_in_")
         n_iter = attributes.get("n_iter_", 0)
-        if not isinstance(n_iter, int) or isinstance(n_iter, bool) or n_iter < 0:
+        if not isinstance(n_iter, Integral) or isinstance(n_iter, bool) or n_iter < 0:
             raise ValueError(f"The fitted state's n_iter_ must be an int >= 0; got {n_iter!r}.")
         classes = attributes.get("classes_")
         if not isinstance(classes, list) or len(classes) < 2 or not all(
@@ -572,7 +572,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         return net_class(
             module=LSTMNetwork,
             module__n_channels=n_channels,
-            module__hidden_sizes=self._check_hidden_sizes(),
+            module__hidden_sizes=tuple(int(h) for h in self.hidden_sizes),  # checked in fit
             module__dropout=self.dropout,
             module__n_batchnorm=self.n_batchnorm,
             module__n_classes=n_classes,

@@ -34,6 +34,7 @@ import re
 import warnings
 import zipfile
 import zlib
+from numbers import Integral, Real
 from pathlib import Path
 
 import numpy as np
@@ -231,7 +232,7 @@ def _limits(limits):
     for name, value in (limits or {}).items():
         if name not in LIMITS:
             raise ValueError(f"Unknown limit {name!r}; the limits are {sorted(LIMITS)}.")
-        if not isinstance(value, (int, float)) or isinstance(value, bool) or value <= 0:
+        if not isinstance(value, Real) or isinstance(value, bool) or not value > 0:
             raise ValueError(f"Limit {name} must be a positive number; got {value!r}.")
         merged[name] = value
     return merged
@@ -567,7 +568,7 @@ def _check_manifest(manifest, where):
         raise ValueError(f"{where} is not a skcam model file (format "
                          f"{manifest.get('format') if isinstance(manifest, dict) else None!r}).")
     version = manifest.get("format_version")
-    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+    if not isinstance(version, Integral) or isinstance(version, bool) or version < 1:
         raise ValueError(f"{where}: invalid format version {version!r}.")
     if version > FORMAT_VERSION:
         versions = manifest.get("versions")

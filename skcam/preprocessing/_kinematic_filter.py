@@ -132,6 +132,8 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
     n_arms_ : int or None
         Number of instrument arms (``n_channels_in_ // 4``) for the ``"psm"`` layout,
         None for ``"position"``.
+    features_ : tuple of str
+        The feature groups of ``features``, checked, in output order.
     n_channels_out_ : int
         Number of output channels.
     position_sos_ : ndarray of shape (n_sections, 6)
@@ -275,6 +277,7 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
                 f"window; got {n_timesteps}."
             )
 
+        self.features_ = tuple(features)
         self.n_arms_ = n_arms
         self.n_channels_out_ = n_channels_out
         self.position_sos_ = position_sos
@@ -316,7 +319,7 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
         check_is_fitted(self)
         check_sampling_rate(self, X)
         X = validate_sequences(self, X, reset=False)
-        features = self._selected_features()
+        features = self.features_
         # Blocks of windows keep the float64 temporaries cache-sized: on the default data
         # set with 4 s histories this is ~4.7x faster than one call over every window
         # (benchmarks/bench_preprocessing.py) and bounds the extra memory.
@@ -366,7 +369,7 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
             input_features = [f"psm{arm + 1}_{channel}" for arm in range(self.n_arms_)
                               for channel in ARM_CHANNELS]
         names = _channel_names_in(self, input_features)
-        features = self._selected_features()
+        features = self.features_
         if self.channel_layout == "psm":
             groups = [(names[4 * arm:4 * arm + 3], names[4 * arm + 3])
                       for arm in range(self.n_arms_)]

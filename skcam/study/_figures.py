@@ -103,7 +103,8 @@ def save(fig, out, stem):
 
 
 def bar_groups(ax, groups, series, values, errors, *, width=0.8):
-    """Grouped bars: ``values[s][g]`` for series ``s`` at group ``g``, with error bars."""
+    """Grouped bars: ``values[s][g]`` for series ``s`` at group ``g``, with error bars;
+    the group labels slanted."""
     x = np.arange(len(groups))
     w = width / max(len(series), 1)
     for i, s in enumerate(series):
@@ -111,6 +112,20 @@ def bar_groups(ax, groups, series, values, errors, *, width=0.8):
                label=None if s == _NO_SERIES else label(s), capsize=2,
                error_kw={"lw": 0.8})
     ax.set_xticks(x, [label(g) for g in groups])
+    ax.tick_params(axis="x", labelrotation=30)
+    for t in ax.get_xticklabels():
+        t.set_ha("right")
+
+
+def _finish(fig, first, allvals, out, stem, title=None):
+    """The shared y-range, the title, one legend right of the panels; saved."""
+    first.set_ylim(*y_range(*allvals))
+    if title:
+        first.set_title(title)
+    fig.tight_layout()
+    handles, labels_ = first.get_legend_handles_labels()
+    fig.legend(handles, labels_, loc="center left", frameon=False, bbox_to_anchor=(1.0, 0.5))
+    return save(fig, out, stem)
 
 
 _METRIC_AXIS = {"accuracy": "balanced accuracy\n(TPR + TNR) / 2",
@@ -153,9 +168,6 @@ def plot_metrics(frame, x, out, stem, *, xlabel, series=None, metrics=("accuracy
                                 lw=1, label=None if name is None else label(name))
             if categorical:
                 bar_groups(ax, levels, list(values), values, errors)
-                ax.tick_params(axis="x", labelrotation=30)
-                for t in ax.get_xticklabels():
-                    t.set_ha("right")
             ax.axhline(0.5, color="0.4", lw=0.8, ls="--", label="chance (0.5)")
             if m == "accuracy" and ceil is not None:
                 c = ceil.reindex(levels).values
@@ -168,14 +180,7 @@ def plot_metrics(frame, x, out, stem, *, xlabel, series=None, metrics=("accuracy
                 allvals.append(c)
             ax.set_xlabel(xlabel)
             ax.set_ylabel(_METRIC_AXIS[m])
-        axes[0][0].set_ylim(*y_range(*allvals))
-        if title:
-            axes[0][0].set_title(title)
-        fig.tight_layout()
-        handles, labels_ = axes[0][0].get_legend_handles_labels()
-        fig.legend(handles, labels_, loc="center left", frameon=False,
-                   bbox_to_anchor=(1.0, 0.5))
-        return save(fig, out, stem)
+        return _finish(fig, axes[0][0], allvals, out, stem, title)
 
 
 def plot_comparison(frame, out, stem, *, x, series, ceilings, metrics=("accuracy", "auc"),
@@ -203,9 +208,6 @@ def plot_comparison(frame, out, stem, *, x, series, ceilings, metrics=("accuracy
                 errors[name] = sd.reindex(levels).values
                 allvals += [values[name] - errors[name], values[name] + errors[name]]
             bar_groups(ax, levels, names, values, errors)
-            ax.tick_params(axis="x", labelrotation=30)
-            for t in ax.get_xticklabels():
-                t.set_ha("right")
             ax.axhline(0.5, color="0.4", lw=0.8, ls="--", label="chance (0.5)")
             for i, name in enumerate(names):
                 c = ceilings.get(name, {}).get(m, np.nan)
@@ -215,9 +217,4 @@ def plot_comparison(frame, out, stem, *, x, series, ceilings, metrics=("accuracy
                     allvals.append([c])
             ax.set_xlabel(xlabel)
             ax.set_ylabel(_METRIC_AXIS[m])
-        axes[0][0].set_ylim(*y_range(*allvals))
-        fig.tight_layout()
-        handles, labels_ = axes[0][0].get_legend_handles_labels()
-        fig.legend(handles, labels_, loc="center left", frameon=False,
-                   bbox_to_anchor=(1.0, 0.5))
-        return save(fig, out, stem)
+        return _finish(fig, axes[0][0], allvals, out, stem)
