@@ -638,7 +638,7 @@ class Models(Experiment):
                     for d, g in folds.groupby("data", sort=False)}
         frame = frame.assign(model=pd.Categorical(frame.model, categories=order))
         fig = plot_comparison(frame.sort_values("model"), ctx.out, "models", x="model",
-                              series="data", ceilings=ceilings)
+                              series="data", ceilings=ceilings, series_levels=scenarios)
         lines = ["| data | model | balanced accuracy | TPR | TNR | ROC AUC | fit s / fold | "
                  "predict s / fold |", "|---" * 8 + "|"]
         for d in scenarios:

@@ -184,17 +184,18 @@ def plot_metrics(frame, x, out, stem, *, xlabel, series=None, metrics=("accuracy
 
 
 def plot_comparison(frame, out, stem, *, x, series, ceilings, metrics=("accuracy", "auc"),
-                    xlabel="model"):
+                    xlabel="model", series_levels=None):
     """Grouped bars, one panel per metric (shared y-range): mean ± 1 sd over the rows
-    (folds and seeds) at each ``x`` level, one bar per ``series`` level; the chance line
-    and each series' Bayes ceiling (``ceilings[level][metric]``, dotted, in the series'
-    colour) labelled.
+    (folds and seeds) at each ``x`` level, one bar per ``series`` level (in
+    ``series_levels`` order, default: first appearance); the chance line and each
+    series' Bayes ceiling (``ceilings[level][metric]``, dotted, in the series' colour)
+    labelled.
 
     Returns the PNG's file name.
     """
     with style() as plt:
         levels = list(dict.fromkeys(frame[x]))
-        names = list(dict.fromkeys(frame[series]))
+        names = list(series_levels or dict.fromkeys(frame[series]))
         colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
         width = max(3.0, 0.22 * len(levels) * len(names) + 1.2)
         fig, axes = plt.subplots(1, len(metrics), figsize=(width * len(metrics), 3.1),
@@ -217,4 +218,5 @@ def plot_comparison(frame, out, stem, *, x, series, ceilings, metrics=("accuracy
                     allvals.append([c])
             ax.set_xlabel(xlabel)
             ax.set_ylabel(_METRIC_AXIS[m])
+            ax.tick_params(labelleft=True)  # each panel its own scale labels
         return _finish(fig, axes[0][0], allvals, out, stem)
