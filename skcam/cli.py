@@ -144,10 +144,11 @@ experiments (--experiments, default: all of the preset's):
 data:
   without --data the study runs on the built-in simulator's data set; with --data
   it reads a folder of recordings (skcam.io.read_folder: CSV/Parquet tables and a
-  manifest). The protocol and leak experiments always simulate (they need a known
-  coupling between the instruments and the camera).
+  manifest). The protocol and leak experiments, and the model comparison's negative
+  control (coupling 0), always simulate (they need a known coupling between the
+  instruments and the camera).
 
-Results go to --out: runs.csv (one row per cell, appended as cells finish, so a
+Results go to --out: runs.csv (the rows of each cell, appended as cells finish, so a
 rerun resumes), report.md and figures (PNG at 300 dpi and SVG).
 """
 
