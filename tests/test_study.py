@@ -329,6 +329,11 @@ def test_study_pipelines_of_factory_names_are_the_factorys(tmp_path):
     for name in ("features-hgb", "geometry-logreg", "minirocket"):
         ours = pipeline(name, TINY, 0, duration=1.0, fs=50.0)
         assert flat(ours) == flat(make_camera_pipeline(name, random_state=0))
+    # The baselines: the factory's classical models and the tracking rule, both presets.
+    for preset in ("quick", "paper"):
+        assert {"features-logreg", "features-hgb", "geometry-logreg", "minirocket",
+                "tracking", "lstm"} <= set(EXPERIMENTS["baselines"].params(
+                    PRESETS[preset])["models"])
     with pytest.raises(ValueError, match="filters each window itself"):
         pipeline("features-hgb", TINY, 0, filtering="recording")
     recs = simulate_recordings(**TINY.simulator, random_state=0)

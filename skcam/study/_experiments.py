@@ -238,8 +238,9 @@ class _LSTMExperiment(Experiment):
         return cell.get("arch", config.network_name)
 
     def describe(self, cell, config, sizes=None):
-        if cell.get(self.model_key, "lstm") != "lstm":
-            return label(cell.get(self.model_key)), 1.0
+        model = cell.get(self.model_key, "lstm")
+        if model != "lstm":
+            return camera_model_names().get(model, label(model)), 1.0
         net = self.network(cell, config)
         # Each member trains on every training positive and as many negatives.
         n_pos = (sizes or {}).get("n_pos", 0) * (config.n_splits - 1) / config.n_splits
