@@ -37,18 +37,18 @@ def _oracle(labeller):
         return None
 
 
-def test_ceiling(data, test):
+def held_out_ceiling(data, test):
     """The Bayes ceiling on the test windows ``test`` of ``data`` (nan when unknown).
 
     The oracle's scores are calibrated to the whole labelled sample, so its
     likelihood-ratio-1 threshold is that sample's base rate, not the test subset's.
     """
-    return test_ceiling_scores(data, test)[0]
+    return held_out_ceiling_scores(data, test)[0]
 
 
-def test_ceiling_scores(data, test):
+def held_out_ceiling_scores(data, test):
     """``(balanced_accuracy, roc_auc)`` of the Bayes-optimal scores on ``test`` (nans when
-    unknown); see :func:`test_ceiling`."""
+    unknown); see :func:`held_out_ceiling`."""
     if data.oracle is not None:
         return ceiling_scores(data.y[test], data.oracle[test],
                               base_rate=float(np.mean(data.y)))

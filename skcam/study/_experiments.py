@@ -19,7 +19,7 @@ from ..metrics import true_negative_rate, true_positive_rate
 from ..model_selection import PaperSplit
 from ..nn import PAPER_PARAMS, LSTMClassifier
 from ..preprocessing import FEATURES, KinematicFilter, Windower, ZScore
-from ._data import test_ceiling, test_ceiling_scores
+from ._data import held_out_ceiling, held_out_ceiling_scores
 from ._figures import label, plot_comparison, plot_metrics
 from ._registry import Experiment, register
 from ._report import ceiling_note, has_ceiling, metric_table, msd, stats_block
@@ -160,7 +160,7 @@ def evaluate(pipe, data, splits, cell, *, staged=False, n_members=None):
             pred.setdefault(("hard", n_members), []).append(fitted.predict(data.X[test]))
     seconds = round(time.perf_counter() - start, 2)
     y_test = data.y[test_all]
-    ceil = test_ceiling(data, test_all)
+    ceil = held_out_ceiling(data, test_all)
     rows = []
     for (voting, k), parts in pred.items():
         rows.append({**cell, "voting": voting, "n_members": k, "fit_seconds": seconds,
@@ -189,7 +189,7 @@ def fold_rows(pipe, data, splits, cell):
         proba = fitted.predict_proba(data.X[test])[:, 1]
         t2 = time.perf_counter()
         y_test = data.y[test]
-        ceil, ceil_auc = test_ceiling_scores(data, test)
+        ceil, ceil_auc = held_out_ceiling_scores(data, test)
         detail = {"fold": fold, "auc": float(roc_auc_score(y_test, proba)),
                   "predict_seconds": round(t2 - t1, 3), "ceiling_auc": ceil_auc}
         rows.append({**cell, "voting": "", "n_members": "", "fit_seconds": round(t1 - t0, 2),
@@ -385,7 +385,7 @@ class Search(_LSTMExperiment):
                   "n_iterations": int(search.n_iterations_),
                   "sampled": bool(config.search_candidates)}
         return [{**cell, "voting": "", "n_members": 1, "accuracy": float(search.best_score_),
-                 "ceiling": test_ceiling(data, np.arange(data.y.size)),
+                 "ceiling": held_out_ceiling(data, np.arange(data.y.size)),
                  "fit_seconds": round(time.perf_counter() - t0, 1),
                  "detail": json.dumps(detail)}]
 
