@@ -216,6 +216,23 @@ def build_parser():
                          help="list the cells, their networks and estimated cost; train "
                               "nothing")
     p_study.add_argument("--quiet", action="store_true", help="no progress output")
+    gpu = p_study.add_argument_group("device (see the GPU page of the user guide)")
+    gpu.add_argument("--device", choices=("auto", "cpu", "cuda"), default="cpu",
+                     help="torch device of every LSTM (default cpu; auto: CUDA when "
+                          "available)")
+    gpu.add_argument("--member-training", choices=("sequential", "batched"),
+                     default="sequential",
+                     help="train each ensemble's members one after another or as one "
+                          "batched network (meant for GPUs; default sequential)")
+    gpu.add_argument("--precision", choices=("float32", "bfloat16", "float16"),
+                     default="float32",
+                     help="LSTM compute precision (default float32; float16 needs CUDA)")
+    gpu.add_argument("--no-calibration", action="store_true",
+                     help="--dry-run: cost the cells at the fixed development-CPU rate "
+                          "instead of timing the networks on the device first")
+    gpu.add_argument("--calibration-seconds", type=float, default=5.0, metavar="S",
+                     help="--dry-run: seconds to spend timing the networks (a target; "
+                          "default 5)")
     own = p_study.add_argument_group("your own recordings (skcam.io.read_folder)")
     own.add_argument("--data", metavar="FOLDER", help="folder of recording tables")
     own.add_argument("--manifest", metavar="FILE", default="manifest.csv",
@@ -246,6 +263,14 @@ def _check_study_args(args):
         if unknown:
             raise ValueError(f"Unknown experiments {unknown}; choose from "
                              f"{', '.join(EXPERIMENTS)}.")
+    if args.device == "cuda" and not _cuda_available():
+        raise ValueError("--device cuda: torch finds no CUDA device here "
+                         "(torch.cuda.is_available() is False); use --device auto or cpu.")
+    if args.precision == "float16" and (args.device == "cpu" or not _cuda_available()):
+        raise ValueError("--precision float16 needs a CUDA device; use bfloat16 on the CPU.")
+    if not 0 < args.calibration_seconds <= 3600:
+        raise ValueError(f"--calibration-seconds must be in (0, 3600]; got "
+                         f"{args.calibration_seconds}.")
     if args.fs is not None and not 0 < args.fs <= 1e5:
         raise ValueError(f"--fs must be a sampling rate in Hz; got {args.fs}.")
     column_map = None
@@ -276,10 +301,18 @@ def _check_study_args(args):
     return column_map
 
 
+def _cuda_available():
+    import torch
+
+    return torch.cuda.is_available()
+
+
 def _study(args):
-    from .study import dry_run, format_plan, run_study
+    from .study import PRESETS, Throughput, calibrate, dry_run, format_plan, run_study
 
     column_map = _check_study_args(args)
+    config = PRESETS[args.preset].replace(device=args.device, precision=args.precision,
+                                          member_training=args.member_training)
     recordings = None
     if args.data is not None:
         from .io import read_folder
@@ -290,10 +323,18 @@ def _study(args):
         if not args.quiet:
             print(f"Read {len(recordings)} recordings from {args.data}.", flush=True)
     if args.dry_run:
-        print(format_plan(dry_run(preset=args.preset, experiments=args.experiments,
-                                  recordings=recordings, random_state=args.seed)))
+        if args.no_calibration:
+            throughput = Throughput.nominal(config)
+        else:
+            if not args.quiet:
+                print(f"Timing the study's networks on {args.device} for about "
+                      f"{args.calibration_seconds:g} s...", flush=True)
+            throughput = calibrate(config, budget=args.calibration_seconds)
+        plan = dry_run(config=config, experiments=args.experiments, recordings=recordings,
+                       random_state=args.seed, throughput=throughput)
+        print(format_plan(plan, throughput))
         return
-    run_study(recordings, preset=args.preset, out_dir=args.out, n_jobs=args.n_jobs,
+    run_study(recordings, config=config, out_dir=args.out, n_jobs=args.n_jobs,
               random_state=args.seed, resume=not args.no_resume,
               experiments=args.experiments, verbose=0 if args.quiet else 1)
     print(f"Report: {Path(args.out) / 'report.md'}")

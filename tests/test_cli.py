@@ -110,7 +110,9 @@ def test_study_runs_on_a_folder_written_by_write_folder(tmp_path, capsys, monkey
 
 def test_paper_dry_run_prints_the_cells_without_training(capsys, monkeypatch):
     monkeypatch.setattr("skcam.study.run_study", lambda *a, **k: pytest.fail("trained"))
-    assert main(["study", "--preset", "paper", "--dry-run", "--experiments", "horizon"]) == 0
+    assert main(["study", "--preset", "paper", "--dry-run", "--experiments", "horizon",
+                 "--no-calibration"]) == 0
     text = capsys.readouterr().out
+    assert text.startswith("device: cpu (not measured")
     assert text.count("horizon ") >= 40 and "LSTMClassifier.paper()" in text
     assert "core-hours" in text

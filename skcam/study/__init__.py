@@ -5,6 +5,7 @@ Needs the ``study`` extra (pandas, statsmodels, matplotlib, tqdm):
 ``pip install 'skcam[study]'``.
 """
 
+from ._calibration import Throughput, calibrate, forward_flops
 from ._presets import PAPER_ARCHITECTURES, PAPER_GRID, PRESETS, StudyConfig
 from ._protocol import whole_recording_windows
 from ._registry import EXPERIMENTS, Experiment, register
@@ -20,10 +21,13 @@ __all__ = [
     "PRESETS",
     "Experiment",
     "StudyConfig",
+    "Throughput",
     "anova_posthoc",
+    "calibrate",
     "dry_run",
     "format_anova_table",
     "format_plan",
+    "forward_flops",
     "register",
     "run_study",
     "study_cells",

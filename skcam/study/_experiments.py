@@ -70,12 +70,16 @@ def pipeline(model, config, seed, *, network=None, duration=None, features=ALL,
 
     if model == "lstm":
         params = {**lstm_params(config, network or config.network_name), "n_threads": 1,
-                  "random_state": seed}
+                  "random_state": seed, "device": config.device,
+                  "precision": config.precision}
         # Early stopping on one fixed balanced validation set drawn per recording from the
         # training data, shared by all members (the paper); without early stopping every
         # training window trains.
         validation = "shared" if params.get("early_stopping", True) else "member"
-        steps = [("zscore", ZScore()), ("clf", ensemble(LSTMClassifier(**params), validation))]
+        clf = ensemble(LSTMClassifier(**params), validation)
+        if clf.n_estimators > 1:  # one member (the search's fits) has nothing to batch with
+            clf.set_params(member_training=config.member_training)
+        steps = [("zscore", ZScore()), ("clf", clf)]
     elif model == "dummy":
         steps = [("clf", DummyClassifier(strategy="stratified", random_state=seed))]
     elif model == "tracking":
@@ -162,16 +166,21 @@ def matched(splits, other, y, seed):
     return out
 
 
-def lstm_cost(config, network, n_train, duration, members, n_folds):
-    """Estimated seconds to fit an LSTM ensemble (upper bound: every epoch runs)."""
+def lstm_cost(config, network, n_train, duration, members, n_folds, throughput=None, *,
+              hidden_sizes=None, epochs=None):
+    """Estimated seconds to fit an LSTM ensemble (upper bound: every epoch runs) at
+    ``throughput`` (a :class:`~skcam.study.Throughput`; None: the fixed rate)."""
     p = lstm_params(config, network)
     steps = int(round(duration * 50))
     flops, width = 0.0, 21
-    for h in p.get("hidden_sizes", (32,)):
+    for h in hidden_sizes or p.get("hidden_sizes", (32,)):
         flops += 8 * h * (width + h)
         width = h
-    epochs = p.get("max_epochs", 100)
-    return 3 * flops * steps * n_train * epochs * members * n_folds / _FLOPS_PER_SECOND
+    epochs = epochs or p.get("max_epochs", 100)
+    work = 3 * flops * steps * n_train * epochs * members * n_folds
+    if throughput is None:
+        return work / _FLOPS_PER_SECOND
+    return throughput.cost(work, flops * steps, members=members)
 
 
 class _LSTMExperiment(Experiment):
@@ -186,11 +195,13 @@ class _LSTMExperiment(Experiment):
         if cell.get(self.model_key, "lstm") != "lstm":
             return label(cell.get(self.model_key)), 1.0
         net = self.network(cell, config)
-        # Each member trains on every training positive and as many negatives.
+        # Each member trains on every training positive and `undersampling` times as
+        # many negatives.
         n_pos = (sizes or {}).get("n_pos", 0) * (config.n_splits - 1) / config.n_splits
         members = cell.get("n_members_fit", config.n_estimators)
-        cost = lstm_cost(config, net, 2 * n_pos, cell.get("duration", config.duration),
-                         members, config.n_splits)
+        cost = lstm_cost(config, net, n_pos * (1 + float(cell.get("undersampling", 1.0))),
+                         cell.get("duration", config.duration), members, config.n_splits,
+                         (sizes or {}).get("throughput"))
         return f"{members} x {network_text(config, net)}", cost
 
 
@@ -294,8 +305,22 @@ class Search(_LSTMExperiment):
     def describe(self, cell, config, sizes=None):
         n = config.search_candidates or int(np.prod([len(v) for v in config.grid.values()]))
         lo, hi = config.halving_epochs
-        return (f"{n} candidates of the grid, halving from {lo} to {hi} epochs",
-                float("nan"))
+        text = f"{n} candidates of the grid, halving from {lo} to {hi} epochs"
+        if not sizes:
+            return text, float("nan")
+        # Successive halving (factor 2): iteration i fits ceil(n / 2**i) candidates for
+        # lo * 2**i epochs, for as many iterations as the candidates and the resources
+        # both allow (sklearn's arithmetic); every grid size equally often (the
+        # survivors are unknown in advance). One member per fit, on each fold.
+        n_iter = min(n.bit_length(), (hi // lo).bit_length())
+        n_train = 2 * sizes["n_pos"] * (config.n_splits - 1) / config.n_splits
+        archs = config.grid.get("hidden_sizes") or [None]
+        seconds = sum(
+            -(-n // 2**i) / len(archs) * lstm_cost(
+                config, cell["arch"], n_train, config.duration, 1, config.n_splits,
+                sizes.get("throughput"), hidden_sizes=h, epochs=lo * 2**i)
+            for i in range(n_iter) for h in archs)
+        return text, seconds
 
     def run(self, cell, data, config):
         from sklearn.experimental import enable_halving_search_cv  # noqa: F401

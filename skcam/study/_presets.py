@@ -1,5 +1,6 @@
 """Study presets: what each experiment of the study runs."""
 
+import re
 from dataclasses import dataclass, field, replace
 
 from ..nn import PAPER_PARAMS
@@ -85,6 +86,17 @@ class StudyConfig:
         Per-experiment parameters overriding each experiment's defaults.
     simplifications : tuple of str
         How this preset departs from the paper's study, listed in its report.
+    device : str, default="cpu"
+        torch device of every LSTM the study trains: ``"cpu"``, ``"cuda"``,
+        ``"cuda:N"`` or ``"auto"`` (CUDA when available, resolved where each cell
+        runs, so each Dask worker uses its own GPU). See :ref:`gpu`.
+    member_training : {"sequential", "batched"}, default="sequential"
+        How the LSTM ensembles train their members
+        (``BalancedEnsembleClassifier(member_training=...)``): ``"batched"`` trains
+        them as one stacked network (meant for GPUs). Single-member fits (the
+        search's) always train sequentially: one member has nothing to batch with.
+    precision : {"float32", "bfloat16", "float16"}, default="float32"
+        ``LSTMClassifier(precision=...)`` of every LSTM; ``"float16"`` needs CUDA.
 
     Examples
     --------
@@ -120,6 +132,25 @@ class StudyConfig:
     search_candidates: int = None
     options: dict = field(default_factory=dict)
     simplifications: tuple = ()
+    device: str = "cpu"
+    member_training: str = "sequential"
+    precision: str = "float32"
+
+    def __post_init__(self):
+        # Checked here, so that a bad value fails before any cell runs (on any backend).
+        device = str(self.device)
+        if not (device in ("auto", "cpu", "cuda") or re.fullmatch(r"cuda:\d+", device)):
+            raise ValueError(f"device must be 'auto', 'cpu', 'cuda' or 'cuda:N'; got "
+                             f"{self.device!r}.")
+        if self.member_training not in ("sequential", "batched"):
+            raise ValueError(f"member_training must be 'sequential' or 'batched'; got "
+                             f"{self.member_training!r}.")
+        if self.precision not in ("float32", "bfloat16", "float16"):
+            raise ValueError(f"precision must be 'float32', 'bfloat16' or 'float16'; got "
+                             f"{self.precision!r}.")
+        if self.precision == "float16" and device == "cpu":
+            raise ValueError("precision='float16' needs CUDA (device='cuda' or 'auto'); use "
+                             "'bfloat16' on the CPU.")
 
     def replace(self, **changes):
         """A copy with some fields changed.

@@ -73,13 +73,15 @@ def _run(experiment, cell, data, config):
 
 
 def dry_run(config=None, *, preset="quick", experiments=None, recordings=None,
-            random_state=0):
+            random_state=0, throughput=None):
     """The cells of a study, their networks and estimated cost, without training.
 
-    The cost is a rough upper bound for LSTM cells on one CPU core: every epoch runs
-    (early stopping usually ends far sooner), at the throughput measured for
-    ``LSTMClassifier.paper()`` on the development machine (100 GFLOP/s); other cells
-    count a nominal 1 s.
+    The cost is a rough upper bound for LSTM cells: every epoch runs (early stopping
+    usually ends far sooner; the search counts its halving resources), training FLOPs
+    divided by ``throughput`` at each cell's network size. Without ``throughput`` the
+    rate is the fixed 100 GFLOP/s measured for ``LSTMClassifier.paper()`` on one core
+    of the development machine; :func:`calibrate` measures it on the study's device
+    in a few seconds. Other cells count a nominal 1 s.
 
     Parameters
     ----------
@@ -90,6 +92,8 @@ def dry_run(config=None, *, preset="quick", experiments=None, recordings=None,
     recordings : list of Recording, default=None
         The data (labelled once to count the windows); the built-in simulator's when None.
     random_state : int, default=0
+    throughput : Throughput, default=None
+        Training throughput (:func:`calibrate`); None: the fixed estimate.
 
     Returns
     -------
@@ -109,7 +113,8 @@ def dry_run(config=None, *, preset="quick", experiments=None, recordings=None,
     if recordings is None:
         recordings = simulate_recordings(**{**config.simulator, "random_state": random_state})
     d = StudyData(config, list(recordings), random_state).get()
-    sizes = {"n_pos": int(d.y.sum()), "n_neg": int((d.y == 0).sum())}
+    sizes = {"n_pos": int(d.y.sum()), "n_neg": int((d.y == 0).sum()),
+             "throughput": throughput}
     plan = []
     for cell in cells:
         exp = EXPERIMENTS[cell["experiment"]]
@@ -126,13 +131,16 @@ def dry_run(config=None, *, preset="quick", experiments=None, recordings=None,
     return plan
 
 
-def format_plan(plan):
+def format_plan(plan, throughput=None):
     """The dry run as text: one line per cell and the total per experiment.
 
     Parameters
     ----------
     plan : list of dict
         What :func:`dry_run` returns.
+    throughput : Throughput, default=None
+        The one the plan was costed with: its device and rates head the text, and
+        the totals are hours on that device.
 
     Returns
     -------
@@ -159,12 +167,15 @@ def format_plan(plan):
         if not math.isnan(p["seconds"]):
             totals[p["experiment"]][1] += p["seconds"]
     lines.append("")
+    unit = "core-hours" if throughput is None or not throughput.measured else (
+        f"hours on {throughput.device}")
     for name, (n, s) in totals.items():
-        lines.append(f"{name:<14} {n} cells, ~{s / 3600:.1f} core-hours")
+        lines.append(f"{name:<14} {n} cells, ~{s / 3600:.1f} {unit}")
     total = sum(s for _, s in totals.values())
-    lines.append(f"{'total':<14} {len(plan)} cells, ~{total / 3600:.1f} core-hours (rough "
-                 "upper bound; see skcam.study.dry_run)")
-    return "\n".join(lines)
+    lines.append(f"{'total':<14} {len(plan)} cells, ~{total / 3600:.1f} {unit}"
+                 + (f" = {total / 86400:.1f} days" if total >= 86400 else "")
+                 + " (rough upper bound; see skcam.study.dry_run)")
+    return "\n".join(([str(throughput), ""] if throughput is not None else []) + lines)
 
 
 def run_study(recordings=None, *, preset="quick", config=None, out_dir="skcam-report",

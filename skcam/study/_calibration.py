@@ -1,0 +1,304 @@
+"""The dry run's throughput: LSTM training measured briefly on the device the study uses."""
+
+import math
+import platform
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from ..nn import LSTMClassifier, fit_batched
+from ._experiments import _FLOPS_PER_SECOND, lstm_params
+
+#: The study's LSTMs see every channel of the kinematic filter (sin/cos angles included).
+N_CHANNELS = 21
+
+
+def forward_flops(hidden_sizes, n_steps, n_channels=N_CHANNELS):
+    """Multiply-add FLOPs of one window's forward pass through the LSTM layers.
+
+    The dry run's cost model (the head and the gates' nonlinearities are negligible):
+    ``2 * 4 * h * (width + h)`` per step and layer of ``h`` units on ``width`` inputs.
+
+    Parameters
+    ----------
+    hidden_sizes : tuple of int
+    n_steps : int
+        Time steps per window.
+    n_channels : int, default=21
+
+    Returns
+    -------
+    flops : float
+
+    Examples
+    --------
+    >>> from skcam.study import forward_flops
+    >>> forward_flops((32,), 50) == 8 * 32 * (21 + 32) * 50
+    True
+    """
+    flops, width = 0.0, n_channels
+    for h in hidden_sizes:
+        flops += 8.0 * h * (width + h)
+        width = h
+    return flops * n_steps
+
+
+@dataclass(frozen=True)
+class Throughput:
+    """LSTM training throughput on one device: FLOP/s by network size.
+
+    Made by :func:`calibrate` (measured) or :meth:`nominal` (the fixed development-CPU
+    figure); :func:`dry_run` divides each cell's training FLOPs (3x the forward
+    FLOPs) by the rate at the cell's network size, interpolated linearly in log
+    forward FLOPs per window between the measured networks (clamped at both ends).
+
+    Parameters
+    ----------
+    device : str
+        The resolved torch device (``"cpu"``, ``"cuda"``...).
+    device_name : str
+        The device's model, for the report.
+    member_training : {"sequential", "batched"}
+        How ensembles of more than one member train.
+    precision : str
+    points : dict of str to tuple of (float, float)
+        Per training mode (``"sequential"``, and ``"batched"`` when measured), the
+        ``(forward FLOPs per window, training FLOP/s)`` of each measured network,
+        sorted by size. Sequential rates are per member (one member trains at a time).
+    n_members : int
+        Members of the batched calibration fits.
+    measured : bool
+        False for the nominal figure.
+    seconds : float
+        Wall time the calibration took.
+
+    Examples
+    --------
+    >>> from skcam.study import Throughput
+    >>> nominal = Throughput.nominal()
+    >>> nominal.rate(1e6), nominal.measured
+    (100000000000.0, False)
+    >>> t = Throughput("cpu", "CPU", "sequential", "float32",
+    ...                {"sequential": ((1e6, 1e10), (1e8, 4e10))})
+    >>> t.rate(1e7) / 1e10  # halfway in log size: halfway in rate
+    2.5
+    >>> t.cost(1e12, 1e8)   # seconds for 1e12 training FLOPs of the larger network
+    25.0
+    """
+
+    device: str
+    device_name: str
+    member_training: str
+    precision: str
+    points: dict = field(default_factory=dict)
+    n_members: int = 1
+    measured: bool = True
+    seconds: float = 0.0
+
+    @classmethod
+    def nominal(cls, config=None):
+        """The fixed estimate: 100 GFLOP/s whatever the network (no measurement).
+
+        The rate measured for ``LSTMClassifier.paper()`` on one thread of the
+        development CPU (13.6 s per epoch of 682 one-second windows).
+
+        Parameters
+        ----------
+        config : StudyConfig, default=None
+            Its device and training options are reported (not measured).
+
+        Returns
+        -------
+        throughput : Throughput
+        """
+        device = "cpu" if config is None else _resolve_device(config.device)
+        return cls(device=device, device_name="nominal", member_training=getattr(
+            config, "member_training", "sequential"), precision=getattr(
+            config, "precision", "float32"), points={"sequential": ((1.0, _FLOPS_PER_SECOND),)},
+            measured=False)
+
+    def rate(self, fwd, members=1):
+        """Training FLOP/s of a network of ``fwd`` forward FLOPs per window.
+
+        Parameters
+        ----------
+        fwd : float
+            Forward FLOPs per window (:func:`forward_flops`).
+        members : int, default=1
+            Members trained together: more than one uses the batched rates when the
+            study trains batched (and they were measured).
+
+        Returns
+        -------
+        rate : float
+        """
+        mode = "batched" if members > 1 and "batched" in self.points else "sequential"
+        pts = self.points[mode]
+        return float(np.interp(math.log(fwd), [math.log(p[0]) for p in pts],
+                               [p[1] for p in pts]))
+
+    def cost(self, flops, fwd, members=1):
+        """Seconds for ``flops`` training FLOPs of a network of ``fwd`` per window.
+
+        Parameters
+        ----------
+        flops : float
+        fwd : float
+        members : int, default=1
+            See :meth:`rate`.
+
+        Returns
+        -------
+        seconds : float
+        """
+        return flops / self.rate(fwd, members)
+
+    def __str__(self):
+        if not self.measured:
+            return (f"device: {self.device} (not measured: nominal "
+                    f"{_FLOPS_PER_SECOND / 1e9:.0f} GFLOP/s of the development CPU)")
+        lines = [f"device: {self.device} ({self.device_name}), members {self.member_training}, "
+                 f"{self.precision}; calibrated in {self.seconds:.1f} s:"]
+        for mode, pts in self.points.items():
+            who = f"{self.n_members} members batched" if mode == "batched" else "one member"
+            lines.append(f"  {mode:10s} ({who}): " + ", ".join(
+                f"{p[1] / 1e9:.1f} GFLOP/s at {p[0] / 1e6:.1f} MFLOP per window"
+                for p in pts))
+        return "\n".join(lines)
+
+
+def _resolve_device(device):
+    return ("cuda" if torch.cuda.is_available() else "cpu") if device == "auto" else device
+
+
+def _device_name(device):
+    if device.startswith("cuda"):
+        return torch.cuda.get_device_name(device)
+    return f"{platform.processor() or platform.machine() or 'CPU'}, 1 thread"
+
+
+def _networks(config):
+    """``(params, n_steps)`` of the LSTM networks the config trains, smallest first."""
+    nets = [lstm_params(config, a) for a in config.architectures]
+    if config.network == "paper":
+        nets.append(lstm_params(config, "paper"))
+    base = lstm_params(config, next(iter(config.architectures)))
+    nets += [{**base, "hidden_sizes": tuple(h)} for h in config.grid.get("hidden_sizes", ())]
+    steps = {round(d * 50) for d in (*config.durations, config.duration)}
+    out = {(tuple(p.get("hidden_sizes", (32,))), s): p for p in nets for s in steps}
+    return sorted(((p, s) for (_, s), p in out.items()),
+                  key=lambda n: forward_flops(n[0].get("hidden_sizes", (32,)), n[1]))
+
+
+def _spread(items, n):
+    """``n`` items spread evenly over a sorted list (its first and last included)."""
+    if len(items) <= n:
+        return list(items)
+    return [items[round(i * (len(items) - 1) / (n - 1))] for i in range(n)] if n > 1 else \
+        [items[-1]]
+
+
+def _train(params, n_steps, n_windows, n_epochs, n_members, mode):
+    """Train ``n_members`` members of ``params`` on random windows (the timed work)."""
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((n_windows, n_steps, N_CHANNELS)).astype(np.float32)
+    y = np.arange(n_windows) % 2
+    clf = LSTMClassifier(**{**params, "max_epochs": n_epochs, "early_stopping": False,
+                            "n_threads": 1, "random_state": 0, "verbose": 0, "callbacks": None})
+    if mode == "batched":
+        members = [LSTMClassifier(**{**clf.get_params(), "random_state": i})
+                   for i in range(n_members)]
+        fit_batched(members, [X] * n_members, [y] * n_members)
+    else:
+        clf.fit(X, y)
+
+
+def _measure(train, timer, params, n_steps, n_members, mode, share):
+    """Training FLOP/s of one network: a probe sizes two fits (1 and 3 epochs) to
+    ``share`` seconds; their difference is two epochs without the per-fit overhead."""
+    fwd = forward_flops(params.get("hidden_sizes", (32,)), n_steps)
+    per_window = 3 * fwd * n_members  # training FLOPs of one window-epoch, all members
+
+    def timed(n_windows, n_epochs):
+        start = timer()
+        train(params, n_steps, n_windows, n_epochs, n_members, mode)
+        return timer() - start
+
+    w0 = 2
+    t0 = timed(w0, 1)
+    cap = 2 * int(params.get("batch_size", 64))  # two full mini-batches: real batch shapes
+    # the two fits take 4 probe-epochs' time per window at most (1 + 3 epochs)
+    windows = int(min(cap, max(w0, w0 * (share - t0) / (4 * max(t0, 1e-9)))))
+    if share - t0 < 4 * t0:  # no time for more: the probe's rate, overhead included
+        return fwd, per_window * w0 / t0
+    t1, t3 = timed(windows, 1), timed(windows, 3)
+    epoch = (t3 - t1) / 2 if t3 > t1 else t3 / 3  # noise: fall back to the 3-epoch fit
+    return fwd, per_window * windows / epoch
+
+
+def calibrate(config, *, budget=5.0, n_points=3, timer=time.perf_counter, train=None):
+    """Measure LSTM training throughput on the device and options of a study.
+
+    Times a few member-epochs of up to ``n_points`` of the networks the study trains
+    (its architectures, the paper network, the search grid's sizes, at its window
+    durations; the smallest, the largest and ones between) on random windows, with
+    the config's ``device``, ``precision`` and (for more than one member)
+    ``member_training``: one member sequentially, and ``n_estimators`` members
+    batched when the study trains batched. Each network gets an equal share of
+    ``budget``: a 2-window probe, then fits of 1 and 3 epochs sized to the share (at
+    most two mini-batches per member), whose difference gives the epoch time without
+    the per-fit overhead. The probe alone can exceed a small share (the paper
+    network on a CPU: seconds per member); the budget is a target, not a limit.
+
+    Parameters
+    ----------
+    config : StudyConfig
+    budget : float, default=5.0
+        Seconds to spend, roughly.
+    n_points : int, default=3
+        Networks measured.
+    timer : callable, default=time.perf_counter
+        Seconds now (a fake clock makes the arithmetic testable).
+    train : callable, default=None
+        ``train(params, n_steps, n_windows, n_epochs, n_members, mode)`` does the
+        timed work; None trains real ``LSTMClassifier`` members on random data.
+
+    Returns
+    -------
+    throughput : Throughput
+        For :func:`dry_run` (``throughput=``) and :func:`format_plan`.
+
+    Examples
+    --------
+    >>> from skcam.study import PRESETS, calibrate
+    >>> t = calibrate(PRESETS["quick"], budget=1.0, n_points=1)
+    >>> t.device, t.measured, t.rate(1e6) > 0
+    ('cpu', True, True)
+    """
+    if not budget > 0:
+        raise ValueError(f"budget must be a positive number of seconds; got {budget!r}.")
+    if not (isinstance(n_points, int) and n_points >= 1):
+        raise ValueError(f"n_points must be a positive int; got {n_points!r}.")
+    device = _resolve_device(config.device)
+    train = _train if train is None else train
+    start = timer()
+    options = {"device": device, "precision": config.precision}
+    modes = ["sequential"] + (["batched"] if config.member_training == "batched"
+                              and config.n_estimators > 1 else [])
+    chosen = [({**p, **options}, s) for p, s in _spread(_networks(config), n_points)]
+    # Warm-up, untimed: first calls pay one-off costs (CUDA context, kernel selection).
+    members = {"sequential": 1, "batched": config.n_estimators}
+    for mode in modes:
+        train({**chosen[0][0], "hidden_sizes": (4,)}, 5, 2, 1, members[mode], mode)
+    share = budget / (len(chosen) * len(modes))
+    points = {}
+    for mode in modes:
+        k = members[mode]
+        points[mode] = tuple(sorted(_measure(train, timer, p, s, k, mode, share)
+                                    for p, s in chosen))
+    return Throughput(device=device, device_name=_device_name(device),
+                      member_training=config.member_training, precision=config.precision,
+                      points=points, n_members=config.n_estimators if "batched" in points
+                      else 1, seconds=timer() - start)

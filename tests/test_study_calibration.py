@@ -1,0 +1,229 @@
+"""The dry run's cost from a short calibration on the study's device, and the study's
+device / member-training / precision options."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from skcam.study import PRESETS, Throughput, calibrate, dry_run, format_plan, forward_flops
+
+CUDA = torch.cuda.is_available()
+needs_cuda = pytest.mark.skipif(not CUDA, reason="needs a CUDA device")
+
+TINY = PRESETS["quick"].replace(
+    seeds=(0,), n_estimators=3, architectures={"lstm4": {"hidden_sizes": (4,)}},
+    lstm={"max_epochs": 2, "early_stopping": False, "lr": 1e-2}, durations=(0.5, 1.0),
+    horizons=(0.0,), history=1.0, negatives_per_positive=2, n_splits=2,
+    grid={"hidden_sizes": [(4,), (8,)]}, halving_epochs=(1, 2),
+    simulator={"n_experts": 1, "n_novices": 1, "duration": 120.0},
+)
+LSTM_EXPERIMENTS = ["search", "lstm_core", "horizon", "undersampling"]
+
+
+def true_rate(fwd, mode):
+    """The fake device: FLOP/s linear in log size (so interpolation between measured
+    sizes is exact), batched members 4x faster."""
+    return (1e9 + 2e8 * math.log(fwd)) * (4.0 if mode == "batched" else 1.0)
+
+
+class FakeDevice:
+    """A clock and a ``train`` that advances it by what the work costs on the fake
+    device, plus a fixed per-fit overhead (which the calibration must cancel)."""
+
+    def __init__(self, overhead=0.05):
+        self.now, self.overhead, self.fits = 0.0, overhead, []
+
+    def timer(self):
+        return self.now
+
+    def train(self, params, n_steps, n_windows, n_epochs, n_members, mode):
+        self.fits.append((tuple(params["hidden_sizes"]), n_windows, n_epochs, n_members, mode,
+                          params["device"], params["precision"]))
+        fwd = forward_flops(params["hidden_sizes"], n_steps)
+        self.now += self.overhead + (
+            3 * fwd * n_windows * n_epochs * n_members / true_rate(fwd, mode))
+
+
+def test_calibrated_rates_are_the_devices_without_the_per_fit_overhead():
+    fake = FakeDevice()
+    t = calibrate(TINY, budget=2.0, timer=fake.timer, train=fake.train)
+    assert t.measured and t.device == "cpu" and set(t.points) == {"sequential"}
+    # the smallest and the largest network of the study, and one between
+    sizes = [p[0] for p in t.points["sequential"]]
+    assert sizes[0] == forward_flops((4,), 25) and sizes[-1] == forward_flops((8,), 50)
+    assert len(sizes) == 3
+    for fwd, rate in t.points["sequential"]:
+        assert rate == pytest.approx(true_rate(fwd, "sequential"), rel=1e-9)
+    # bounded: each network's share plus two overheads, plus the warm-up fit
+    assert fake.now == pytest.approx(t.seconds) and t.seconds <= 2.0 + 7 * fake.overhead
+    # every timed fit ran the study's device and precision, one member at a time
+    assert {f[5:] for f in fake.fits} == {("cpu", "float32")}
+    assert {f[3] for f in fake.fits} == {1}
+
+
+def test_dry_run_divides_each_cells_flops_by_the_rate_at_its_network_size():
+    fake = FakeDevice()
+    t = calibrate(TINY, budget=2.0, timer=fake.timer, train=fake.train)
+    nominal = dry_run(config=TINY, experiments=LSTM_EXPERIMENTS)
+    measured = dry_run(config=TINY, experiments=LSTM_EXPERIMENTS, throughput=t)
+    assert [p["cell"] for p in nominal] == [p["cell"] for p in measured]
+    for a, b in zip(nominal, measured, strict=True):
+        if a["experiment"] == "search":
+            continue
+        # the nominal cost is the cell's training FLOPs at 100 GFLOP/s
+        fwd = forward_flops((4,), round(50 * a["cell"].get("duration", TINY.duration)))
+        assert b["seconds"] == pytest.approx(a["seconds"] * 1e11 / true_rate(fwd, "sequential"))
+    # The search, counted by hand: 2 candidates for 1 epoch, then the better one for 2,
+    # each a one-member fit on each of the 2 folds' training windows (every positive of
+    # the other fold and as many negatives); each grid size half the time.
+    n_pos = dry_run_positives(TINY)
+    n_train = 2 * n_pos * (TINY.n_splits - 1) / TINY.n_splits
+    expect = sum((2 / 2 * 1 + 1 / 2 * 2) * 3 * forward_flops(h, 50) * n_train * 2
+                 / true_rate(forward_flops(h, 50), "sequential") for h in [(4,), (8,)])
+    search = next(p for p in measured if p["experiment"] == "search")
+    assert search["seconds"] == pytest.approx(expect)
+    # the under-sampling ratio multiplies the negatives each member trains on
+    under = {p["cell"]["undersampling"]: p["seconds"] for p in measured
+             if p["experiment"] == "undersampling"}
+    assert under[3.0] == pytest.approx(2 * under[1.0])
+
+
+def dry_run_positives(config):
+    from skcam.datasets import simulate_recordings
+    from skcam.study._data import StudyData
+
+    recs = simulate_recordings(**config.simulator, random_state=0)
+    return int(StudyData(config, recs, 0).get().y.sum())
+
+
+def test_batched_studies_calibrate_their_ensembles_and_use_them_for_ensembles_only():
+    fake = FakeDevice()
+    cfg = TINY.replace(member_training="batched")
+    t = calibrate(cfg, budget=2.0, timer=fake.timer, train=fake.train)
+    assert set(t.points) == {"sequential", "batched"} and t.n_members == 3
+    assert {f[3] for f in fake.fits if f[4] == "batched"} == {3}
+    fwd = forward_flops((4,), 50)
+    assert t.rate(fwd, members=3) == pytest.approx(true_rate(fwd, "batched"))
+    # one member (the search's fits) trains sequentially
+    assert t.rate(fwd, members=1) == pytest.approx(true_rate(fwd, "sequential"))
+    plain = FakeDevice()
+    seq = calibrate(TINY, budget=2.0, timer=plain.timer, train=plain.train)
+    exps = ["horizon", "search"]
+    batched = dry_run(config=cfg, experiments=exps, throughput=t)
+    sequential = dry_run(config=TINY, experiments=exps, throughput=seq)
+    for b, s in zip(batched, sequential, strict=True):
+        ratio = 1.0 if b["experiment"] == "search" else 4.0
+        assert s["seconds"] / b["seconds"] == pytest.approx(ratio), b["cell"]
+
+
+def test_format_plan_heads_the_plan_with_the_device_and_rates():
+    fake = FakeDevice()
+    t = calibrate(TINY, budget=1.0, timer=fake.timer, train=fake.train)
+    text = format_plan(dry_run(config=TINY, experiments=["horizon"], throughput=t), t)
+    first = text.splitlines()[0]
+    assert first.startswith("device: cpu (") and "calibrated in" in first
+    assert "GFLOP/s at" in text and text.rstrip().endswith("see skcam.study.dry_run)")
+    assert "hours on cpu" in text.splitlines()[-1]
+    nominal = format_plan(dry_run(config=TINY, experiments=["horizon"],
+                                  throughput=Throughput.nominal(TINY)),
+                          Throughput.nominal(TINY))
+    assert nominal.startswith("device: cpu (not measured") and "core-hours" in nominal
+
+
+def test_a_real_calibration_times_lstm_members_on_this_machine():
+    torch.set_num_threads(1)
+    t = calibrate(TINY, budget=0.5, n_points=2)
+    assert t.measured and t.device == "cpu" and 0 < t.seconds < 30
+    rates = [r for _, r in t.points["sequential"]]
+    assert len(rates) == 2 and all(np.isfinite(rates)) and min(rates) > 1e6
+    assert str(t).startswith("device: cpu (")
+
+
+def test_calibrate_refuses_a_bad_budget():
+    with pytest.raises(ValueError, match="budget must be a positive"):
+        calibrate(TINY, budget=0)
+    with pytest.raises(ValueError, match="n_points must be a positive int"):
+        calibrate(TINY, n_points=0)
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("device", "tpu", "device must be 'auto', 'cpu', 'cuda' or 'cuda:N'"),
+    ("member_training", "parallel", "member_training must be 'sequential' or 'batched'"),
+    ("precision", "float64", "precision must be 'float32', 'bfloat16' or 'float16'"),
+    ("precision", "float16", "precision='float16' needs CUDA"),
+])
+def test_study_config_refuses_bad_device_options(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        PRESETS["quick"].replace(**{field: value})
+
+
+def test_device_options_reach_every_lstm_the_study_builds():
+    from skcam.study._experiments import pipeline
+
+    cfg = TINY.replace(device="auto", precision="bfloat16", member_training="batched")
+    ens = pipeline("lstm", cfg, 0)[-1]
+    assert ens.member_training == "batched"
+    assert (ens.estimator.device, ens.estimator.precision) == ("auto", "bfloat16")
+    paper = pipeline("lstm", cfg.replace(network="paper"), 0)[-1]
+    assert paper.estimator.hidden_sizes == (1100, 300) and paper.estimator.device == "auto"
+    single = pipeline("lstm", cfg, 0, n_estimators=1)[-1]  # the search's fits
+    assert single.member_training == "sequential" and single.estimator.device == "auto"
+    # other models keep sequential members (batched needs LSTM members)
+    assert pipeline("logreg_ensemble", cfg, 0)[-1].member_training == "sequential"
+
+
+def test_cli_flags_become_the_studys_options(monkeypatch):
+    from skcam.cli import main
+
+    seen = {}
+    monkeypatch.setattr("skcam.study.run_study", lambda *a, **k: seen.update(k))
+    assert main(["study", "--device", "auto", "--member-training", "batched",
+                 "--precision", "bfloat16", "--quiet"]) == 0
+    cfg = seen["config"]
+    assert (cfg.device, cfg.member_training, cfg.precision) == ("auto", "batched", "bfloat16")
+    assert cfg.seeds == PRESETS["quick"].seeds
+
+
+@pytest.mark.skipif(CUDA, reason="checks the error without CUDA")
+@pytest.mark.parametrize("argv, match", [
+    (["--device", "cuda"], "--device cuda: torch finds no CUDA device"),
+    (["--device", "auto", "--precision", "float16"], "--precision float16 needs a CUDA"),
+    (["--dry-run", "--calibration-seconds", "0"], "--calibration-seconds must be in"),
+])
+def test_cli_refuses_device_options_before_any_work(argv, match, capsys, monkeypatch):
+    from skcam.cli import main
+
+    monkeypatch.setattr("skcam.study.calibrate", lambda *a, **k: pytest.fail("calibrated"))
+    monkeypatch.setattr("skcam.study.run_study", lambda *a, **k: pytest.fail("trained"))
+    with pytest.raises(SystemExit) as exc:
+        main(["study", *argv])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("skcam: error: ") and match in err and err.count("\n") == 1
+
+
+def test_cli_dry_run_times_the_networks_and_reports_the_device(capsys, monkeypatch):
+    from skcam.cli import main
+
+    monkeypatch.setattr("skcam.study.run_study", lambda *a, **k: pytest.fail("trained"))
+    assert main(["study", "--dry-run", "--experiments", "horizon", "--calibration-seconds",
+                 "0.5", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("device: cpu (") and "calibrated in" in text
+    assert "GFLOP/s at" in text and "hours on cpu" in text
+
+
+@needs_cuda
+def test_cuda_calibration_names_the_gpu():
+    t = calibrate(TINY.replace(device="cuda"), budget=1.0, n_points=2)
+    assert t.device == "cuda" and t.device_name == torch.cuda.get_device_name("cuda")
+    assert all(r > 0 for _, r in t.points["sequential"])
+
+
+@needs_cuda
+def test_cuda_batched_calibration_measures_both_modes():
+    t = calibrate(TINY.replace(device="auto", member_training="batched",
+                               precision="bfloat16"), budget=2.0, n_points=2)
+    assert t.device == "cuda" and set(t.points) == {"sequential", "batched"}
