@@ -27,6 +27,7 @@ from torch import nn
 from ..labelling import detect_camera_movements
 from ..metrics import onset_targets
 from ..utils import MAX_SEED, torch_threads, validate_sequences
+from ._precision import PRECISIONS, AutocastMixin, resolve_device
 
 __all__ = ["RecurrentStream", "StreamingLSTMClassifier", "StreamingLSTMNetwork",
            "make_step_sequences"]
@@ -204,6 +205,10 @@ class _SequenceNet(NeuralNet):
         return self.module_.forward_sequence(to_tensor(x, device=self.device))[0]
 
 
+class _MixedPrecisionSequenceNet(AutocastMixin, _SequenceNet):
+    """:class:`_SequenceNet` under autocast (``StreamingLSTMClassifier(precision=...)``)."""
+
+
 def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, stride=None,
                         movements=None, dtype=np.float32):
     """Continuous training sequences with a target at every step.
@@ -316,6 +321,17 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         Seeds initialisation, dropout and shuffling (torch's global state untouched).
     n_threads : int or None, default=None
         torch threads during fit and predict (restored afterwards).
+    device : str, default="cpu"
+        torch device of training and prediction (``"cpu"``, ``"cuda"``, ``"cuda:1"``,
+        ...); ``"auto"``: CUDA when available. The fitted module stays there; the
+        stream and the predictions copy each call's samples to it and the
+        probabilities back. See :ref:`gpu`.
+    precision : {"float32", "bfloat16", "float16"}, default="float32"
+        Training's forward passes under ``torch.autocast`` in that dtype (weights and
+        optimizer in float32); "float16" scales the loss and needs CUDA. Predictions
+        run in float32, so that the live stream (one cell step at a time) equals the
+        sequence (``nn.LSTM``) to float rounding; under bfloat16 autocast the two
+        differed by ~1e-3.
     verbose : int, default=0
         skorch's per-epoch log when > 0.
 
@@ -366,12 +382,14 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         "grad_clip": [Interval(Real, 0, None, closed="neither")],
         "random_state": ["random_state"],
         "n_threads": [Interval(Integral, 1, None, closed="left"), None],
+        "device": [str],
+        "precision": [StrOptions(set(PRECISIONS))],
         "verbose": ["verbose"],
     }
 
     def __init__(self, hidden_sizes=(64,), dropout=0.0, lr=3e-3, batch_size=16, max_epochs=10,
                  class_weight="balanced", grad_clip=1.0, random_state=None, n_threads=None,
-                 verbose=0):
+                 device="cpu", precision="float32", verbose=0):
         self.hidden_sizes = hidden_sizes
         self.dropout = dropout
         self.lr = lr
@@ -381,6 +399,8 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         self.grad_clip = grad_clip
         self.random_state = random_state
         self.n_threads = n_threads
+        self.device = device
+        self.precision = precision
         self.verbose = verbose
 
     @classmethod
@@ -481,9 +501,18 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
             if self.class_weight == "balanced" else 1.0
         torch_seed, shuffle_seed = (
             int(s) for s in check_random_state(self.random_state).randint(MAX_SEED, size=2))
-        with torch_threads(self.n_threads), torch.random.fork_rng(devices=[]):
+        device = resolve_device(self.device)
+        cuda = device.startswith("cuda")
+        if self.precision == "float16" and not cuda:
+            raise ValueError(f"precision='float16' needs a CUDA device; got device="
+                             f"{self.device!r}. Use precision='bfloat16' on the CPU.")
+        extra = {} if self.precision == "float32" else {"precision": self.precision}
+        if cuda:  # page-locked batches: asynchronous host-to-device copies
+            extra.update(iterator_train__pin_memory=True, iterator_valid__pin_memory=True)
+        net_class = _SequenceNet if self.precision == "float32" else _MixedPrecisionSequenceNet
+        with torch_threads(self.n_threads), torch.random.fork_rng(devices=None if cuda else []):
             torch.manual_seed(torch_seed)
-            self.net_ = _SequenceNet(
+            self.net_ = net_class(
                 module=StreamingLSTMNetwork,
                 module__n_channels=X.shape[2],
                 module__hidden_sizes=sizes,
@@ -501,7 +530,9 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
                 callbacks=[("clip", GradientNormClipping(self.grad_clip))],
                 iterator_train__shuffle=True,
                 iterator_train__generator=torch.Generator().manual_seed(shuffle_seed),
+                device=device,
                 verbose=self.verbose,
+                **extra,
             )
             self.net_.fit(X, steps)
         self.n_iter_ = len(self.net_.history)
@@ -532,10 +563,10 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         module.eval()
         try:
             with torch_threads(self.n_threads), torch.inference_mode():
-                logits = module.forward_sequence(torch.from_numpy(X))[0]
+                logits = module.forward_sequence(torch.from_numpy(X).to(module.mean.device))[0]
         finally:
             module.train(was_training)
-        return torch.sigmoid(logits).numpy().astype(np.float64)
+        return torch.sigmoid(logits).cpu().numpy().astype(np.float64)
 
     def predict_sequence_proba(self, X):
         """Probability at every step of sequences, each from a fresh state.
@@ -680,19 +711,20 @@ class RecurrentStream:
         module = self._module
         was_training = module.training
         module.eval()
+        device = module.mean.device  # where the fitted module lives
         try:
             with torch_threads(self.classifier.n_threads), torch.inference_mode():
+                x = torch.from_numpy(x).to(device)
                 if x.shape[0] == 1:
-                    logit, *self._state = module.step(torch.from_numpy(x), *self._state)
+                    logit, *self._state = module.step(x, *self._state)
                     logits = logit
                 else:
-                    out, self._state = module.forward_sequence(torch.from_numpy(x)[None],
-                                                               self._state)
+                    out, self._state = module.forward_sequence(x[None], self._state)
                     logits = out[0]
         finally:
             module.train(was_training)
         start = self.n_samples_seen_
         self.n_samples_seen_ += x.shape[0]
         return Bunch(anchor_index=np.arange(start + 1, self.n_samples_seen_ + 1),
-                     proba=torch.sigmoid(logits).numpy().astype(np.float64).ravel())
+                     proba=torch.sigmoid(logits).cpu().numpy().astype(np.float64).ravel())
 
