@@ -456,3 +456,41 @@ def test_cuda_mixed_precision_trains_close_to_float32(precision):
     assert np.abs(full.predict_proba(X) - half.predict_proba(X)).max() < 0.05
     ens = _ensemble("batched", {**CONFIGS["lstm8"], "device": "cuda", "precision": precision})
     assert ens.fit(X, y).predict_proba(X).shape == (len(X), 2)
+
+
+def test_scaled_loss_gradients_are_unscaled_before_the_callbacks_see_them():
+    """Gradient clipping (the streaming net's) must see true gradients under float16's
+    loss scaling: the mixin unscales right after backward. A CPU scaler (enabled) stands
+    in for CUDA's float16 one; without the unscaling the callback would see 2**16 x."""
+    from skorch import NeuralNetClassifier
+    from skorch.callbacks import Callback
+
+    from skcam.nn._precision import AutocastMixin
+
+    class Norms(Callback):
+        def initialize(self):
+            self.seen = []
+            return self
+
+        def on_grad_computed(self, net, named_parameters, **kwargs):
+            self.seen.append(float(torch.cat([p.grad.flatten()
+                                              for _, p in named_parameters]).norm()))
+
+    class Scaled(AutocastMixin, NeuralNetClassifier):
+        def initialize(self):
+            super().initialize()
+            self.scaler_ = torch.amp.GradScaler("cpu", init_scale=2.0**16, enabled=True)
+            return self
+
+    X = np.random.default_rng(0).standard_normal((32, 4)).astype(np.float32)
+    y = np.arange(32) % 2
+    norms = {}
+    for name, cls, extra in (("scaled", Scaled, {"precision": "bfloat16"}),
+                             ("plain", NeuralNetClassifier, {})):
+        torch.manual_seed(0)
+        net = cls(torch.nn.Linear, module__in_features=4, module__out_features=2,
+                  criterion=torch.nn.CrossEntropyLoss, max_epochs=1, batch_size=32,
+                  train_split=None, callbacks=[("norms", Norms())], **extra).fit(X, y)
+        norms[name] = dict(net.callbacks_)["norms"].seen[0]
+    # bfloat16 autocast rounds the products (relative 2**-9): the norms agree to ~1 %
+    assert norms["scaled"] == pytest.approx(norms["plain"], rel=0.01)

@@ -92,6 +92,11 @@ class AutocastMixin:
         y_pred = self.infer(Xi, **fit_params)
         loss = self.get_loss(y_pred, yi, X=Xi, training=True)
         self.scaler_.scale(loss).backward()
+        if self.scaler_.is_enabled():
+            # true gradients for the on_grad_computed callbacks (gradient clipping);
+            # scaler.step then skips its own unscaling
+            for name in self._optimizers:
+                self.scaler_.unscale_(getattr(self, name + "_"))
         return {"loss": loss, "y_pred": y_pred}
 
     def _step_optimizer(self, step_fn):
