@@ -137,6 +137,56 @@ def test_dask_backend_gives_the_same_rows_as_the_local_run(tmp_path):
     assert metrics(local) == metrics(remote)
 
 
+def test_device_options_travel_with_the_cells_to_dask_workers(tmp_path, monkeypatch):
+    """Sharding across hosts: each cell is shipped with the StudyConfig, so every worker
+    builds its LSTMs with the study's device, precision and member training (``auto``
+    resolves on the worker, to its own GPU). Worker processes: the cells are pickled."""
+    distributed = pytest.importorskip("distributed")
+    import json
+
+    from joblib import parallel_config
+
+    from skcam.study._experiments import pipeline
+
+    class Probe(Experiment):
+        name = "probe"
+        title = "Probe"
+
+        def data(self, cell, store):
+            return None
+
+        def cells(self, config):
+            return [{"seed": s} for s in config.seeds]
+
+        def run(self, cell, data, config):
+            import os
+
+            ens = pipeline("lstm", config, cell["seed"])[-1]
+            seen = {"device": ens.estimator.device, "precision": ens.estimator.precision,
+                    "member_training": ens.member_training, "pid": os.getpid()}
+            return [{**cell, "accuracy": 0.5, "detail": json.dumps(seen)}]
+
+        def report(self, frame, ctx):
+            return [("Probe", ["-"])]
+
+    monkeypatch.setitem(EXPERIMENTS, "probe", None)  # restored after the test
+    register(Probe())
+    cfg = TINY.replace(seeds=(0, 1, 2, 3), device="auto", precision="bfloat16",
+                       member_training="batched")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster), parallel_config(backend="dask"):
+        rows = run_study([], config=cfg, out_dir=tmp_path, verbose=0, experiments=["probe"],
+                         n_jobs=2)
+    seen = [json.loads(r["detail"]) for r in rows]
+    assert len(seen) == 4
+    assert {(s["device"], s["precision"], s["member_training"]) for s in seen} == {
+        ("auto", "bfloat16", "batched")}
+    import os
+
+    assert os.getpid() not in {s["pid"] for s in seen}  # ran in the workers
+
+
 def test_search_runs_first_and_its_best_network_feeds_the_other_experiments(tmp_path):
     import json
 
