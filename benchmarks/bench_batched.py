@@ -18,12 +18,13 @@ measured in this run, on this device:
   with ``stack_module_state`` (no batching rule for ``aten::lstm``: reported, not timed);
 * mixed precision (bfloat16, and float16 on CUDA): speed-up over float32 and the change
   in held-out balanced accuracy and in probabilities;
-* the projected wall time of the study's ``paper`` preset on this device, from a short
-  calibration run (batched and sequential training rates at three network sizes,
-  interpolated by FLOPs per window) and the preset's cells and search counted exactly
-  (see :func:`paper_workload`). Epochs of early-stopped fits are unknown before the run,
-  so the projection is printed for 10, 30 and 100 (``max_epochs``, the upper bound)
-  epochs per member fit; the search's epochs are its halving resources (upper bound).
+* the projected wall time of the study's ``paper`` preset on this device: the same
+  estimate as ``skcam study --preset paper --dry-run --device DEVICE
+  --member-training MODE`` (:func:`skcam.study.calibrate` times the preset's networks
+  on this device, :func:`skcam.study.dry_run` costs every cell, the search by its
+  halving schedule). Epochs of early-stopped fits are unknown before the run, so the
+  projection is an upper bound (every epoch of ``max_epochs``), also shown at 30
+  epochs per cell fit; the search's epochs are its halving resources.
 
 Timings on a shared machine are noisy: the compared implementations are alternated and the
 best of ``--rounds`` is reported; compare ratios within one run.
@@ -42,9 +43,9 @@ from sklearn.pipeline import make_pipeline
 from skcam.datasets import simulate_recordings
 from skcam.ensemble import BalancedEnsembleClassifier
 from skcam.labelling import HorizonLabeller
-from skcam.nn import LSTMClassifier
+from skcam.nn import PAPER_PARAMS, LSTMClassifier
 from skcam.preprocessing import KinematicFilter, Windower, ZScore
-from skcam.study import PRESETS, study_cells
+from skcam.study import PRESETS, calibrate, dry_run
 
 K = 15  # members, as the paper
 FS = 50.0
@@ -113,8 +114,7 @@ def member_epoch(name, params, X, y, epochs, peak, rounds):
               f"{gflop / t / peak:6.1%} of the float32 matmul peak")
     print(f"  batched / sequential speed: {times['sequential'] / times['batched']:.2f}x  "
           f"({gflop:.3f} GFLOP per member-epoch)")
-    fwd = forward_flops(X.shape[2], params["hidden_sizes"], X.shape[1])
-    return {mode: (fwd, gflop / t) for mode, t in times.items()}
+    return times
 
 
 def mixed_precision(params, X, y, X_test, y_test, epochs, precisions, rounds):
@@ -217,102 +217,39 @@ def implementations(device, n=64, t=50, c=21, rounds=3):
                       f"speed vs nn.LSTM in turn {ref / value:5.2f}x")
 
 
-def paper_workload(n_pos):
-    """The paper preset's LSTM training, counted: ``(hidden_sizes, T, windows, fits, epochs)``.
-
-    One row per group of member fits: ``fits`` member fits of ``windows`` training windows
-    of ``T`` steps; ``epochs`` is None for early-stopped fits (unknown in advance) and the
-    halving resource for the search. Windows per member: all training positives and
-    ``undersampling`` times as many negatives; a grouped fold trains on (n_splits - 1) /
-    n_splits of the positives (the paper split too, approximately); every cell uses the
-    positives of the default data set (horizon and protocol data sets differ slightly).
-    """
-    config = PRESETS["paper"]
-    train = (config.n_splits - 1) / config.n_splits * n_pos
-    rows = []
-    for cell in study_cells(config):
-        if cell["model"] != "lstm" or cell["experiment"] == "search":  # search: below
-            continue
-        arch = (LSTMClassifier.paper().hidden_sizes if cell["arch"] == "paper"
-                else config.architectures[cell["arch"]]["hidden_sizes"])
-        folds = 1 if cell.get("split") == "paper" else config.n_splits
-        windows = train * (1 + cell.get("undersampling", 1.0))
-        # one fit of the largest ensemble gives the ensemble-size curve (lstm_core)
-        members = config.curve_members if cell["experiment"] == "lstm_core" else (
-            config.n_estimators)
-        rows.append((arch, round(cell.get("duration", config.duration) * FS), windows,
-                     folds * members, None))
-    # HalvingGridSearchCV(factor=2): iteration i fits ceil(n / 2**i) candidates with
-    # lo * 2**i epochs, for as many iterations as both the candidates and resources allow
-    grid = config.grid
-    # the preset samples search_candidates of the grid (HalvingRandomSearchCV), if set
-    n_cand = config.search_candidates or math.prod(len(v) for v in grid.values())
-    lo, hi = config.halving_epochs
-    n_iter = min(1 + int(math.log2(n_cand)), 1 + int(math.log2(hi / lo)))
-    per_arch = n_cand // len(grid["hidden_sizes"])  # each architecture equally often
-    for i in range(n_iter):
-        share = math.ceil(n_cand / 2**i) / n_cand  # survivors: grid-average architectures
-        for arch in grid["hidden_sizes"]:
-            rows.append((arch, round(config.duration * FS), 2 * train,
-                         per_arch * share * config.n_splits * config.n_estimators, lo * 2**i))
-    return rows
-
-
-def calibrate(X, y, n_pos, epochs, peak, base, measured):
-    """Training GFLOP/s of sequential and batched members: the two networks measured above
-    and a (300, 300) network with the paper's other parameters (one epoch)."""
-    Xc, yc = subset(X, y, n_pos, 4 * n_pos, seed=1)
-    arch = (300, 300)
-    points = {"sequential": [], "batched": []}
-    for mode in points:
-        _, seconds = fit_ensemble({**LSTMClassifier.paper().get_params(), **base,
-                                   "hidden_sizes": arch}, Xc, yc, mode, epochs)
-        fwd = forward_flops(X.shape[2], arch, X.shape[1])
-        rate = 3 * fwd * 2 * n_pos * K * epochs / seconds / 1e9
-        print(f"  calibration {mode:10s} {arch}: {rate:8.1f} GFLOP/s ({rate / peak:6.1%} of peak)")
-        points[mode] = sorted([*(m[mode] for m in measured), (fwd, rate)])
-    return points
-
-
-def rate_at(points, fwd):
-    """GFLOP/s interpolated in log(forward FLOPs per window), clamped at the ends."""
-    xs = np.log([p[0] for p in points])
-    return float(np.interp(np.log(fwd), xs, [p[1] for p in points]))
-
-
-def project(points, n_channels, n_pos, peaks):
-    rows = paper_workload(n_pos)
-    valid = 0.9 + 0.1 / 3  # 10 % held out, validated (forward only) every epoch
-    work_core = work_search = member_epochs_search = fits_core = 0.0
-    for arch, T, windows, fits, epochs in rows:
-        flop = 3 * forward_flops(n_channels, arch, T) * windows * valid * fits
-        if epochs is None:
-            work_core, fits_core = work_core + flop, fits_core + fits
-        else:
-            work_search += flop * epochs
-            member_epochs_search += fits * epochs
-    print(f"Paper preset projection ({len(study_cells(PRESETS['paper']))} cells, "
-          f"{n_pos} positives in the built-in data):")
-    print(f"  work: cells {fits_core:.0f} member fits, {work_core / 1e15:.2f} PFLOP per epoch "
-          f"of each; search {member_epochs_search / 1e6:.1f} M member-epochs at its halving "
-          f"resources (upper bound), {work_search / 1e15:.0f} PFLOP")
-    total30 = work_search + 30 * work_core
+def projection(device, peaks, budget):
+    """The paper preset's projected wall time on this device, by the package's own dry run:
+    :func:`skcam.study.calibrate` times the preset's networks here (sequential members, and
+    k = 15 batched), :func:`skcam.study.dry_run` costs every cell at those rates."""
+    base = PRESETS["paper"].replace(device=device)
+    nominal = dry_run(config=base)  # seconds at the fixed 100 GFLOP/s: FLOPs / 1e11
+    lstm = [i for i, p in enumerate(nominal) if "LSTM" in p["network"]
+            or "candidates" in p["network"]]
+    flops = sum(nominal[i]["seconds"] for i in lstm) * 1e11
+    search = sum(nominal[i]["seconds"] for i in lstm if nominal[i]["experiment"] == "search")
+    print(f"Paper preset projection ({len(nominal)} cells, {len(lstm)} with LSTMs; upper "
+          f"bound: every epoch of max_epochs = {PAPER_PARAMS['max_epochs']} runs, the "
+          f"search's halving resources): {flops / 1e15:.0f} PFLOP of LSTM training, "
+          f"{search * 1e11 / flops:.0%} of it the search")
     for name, peak in peaks.items():
-        print(f"  floor at 100 % of the {name} matmul peak ({peak:.0f} GFLOP/s), 30 epochs "
-              f"per cell fit: {total30 / (peak * 1e9) / 3600:.1f} h")
-    for mode, pts in points.items():
-        core = search = 0.0
-        for arch, T, windows, fits, epochs in rows:
-            fwd = forward_flops(n_channels, arch, T)
-            seconds = 3 * fwd * windows * valid * fits / (rate_at(pts, fwd) * 1e9)
-            if epochs is None:
-                core += seconds
-            else:
-                search += seconds * epochs
-        print(f"  {mode:10s} at the calibrated rates: search {search / 3600:.1f} h; cells: "
-              + ", ".join(f"{e} epochs {core * e / 3600:.1f} h" for e in (10, 30, 100))
-              + f"; total at 30 epochs {(search + 30 * core) / 3600:.1f} h = "
-              f"{(search + 30 * core) / 86400:.1f} days")
+        print(f"  floor at 100 % of the {name} matmul peak ({peak:.0f} GFLOP/s): "
+              f"{flops / (peak * 1e9) / 3600:.1f} h")
+    for mode in ("sequential", "batched"):
+        config = base.replace(member_training=mode)
+        throughput = calibrate(config, budget=budget)
+        print("  " + str(throughput).replace("\n", "\n  "))
+        plan = dry_run(config=config, throughput=throughput)
+        total = sum(p["seconds"] for p in plan if math.isfinite(p["seconds"]))
+        found = sum(p["seconds"] for p in plan if p["experiment"] == "search")
+        at30 = found + (total - found) * 30 / PAPER_PARAMS["max_epochs"]
+        by = {}
+        for p in plan:
+            by[p["experiment"]] = by.get(p["experiment"], 0.0) + p["seconds"]
+        print(f"  {mode:10s} projected: " + ", ".join(f"{k} {v / 3600:.1f} h"
+                                                    for k, v in by.items()))
+        print(f"  {mode:10s} total {total / 3600:.1f} h = {total / 86400:.2f} days (upper "
+              f"bound); {at30 / 3600:.1f} h if early stopping ends the cells' fits at 30 "
+              "epochs")
 
 
 def main(argv=None):
@@ -329,6 +266,9 @@ def main(argv=None):
                         help="alternated repetitions of the default-network timings (best of)")
     parser.add_argument("--paper-rounds", type=int, default=None, help="default: 2 CUDA, 1 CPU")
     parser.add_argument("--no-projection", action="store_true")
+    parser.add_argument("--calibration-seconds", type=float, default=None,
+                        help="seconds of calibration per training mode for the projection "
+                             "(default: 30 CUDA, 10 CPU)")
     args = parser.parse_args(argv)
     device = "cuda" if args.device == "auto" and torch.cuda.is_available() else (
         "cpu" if args.device == "auto" else args.device)
@@ -359,22 +299,20 @@ def main(argv=None):
     Xd, yd = subset(X, y, n_pos, 4 * n_pos)
     fit_ensemble({**LSTMClassifier().get_params(), **base}, Xd[:60], yd[:60], "batched", 1)
     fit_ensemble({**LSTMClassifier().get_params(), **base}, Xd[:60], yd[:60], "sequential", 1)
-    measured = [member_epoch("Default LSTMClassifier (32 units)",
-                             {**LSTMClassifier().get_params(), **base}, Xd, yd, epochs, peak,
-                             args.rounds)]
+    member_epoch("Default LSTMClassifier (32 units)",
+                 {**LSTMClassifier().get_params(), **base}, Xd, yd, epochs, peak, args.rounds)
     implementations(device)
     Xp, yp = subset(X, y, n_paper, 4 * n_paper)
     paper_epochs = epochs if cuda else 1
-    measured.append(member_epoch("LSTMClassifier.paper() (1100 -> 300 units)",
-                                 {**LSTMClassifier.paper().get_params(), **base}, Xp, yp,
-                                 paper_epochs, peak, args.paper_rounds or (2 if cuda else 1)))
+    member_epoch("LSTMClassifier.paper() (1100 -> 300 units)",
+                 {**LSTMClassifier.paper().get_params(), **base}, Xp, yp, paper_epochs, peak,
+                 args.paper_rounds or (2 if cuda else 1))
     Xt, yt = subset(X_test, y_test, 300, 300, seed=2)
     mixed_precision({**LSTMClassifier().get_params(), **base}, Xd, yd, Xt, yt,
                     max(epochs, 3), ["bfloat16", "float16"] if cuda else ["bfloat16"],
                     args.rounds)
     if not args.no_projection:
-        points = calibrate(X, y, n_paper, paper_epochs, peak, base, measured)
-        project(points, X.shape[2], n_all, peaks)
+        projection(device, peaks, args.calibration_seconds or (30.0 if cuda else 10.0))
 
 
 if __name__ == "__main__":

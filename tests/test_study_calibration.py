@@ -23,9 +23,9 @@ LSTM_EXPERIMENTS = ["search", "lstm_core", "horizon", "undersampling"]
 
 
 def true_rate(fwd, mode):
-    """The fake device: FLOP/s linear in log size (so interpolation between measured
-    sizes is exact), batched members 4x faster."""
-    return (1e9 + 2e8 * math.log(fwd)) * (4.0 if mode == "batched" else 1.0)
+    """The fake device (slow, so that its fits outlast the overhead): FLOP/s linear in
+    log size (so interpolation between measured sizes is exact), batched 4x faster."""
+    return (1e6 + 2e5 * math.log(fwd)) * (4.0 if mode == "batched" else 1.0)
 
 
 class FakeDevice:
@@ -48,7 +48,7 @@ class FakeDevice:
 
 def test_calibrated_rates_are_the_devices_without_the_per_fit_overhead():
     fake = FakeDevice()
-    t = calibrate(TINY, budget=2.0, timer=fake.timer, train=fake.train)
+    t = calibrate(TINY, budget=3.0, timer=fake.timer, train=fake.train)
     assert t.measured and t.device == "cpu" and set(t.points) == {"sequential"}
     # the smallest and the largest network of the study, and one between
     sizes = [p[0] for p in t.points["sequential"]]
@@ -57,7 +57,7 @@ def test_calibrated_rates_are_the_devices_without_the_per_fit_overhead():
     for fwd, rate in t.points["sequential"]:
         assert rate == pytest.approx(true_rate(fwd, "sequential"), rel=1e-9)
     # bounded: each network's share plus two overheads, plus the warm-up fit
-    assert fake.now == pytest.approx(t.seconds) and t.seconds <= 2.0 + 7 * fake.overhead
+    assert fake.now == pytest.approx(t.seconds) and t.seconds <= 3.0 + 7 * fake.overhead
     # every timed fit ran the study's device and precision, one member at a time
     assert {f[5:] for f in fake.fits} == {("cpu", "float32")}
     assert {f[3] for f in fake.fits} == {1}
@@ -65,7 +65,7 @@ def test_calibrated_rates_are_the_devices_without_the_per_fit_overhead():
 
 def test_dry_run_divides_each_cells_flops_by_the_rate_at_its_network_size():
     fake = FakeDevice()
-    t = calibrate(TINY, budget=2.0, timer=fake.timer, train=fake.train)
+    t = calibrate(TINY, budget=3.0, timer=fake.timer, train=fake.train)
     nominal = dry_run(config=TINY, experiments=LSTM_EXPERIMENTS)
     measured = dry_run(config=TINY, experiments=LSTM_EXPERIMENTS, throughput=t)
     assert [p["cell"] for p in nominal] == [p["cell"] for p in measured]
@@ -101,7 +101,7 @@ def dry_run_positives(config):
 def test_batched_studies_calibrate_their_ensembles_and_use_them_for_ensembles_only():
     fake = FakeDevice()
     cfg = TINY.replace(member_training="batched")
-    t = calibrate(cfg, budget=2.0, timer=fake.timer, train=fake.train)
+    t = calibrate(cfg, budget=6.0, timer=fake.timer, train=fake.train)
     assert set(t.points) == {"sequential", "batched"} and t.n_members == 3
     assert {f[3] for f in fake.fits if f[4] == "batched"} == {3}
     fwd = forward_flops((4,), 50)
@@ -109,7 +109,7 @@ def test_batched_studies_calibrate_their_ensembles_and_use_them_for_ensembles_on
     # one member (the search's fits) trains sequentially
     assert t.rate(fwd, members=1) == pytest.approx(true_rate(fwd, "sequential"))
     plain = FakeDevice()
-    seq = calibrate(TINY, budget=2.0, timer=plain.timer, train=plain.train)
+    seq = calibrate(TINY, budget=3.0, timer=plain.timer, train=plain.train)
     exps = ["horizon", "search"]
     batched = dry_run(config=cfg, experiments=exps, throughput=t)
     sequential = dry_run(config=TINY, experiments=exps, throughput=seq)

@@ -14,6 +14,9 @@ from ._experiments import _FLOPS_PER_SECOND, lstm_params
 #: The study's LSTMs see every channel of the kinematic filter (sin/cos angles included).
 N_CHANNELS = 21
 
+# Calibration windows x members at most (memory: 8192 windows of 4 s are 0.3 GB).
+_MAX_WINDOWS = 8192
+
 
 def forward_flops(hidden_sizes, n_steps, n_channels=N_CHANNELS):
     """Multiply-add FLOPs of one window's forward pass through the LSTM layers.
@@ -216,25 +219,41 @@ def _train(params, n_steps, n_windows, n_epochs, n_members, mode):
 
 
 def _measure(train, timer, params, n_steps, n_members, mode, share):
-    """Training FLOP/s of one network: a probe sizes two fits (1 and 3 epochs) to
-    ``share`` seconds; their difference is two epochs without the per-fit overhead."""
+    """Training FLOP/s of one network in about ``share`` seconds.
+
+    One-epoch probes of 2, 8, 32... windows until one takes an eighth of the share
+    (small networks need many windows to outlast the timer's noise and the per-fit
+    overhead); then fits of 1 and 3 epochs sized to the rest of the share, whose
+    difference is two epochs without the per-fit overhead (without time for them, the
+    last two probes' difference, or the single probe's rate with its overhead).
+    """
     fwd = forward_flops(params.get("hidden_sizes", (32,)), n_steps)
     per_window = 3 * fwd * n_members  # training FLOPs of one window-epoch, all members
+    cap = max(2, _MAX_WINDOWS // n_members)
 
     def timed(n_windows, n_epochs):
         start = timer()
         train(params, n_steps, n_windows, n_epochs, n_members, mode)
-        return timer() - start
+        return max(timer() - start, 1e-9)
 
-    w0 = 2
-    t0 = timed(w0, 1)
-    cap = 2 * int(params.get("batch_size", 64))  # two full mini-batches: real batch shapes
-    # the two fits take 4 probe-epochs' time per window at most (1 + 3 epochs)
-    windows = int(min(cap, max(w0, w0 * (share - t0) / (4 * max(t0, 1e-9)))))
-    if share - t0 < 4 * t0:  # no time for more: the probe's rate, overhead included
-        return fwd, per_window * w0 / t0
+    windows, spent, probes = 2, 0.0, []
+    while True:
+        t = timed(windows, 1)
+        spent += t
+        probes.append((windows, t))
+        if t >= share / 8 or windows >= cap:
+            break
+        windows = min(cap, 4 * windows)
+    if share - spent < 2 * t:  # no time for more: the probes' rate
+        if len(probes) > 1 and probes[-1][1] > probes[-2][1]:  # without the overhead
+            (w0, t0), (w1, t1) = probes[-2:]
+            return fwd, per_window * (w1 - w0) / (t1 - t0)
+        return fwd, per_window * windows / t  # one probe: overhead included
+    # the two fits cost 4 epochs of `t / windows` per window at most
+    windows = int(min(cap, max(windows, windows * (share - spent) / (4 * t))))
     t1, t3 = timed(windows, 1), timed(windows, 3)
-    epoch = (t3 - t1) / 2 if t3 > t1 else t3 / 3  # noise: fall back to the 3-epoch fit
+    # (t3 - t1) / 2 is at most t3 / 3 unless the clock was noisy
+    epoch = min((t3 - t1) / 2, t3 / 3) if t3 > t1 else t3 / 3
     return fwd, per_window * windows / epoch
 
 
@@ -247,10 +266,12 @@ def calibrate(config, *, budget=5.0, n_points=3, timer=time.perf_counter, train=
     the config's ``device``, ``precision`` and (for more than one member)
     ``member_training``: one member sequentially, and ``n_estimators`` members
     batched when the study trains batched. Each network gets an equal share of
-    ``budget``: a 2-window probe, then fits of 1 and 3 epochs sized to the share (at
-    most two mini-batches per member), whose difference gives the epoch time without
-    the per-fit overhead. The probe alone can exceed a small share (the paper
-    network on a CPU: seconds per member); the budget is a target, not a limit.
+    ``budget``: one-epoch probes of 2, 8, 32... windows until one takes an eighth of
+    it, then fits of 1 and 3 epochs sized to the rest, whose difference gives the
+    epoch time without the per-fit overhead. The first probe alone can exceed a small
+    share (the largest networks on a CPU, batched: seconds per window); the budget is
+    a target, not a limit. Rates exclude validation passes and per-fit overhead, so
+    the projection is of the training proper.
 
     Parameters
     ----------
