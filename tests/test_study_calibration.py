@@ -16,7 +16,7 @@ TINY = PRESETS["quick"].replace(
     seeds=(0,), n_estimators=3, architectures={"lstm4": {"hidden_sizes": (4,)}},
     lstm={"max_epochs": 2, "early_stopping": False, "lr": 1e-2}, durations=(0.5, 1.0),
     horizons=(0.0,), history=1.0, negatives_per_positive=2, n_splits=2,
-    grid={"hidden_sizes": [(4,), (8,)]}, halving_epochs=(1, 2),
+    grid={"hidden_sizes": [(4,), (6,), (8,)]}, halving_epochs=(1, 2),
     simulator={"n_experts": 1, "n_novices": 1, "duration": 120.0},
 )
 LSTM_EXPERIMENTS = ["search", "lstm_core", "horizon", "undersampling"]
@@ -24,7 +24,8 @@ LSTM_EXPERIMENTS = ["search", "lstm_core", "horizon", "undersampling"]
 
 def true_rate(fwd, mode):
     """The fake device (slow, so that its fits outlast the overhead): FLOP/s linear in
-    log size (so interpolation between measured sizes is exact), batched 4x faster."""
+    log forward FLOPs per step (so interpolation between measured sizes is exact),
+    batched 4x faster."""
     return (1e6 + 2e5 * math.log(fwd)) * (4.0 if mode == "batched" else 1.0)
 
 
@@ -40,10 +41,11 @@ class FakeDevice:
 
     def train(self, params, n_steps, n_windows, n_epochs, n_members, mode):
         self.fits.append((tuple(params["hidden_sizes"]), n_windows, n_epochs, n_members, mode,
-                          params["device"], params["precision"]))
-        fwd = forward_flops(params["hidden_sizes"], n_steps)
+                          params["device"], params["precision"], n_steps,
+                          params.get("batch_size")))
+        step = forward_flops(params["hidden_sizes"], 1)
         self.now += self.overhead + (
-            3 * fwd * n_windows * n_epochs * n_members / true_rate(fwd, mode))
+            3 * step * n_steps * n_windows * n_epochs * n_members / true_rate(step, mode))
 
 
 def test_calibrated_rates_are_the_devices_without_the_per_fit_overhead():
@@ -52,20 +54,33 @@ def test_calibrated_rates_are_the_devices_without_the_per_fit_overhead():
     assert t.measured and t.device == "cpu" and set(t.points) == {"sequential"}
     # the smallest and the largest network of the study, and one between
     sizes = [p[0] for p in t.points["sequential"]]
-    assert sizes[0] == forward_flops((4,), 25) and sizes[-1] == forward_flops((8,), 50)
-    assert len(sizes) == 3
+    assert sizes == [forward_flops((h,), 1) for h in (4, 6, 8)]
     for fwd, rate in t.points["sequential"]:
         assert rate == pytest.approx(true_rate(fwd, "sequential"), rel=1e-9)
     # bounded: each network's share plus two overheads, plus the warm-up fit
     assert fake.now == pytest.approx(t.seconds) and t.seconds <= 3.0 + 7 * fake.overhead
     # every timed fit ran the study's device and precision, one member at a time
-    assert {f[5:] for f in fake.fits} == {("cpu", "float32")}
+    assert {f[5:7] for f in fake.fits} == {("cpu", "float32")}
     assert {f[3] for f in fake.fits} == {1}
+
+
+def test_the_main_network_is_always_measured():
+    fake = FakeDevice()
+    t = calibrate(PRESETS["paper"], budget=3.0, n_points=2, timer=fake.timer,
+                  train=fake.train)
+    # the grid's extremes, and LSTMClassifier.paper() (the single-network experiments')
+    assert [p[0] for p in t.points["sequential"]] == [
+        forward_flops(h, 1) for h in [(100,), (1100, 300), (1100, 1100)]]
+    # timed on the preset's 1 s windows (50 steps) with the networks' own batch sizes
+    timed = {f[0]: f[7:] for f in fake.fits if f[0] != (4,)}  # (4,): the warm-up
+    assert timed[(1100, 300)] == (50, 128) and timed[(100,)] == (50, 128)
 
 
 def test_dry_run_divides_each_cells_flops_by_the_rate_at_its_network_size():
     fake = FakeDevice()
-    t = calibrate(TINY, budget=3.0, timer=fake.timer, train=fake.train)
+    # two sizes measured, (4,) and (8,): the search's (6,) is interpolated
+    t = calibrate(TINY, budget=3.0, n_points=2, timer=fake.timer, train=fake.train)
+    assert len(t.points["sequential"]) == 2
     nominal = dry_run(config=TINY, experiments=LSTM_EXPERIMENTS)
     measured = dry_run(config=TINY, experiments=LSTM_EXPERIMENTS, throughput=t)
     assert [p["cell"] for p in nominal] == [p["cell"] for p in measured]
@@ -73,15 +88,15 @@ def test_dry_run_divides_each_cells_flops_by_the_rate_at_its_network_size():
         if a["experiment"] == "search":
             continue
         # the nominal cost is the cell's training FLOPs at 100 GFLOP/s
-        fwd = forward_flops((4,), round(50 * a["cell"].get("duration", TINY.duration)))
-        assert b["seconds"] == pytest.approx(a["seconds"] * 1e11 / true_rate(fwd, "sequential"))
-    # The search, counted by hand: 2 candidates for 1 epoch, then the better one for 2,
-    # each a one-member fit on each of the 2 folds' training windows (every positive of
-    # the other fold and as many negatives); each grid size half the time.
+        step = forward_flops((4,), 1)  # every duration: the rate is per step's size
+        assert b["seconds"] == pytest.approx(a["seconds"] * 1e11 / true_rate(step, "sequential"))
+    # The search, counted by hand: 3 candidates for 1 epoch, then the better 2 for 2
+    # epochs, each a one-member fit on each of the 2 folds' training windows (every
+    # positive of the other fold and as many negatives); each grid size a third of them.
     n_pos = dry_run_positives(TINY)
     n_train = 2 * n_pos * (TINY.n_splits - 1) / TINY.n_splits
-    expect = sum((2 / 2 * 1 + 1 / 2 * 2) * 3 * forward_flops(h, 50) * n_train * 2
-                 / true_rate(forward_flops(h, 50), "sequential") for h in [(4,), (8,)])
+    expect = sum((3 / 3 * 1 + 2 / 3 * 2) * 3 * forward_flops(h, 50) * n_train * 2
+                 / true_rate(forward_flops(h, 1), "sequential") for h in [(4,), (6,), (8,)])
     search = next(p for p in measured if p["experiment"] == "search")
     assert search["seconds"] == pytest.approx(expect)
     # the under-sampling ratio multiplies the negatives each member trains on
@@ -104,7 +119,7 @@ def test_batched_studies_calibrate_their_ensembles_and_use_them_for_ensembles_on
     t = calibrate(cfg, budget=6.0, timer=fake.timer, train=fake.train)
     assert set(t.points) == {"sequential", "batched"} and t.n_members == 3
     assert {f[3] for f in fake.fits if f[4] == "batched"} == {3}
-    fwd = forward_flops((4,), 50)
+    fwd = forward_flops((4,), 1)
     assert t.rate(fwd, members=3) == pytest.approx(true_rate(fwd, "batched"))
     # one member (the search's fits) trains sequentially
     assert t.rate(fwd, members=1) == pytest.approx(true_rate(fwd, "sequential"))

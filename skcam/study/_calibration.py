@@ -55,7 +55,9 @@ class Throughput:
     Made by :func:`calibrate` (measured) or :meth:`nominal` (the fixed development-CPU
     figure); :func:`dry_run` divides each cell's training FLOPs (3x the forward
     FLOPs) by the rate at the cell's network size, interpolated linearly in log
-    forward FLOPs per window between the measured networks (clamped at both ends).
+    forward FLOPs per time step between the measured networks (clamped at both ends).
+    The size is per step, not per window: the rate follows the matrix shapes (units,
+    batch), while the window length only multiplies the work.
 
     Parameters
     ----------
@@ -68,7 +70,7 @@ class Throughput:
     precision : str
     points : dict of str to tuple of (float, float)
         Per training mode (``"sequential"``, and ``"batched"`` when measured), the
-        ``(forward FLOPs per window, training FLOP/s)`` of each measured network,
+        ``(forward FLOPs per time step, training FLOP/s)`` of each measured network,
         sorted by size. Sequential rates are per member (one member trains at a time).
     n_members : int
         Members of the batched calibration fits.
@@ -123,12 +125,12 @@ class Throughput:
             measured=False)
 
     def rate(self, fwd, members=1):
-        """Training FLOP/s of a network of ``fwd`` forward FLOPs per window.
+        """Training FLOP/s of a network of ``fwd`` forward FLOPs per time step.
 
         Parameters
         ----------
         fwd : float
-            Forward FLOPs per window (:func:`forward_flops`).
+            Forward FLOPs per time step (``forward_flops(hidden_sizes, 1)``).
         members : int, default=1
             Members trained together: more than one uses the batched rates when the
             study trains batched (and they were measured).
@@ -143,7 +145,7 @@ class Throughput:
                                [p[1] for p in pts]))
 
     def cost(self, flops, fwd, members=1):
-        """Seconds for ``flops`` training FLOPs of a network of ``fwd`` per window.
+        """Seconds for ``flops`` training FLOPs of a network of ``fwd`` per time step.
 
         Parameters
         ----------
@@ -167,7 +169,7 @@ class Throughput:
         for mode, pts in self.points.items():
             who = f"{self.n_members} members batched" if mode == "batched" else "one member"
             lines.append(f"  {mode:10s} ({who}): " + ", ".join(
-                f"{p[1] / 1e9:.1f} GFLOP/s at {p[0] / 1e6:.1f} MFLOP per window"
+                f"{p[1] / 1e9:.1f} GFLOP/s at {p[0] / 1e6:.2f} MFLOP per step"
                 for p in pts))
         return "\n".join(lines)
 
@@ -182,17 +184,22 @@ def _device_name(device):
     return f"{platform.processor() or platform.machine() or 'CPU'}, 1 thread"
 
 
+def _sizes(params):
+    return tuple(params.get("hidden_sizes", (32,)))
+
+
 def _networks(config):
-    """``(params, n_steps)`` of the LSTM networks the config trains, smallest first."""
+    """The LSTM networks (parameters) the config trains, by size, and its main one."""
     nets = [lstm_params(config, a) for a in config.architectures]
     if config.network == "paper":
         nets.append(lstm_params(config, "paper"))
     base = lstm_params(config, next(iter(config.architectures)))
     nets += [{**base, "hidden_sizes": tuple(h)} for h in config.grid.get("hidden_sizes", ())]
-    steps = {round(d * 50) for d in (*config.durations, config.duration)}
-    out = {(tuple(p.get("hidden_sizes", (32,))), s): p for p in nets for s in steps}
-    return sorted(((p, s) for (_, s), p in out.items()),
-                  key=lambda n: forward_flops(n[0].get("hidden_sizes", (32,)), n[1]))
+    distinct = {_sizes(p): p for p in reversed(nets)}  # the first of each size
+    main = config.network_name
+    main = lstm_params(config, main) if main == "paper" or main in config.architectures \
+        else None
+    return sorted(distinct.values(), key=lambda p: forward_flops(_sizes(p), 1)), main
 
 
 def _spread(items, n):
@@ -227,8 +234,8 @@ def _measure(train, timer, params, n_steps, n_members, mode, share):
     difference is two epochs without the per-fit overhead (without time for them, the
     last two probes' difference, or the single probe's rate with its overhead).
     """
-    fwd = forward_flops(params.get("hidden_sizes", (32,)), n_steps)
-    per_window = 3 * fwd * n_members  # training FLOPs of one window-epoch, all members
+    fwd = forward_flops(_sizes(params), 1)
+    per_window = 3 * fwd * n_steps * n_members  # training FLOPs of a window-epoch
     cap = max(2, _MAX_WINDOWS // n_members)
 
     def timed(n_windows, n_epochs):
@@ -260,9 +267,10 @@ def _measure(train, timer, params, n_steps, n_members, mode, share):
 def calibrate(config, *, budget=5.0, n_points=3, timer=time.perf_counter, train=None):
     """Measure LSTM training throughput on the device and options of a study.
 
-    Times a few member-epochs of up to ``n_points`` of the networks the study trains
-    (its architectures, the paper network, the search grid's sizes, at its window
-    durations; the smallest, the largest and ones between) on random windows, with
+    Times a few member-epochs of ``n_points`` of the network sizes the study trains
+    (its architectures, the paper network, the search grid's sizes: the smallest, the
+    largest and ones between, plus the main network of its single-network experiments)
+    on random windows of the study's ``duration``, with
     the config's ``device``, ``precision`` and (for more than one member)
     ``member_training``: one member sequentially, and ``n_estimators`` members
     batched when the study trains batched. Each network gets an equal share of
@@ -279,7 +287,7 @@ def calibrate(config, *, budget=5.0, n_points=3, timer=time.perf_counter, train=
     budget : float, default=5.0
         Seconds to spend, roughly.
     n_points : int, default=3
-        Networks measured.
+        Network sizes measured (plus the main network if not among them).
     timer : callable, default=time.perf_counter
         Seconds now (a fake clock makes the arithmetic testable).
     train : callable, default=None
@@ -308,17 +316,22 @@ def calibrate(config, *, budget=5.0, n_points=3, timer=time.perf_counter, train=
     options = {"device": device, "precision": config.precision}
     modes = ["sequential"] + (["batched"] if config.member_training == "batched"
                               and config.n_estimators > 1 else [])
-    chosen = [({**p, **options}, s) for p, s in _spread(_networks(config), n_points)]
+    nets, main = _networks(config)
+    chosen = _spread(nets, n_points)
+    if main is not None and _sizes(main) not in {_sizes(p) for p in chosen}:
+        chosen.append(main)
+    chosen = [{**p, **options} for p in chosen]
+    n_steps = round(config.duration * 50)
     # Warm-up, untimed: first calls pay one-off costs (CUDA context, kernel selection).
     members = {"sequential": 1, "batched": config.n_estimators}
     for mode in modes:
-        train({**chosen[0][0], "hidden_sizes": (4,)}, 5, 2, 1, members[mode], mode)
+        train({**chosen[0], "hidden_sizes": (4,)}, 5, 2, 1, members[mode], mode)
     share = budget / (len(chosen) * len(modes))
     points = {}
     for mode in modes:
         k = members[mode]
-        points[mode] = tuple(sorted(_measure(train, timer, p, s, k, mode, share)
-                                    for p, s in chosen))
+        points[mode] = tuple(sorted(_measure(train, timer, p, n_steps, k, mode, share)
+                                    for p in chosen))
     return Throughput(device=device, device_name=_device_name(device),
                       member_training=config.member_training, precision=config.precision,
                       points=points, n_members=config.n_estimators if "batched" in points

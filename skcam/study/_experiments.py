@@ -180,7 +180,7 @@ def lstm_cost(config, network, n_train, duration, members, n_folds, throughput=N
     work = 3 * flops * steps * n_train * epochs * members * n_folds
     if throughput is None:
         return work / _FLOPS_PER_SECOND
-    return throughput.cost(work, flops * steps, members=members)
+    return throughput.cost(work, flops, members=members)
 
 
 class _LSTMExperiment(Experiment):
