@@ -231,9 +231,12 @@ def projection(device, peaks, budget):
           f"bound: every epoch of max_epochs = {PAPER_PARAMS['max_epochs']} runs, the "
           f"search's halving resources): {flops / 1e15:.0f} PFLOP of LSTM training, "
           f"{search * 1e11 / flops:.0%} of it the search")
+    flops30 = search * 1e11 + (flops - search * 1e11) * 30 / PAPER_PARAMS["max_epochs"]
+    print(f"  {flops30 / 1e15:.0f} PFLOP if early stopping ends the cells' fits at 30 epochs")
     for name, peak in peaks.items():
         print(f"  floor at 100 % of the {name} matmul peak ({peak:.0f} GFLOP/s): "
-              f"{flops / (peak * 1e9) / 3600:.1f} h")
+              f"{flops / (peak * 1e9) / 3600:.1f} h (upper bound), "
+              f"{flops30 / (peak * 1e9) / 3600:.1f} h (30 epochs)")
     for mode in ("sequential", "batched"):
         config = base.replace(member_training=mode)
         throughput = calibrate(config, budget=budget)
