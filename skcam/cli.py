@@ -228,11 +228,11 @@ def build_parser():
                      default="float32",
                      help="LSTM compute precision (default float32; float16 needs CUDA)")
     gpu.add_argument("--no-calibration", action="store_true",
-                     help="--dry-run: cost the cells at the fixed development-CPU rate "
-                          "instead of timing the networks on the device first")
+                     help="with --dry-run, cost the cells at the fixed development-CPU "
+                          "rate instead of timing the networks on the device first")
     gpu.add_argument("--calibration-seconds", type=float, default=5.0, metavar="S",
-                     help="--dry-run: seconds to spend timing the networks (a target; "
-                          "default 5)")
+                     help="with --dry-run, seconds to spend timing the networks (a "
+                          "target; default 5)")
     own = p_study.add_argument_group("your own recordings (skcam.io.read_folder)")
     own.add_argument("--data", metavar="FOLDER", help="folder of recording tables")
     own.add_argument("--manifest", metavar="FILE", default="manifest.csv",
