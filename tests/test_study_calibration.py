@@ -242,3 +242,33 @@ def test_cuda_batched_calibration_measures_both_modes():
     t = calibrate(TINY.replace(device="auto", member_training="batched",
                                precision="bfloat16"), budget=2.0, n_points=2)
     assert t.device == "cuda" and set(t.points) == {"sequential", "batched"}
+
+
+def test_the_search_is_costed_with_sklearns_halving_schedule():
+    from sklearn.base import BaseEstimator, ClassifierMixin
+    from sklearn.experimental import enable_halving_search_cv  # noqa: F401
+    from sklearn.model_selection import HalvingGridSearchCV
+
+    class Stub(ClassifierMixin, BaseEstimator):
+        def __init__(self, max_epochs=1, lr=0.0):
+            self.max_epochs, self.lr = max_epochs, lr
+
+        def fit(self, X, y):
+            self.classes_ = np.unique(y)
+            return self
+
+        def predict(self, X):
+            return np.zeros(len(X), dtype=int)
+
+    lrs = [10.0**-k for k in range(12)]
+    cfg = TINY.replace(grid={"hidden_sizes": [(4,)], "lr": lrs}, halving_epochs=(4, 40))
+    X, y = np.zeros((40, 1)), np.arange(40) % 2
+    search = HalvingGridSearchCV(Stub(), {"lr": lrs}, resource="max_epochs", factor=2,
+                                 min_resources=4, max_resources=40, cv=2).fit(X, y)
+    epochs = sum(n * r for n, r in zip(search.n_candidates_, search.n_resources_,
+                                       strict=True))
+    assert epochs == 12 * 4 + 6 * 8 + 3 * 16 + 2 * 32  # sklearn's own schedule
+    plan = dry_run(config=cfg, experiments=["search"])
+    n_train = 2 * dry_run_positives(cfg) * (cfg.n_splits - 1) / cfg.n_splits
+    per_epoch = 3 * forward_flops((4,), 50) * n_train * cfg.n_splits / 1e11  # nominal rate
+    assert plan[0]["seconds"] == pytest.approx(epochs * per_epoch)
