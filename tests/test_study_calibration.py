@@ -187,6 +187,13 @@ def test_device_options_reach_every_lstm_the_study_builds():
     assert single.member_training == "sequential" and single.estimator.device == "auto"
     # other models keep sequential members (batched needs LSTM members)
     assert pipeline("logreg_ensemble", cfg, 0)[-1].member_training == "sequential"
+    # the factory's models (the model comparison) take them too, where they have LSTMs
+    factory = pipeline("paper", cfg, 0)[-1]
+    assert factory.member_training == "batched"
+    assert (factory.estimator.device, factory.estimator.precision) == ("auto", "bfloat16")
+    stream = pipeline("streaming-lstm", cfg, 0)[-1]
+    assert (stream.device, stream.precision) == ("auto", "bfloat16")
+    assert pipeline("features-hgb", cfg, 0)[-1].member_training == "sequential"
 
 
 def test_cli_flags_become_the_studys_options(monkeypatch):

@@ -67,6 +67,20 @@ def factory_models():
     return list(camera_model_names())
 
 
+def _on_device(pipe, config):
+    """``pipe`` with the study's device, precision and member training wherever its steps
+    take them (the factory's LSTM models), through ``get_params``/``set_params``."""
+    wanted = {"device": config.device, "precision": config.precision}
+    keys = pipe.get_params(deep=True)
+    params = {key: wanted[key.rsplit("__", 1)[-1]] for key in keys
+              if key.rsplit("__", 1)[-1] in wanted}
+    # Batched training stacks LSTM members: only an ensemble whose members take a device.
+    params.update({key: config.member_training for key in keys
+                   if key.endswith("member_training")
+                   and f"{key[:-len('member_training')]}estimator__device" in keys})
+    return pipe.set_params(**params)
+
+
 def pipeline(model, config, seed, *, network=None, duration=None, features=ALL,
              filtering="window", derivative="central", n_estimators=None, undersampling=1.0,
              fs=50.0):
@@ -81,7 +95,8 @@ def pipeline(model, config, seed, *, network=None, duration=None, features=ALL,
         if filtering != "window":
             raise ValueError(f"The factory's model {model!r} filters each window itself; "
                              f"filtering={filtering!r} needs one of {OWN_MODELS}.")
-        return make_camera_pipeline(model, fs=fs, duration=duration, random_state=seed)
+        return _on_device(make_camera_pipeline(model, fs=fs, duration=duration,
+                                               random_state=seed), config)
     feats = tuple(features.split("+"))
     pre = [] if filtering != "window" else [("kinematicfilter", KinematicFilter(
         features=feats, derivative=derivative))]
