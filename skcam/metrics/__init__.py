@@ -4,6 +4,7 @@ Class 1 is "Before Camera Movement" (a camera movement begins ``horizon`` second
 after the window's end), class 0 is "Not Before Camera Movement".
 """
 
+from ._ceiling import ceiling_alarms, ceiling_trace, event_ceiling, upper_hull
 from ._events import (
     check_traces,
     default_thresholds,
@@ -36,10 +37,13 @@ __all__ = [
     "CLASS_NAMES",
     "PAPER_SCORING",
     "aggregate_confusion_tables",
+    "ceiling_alarms",
+    "ceiling_trace",
     "check_traces",
     "confusion_table",
     "default_thresholds",
     "detect_alarms",
+    "event_ceiling",
     "event_curve",
     "event_scores",
     "format_confusion_table",
@@ -53,6 +57,7 @@ __all__ = [
     "recall_at",
     "tnr_scorer",
     "tpr_scorer",
+    "upper_hull",
     "trace_event_scores",
     "true_negative_rate",
     "true_positive_rate",

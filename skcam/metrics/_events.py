@@ -736,8 +736,11 @@ def oracle_trace(onset_probability, fs, *, lead_window=(0.25, 1.0), start=0, hop
     At anchor ``a`` (samples seen), the probability that a movement begins in the
     lead window, ``1 - prod(1 - p[s])`` over samples ``s`` in
     ``[a + L_min * fs, a + L_max * fs]``. It reads the simulator's true future
-    intensity, so it bounds (from above) what any causal model can reach: the
-    reference ceiling of the operating curve.
+    intensity, but it is **not** an event-level ceiling: the per-sample probability is
+    reset at the true onset (the trace drops inside windows that contain it), and the
+    alarm rules penalise a smooth trace (measured: below the reactive rule). The
+    ceiling is :func:`~skcam.metrics.event_ceiling` (its trace:
+    :func:`~skcam.metrics.ceiling_trace`).
 
     Parameters
     ----------
