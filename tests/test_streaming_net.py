@@ -135,3 +135,61 @@ def test_factory_builds_it_from_raw_histories(small_recordings):
     assert pipe.predict_proba(X[:3]).shape == (3, 2)
     trace = StreamingPredictor(pipe, hop=25).predict_recording(small_recordings[0])
     assert trace.proba.size > 0 and np.all((trace.proba >= 0) & (trace.proba <= 1))
+
+
+# -- saving and loading (skcam.persistence through get_fitted_state) ------------------------
+
+def test_save_load_round_trip_predicts_identically(fitted, sequences, tmp_path):
+    from skcam.persistence import load_model, save_model
+
+    X, _, _ = sequences
+    path = tmp_path / "net.skcam"
+    save_model(fitted, path)
+    loaded = load_model(path)
+    assert type(loaded) is StreamingLSTMClassifier and loaded.hidden_sizes == (8, 5)
+    np.testing.assert_array_equal(loaded.predict_sequence_proba(X[40:42]),
+                                  fitted.predict_sequence_proba(X[40:42]))
+    np.testing.assert_array_equal(loaded.predict_proba(X[:5]), fitted.predict_proba(X[:5]))
+    a, b = fitted.stream(), loaded.stream()
+    np.testing.assert_array_equal(np.concatenate([a.update(x).proba for x in X[41, :30]]),
+                                  np.concatenate([b.update(x).proba for x in X[41, :30]]))
+    assert loaded.pos_weight_ == fitted.pos_weight_ and loaded.n_iter_ == fitted.n_iter_
+    # the loader's bounded-reading limits apply to it like to any model
+    with pytest.raises(ValueError, match="more than the limit 10"):
+        load_model(path, limits={"max_json_bytes": 10})
+
+
+def _tampered(state, **changes):
+    out = {"params": dict(state["params"]), "attributes": dict(state["attributes"]),
+           "arrays": dict(state["arrays"])}
+    for where, (key, value) in changes.items():
+        if value is None:
+            del out[where][key]
+        else:
+            out[where][key] = value
+    return out
+
+
+def test_tampered_fitted_states_are_refused_before_allocating(fitted):
+    state = fitted.get_fitted_state()
+    name = "lstms.0.weight_ih_l0"
+    w = state["arrays"][name]
+    cases = {
+        "has shape": {"arrays": (name, np.zeros((w.shape[0] + 4, w.shape[1]), np.float32))},
+        "finite floats": {"arrays": (name, np.full(w.shape, np.nan, np.float32))},
+        "are not the parameters": {"arrays": ("head.extra", np.zeros(2, np.float32))},
+        "'scale' must be positive": {"arrays": ("scale", np.zeros(
+            state["arrays"]["scale"].shape, np.float32))},
+        "Invalid parameters": {"params": ("hidden_sizes", [8, 0])},
+        "unknown parameters": {"params": ("layers", 3)},
+        "n_channels_in_ must be": {"attributes": ("n_channels_in_", -1)},
+        "pos_weight_ must be": {"attributes": ("pos_weight_", float("inf"))},
+        "classes_ must be": {"attributes": ("classes_", [0, 0])},
+    }
+    for message, change in cases.items():
+        with pytest.raises(ValueError, match=message):
+            StreamingLSTMClassifier.from_fitted_state(_tampered(state, **change))
+    # a network far bigger than the arrays it brings is refused before any allocation
+    with pytest.raises(ValueError, match="has shape"):
+        StreamingLSTMClassifier.from_fitted_state(
+            _tampered(state, params=("hidden_sizes", [50000, 5])))

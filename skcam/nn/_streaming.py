@@ -27,6 +27,7 @@ from torch import nn
 from ..labelling import detect_camera_movements
 from ..metrics import onset_targets
 from ..utils import MAX_SEED, torch_threads, validate_sequences
+from ._classifier import _json_plain
 
 __all__ = ["RecurrentStream", "StreamingLSTMClassifier", "StreamingLSTMNetwork",
            "make_step_sequences"]
@@ -441,6 +442,29 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         steps[:, -1] = encoder.transform(y)  # window labels: the last step only
         return steps, encoder.classes_
 
+    def _build_net(self, n_channels, sizes, shuffle_seed, *, mean=None, scale=None,
+                   diff_scale=None):
+        return _SequenceNet(
+            module=StreamingLSTMNetwork,
+            module__n_channels=n_channels,
+            module__hidden_sizes=sizes,
+            module__dropout=self.dropout,
+            module__mean=mean,
+            module__scale=scale,
+            module__diff_scale=diff_scale,
+            criterion=_MaskedBCE,
+            criterion__pos_weight=self.pos_weight_,
+            optimizer=torch.optim.Adam,
+            lr=self.lr,
+            batch_size=self.batch_size,
+            max_epochs=self.max_epochs,
+            train_split=None,
+            callbacks=[("clip", GradientNormClipping(self.grad_clip))],
+            iterator_train__shuffle=True,
+            iterator_train__generator=torch.Generator().manual_seed(shuffle_seed),
+            verbose=self.verbose,
+        )
+
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y):
         """Train on sequences with per-step targets, or on labelled windows.
@@ -483,26 +507,10 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
             int(s) for s in check_random_state(self.random_state).randint(MAX_SEED, size=2))
         with torch_threads(self.n_threads), torch.random.fork_rng(devices=[]):
             torch.manual_seed(torch_seed)
-            self.net_ = _SequenceNet(
-                module=StreamingLSTMNetwork,
-                module__n_channels=X.shape[2],
-                module__hidden_sizes=sizes,
-                module__dropout=self.dropout,
-                module__mean=flat.mean(axis=0),
-                module__scale=np.where(scale > 0, scale, 1.0),
-                module__diff_scale=np.where(diff_scale > 0, diff_scale, 1.0),
-                criterion=_MaskedBCE,
-                criterion__pos_weight=self.pos_weight_,
-                optimizer=torch.optim.Adam,
-                lr=self.lr,
-                batch_size=self.batch_size,
-                max_epochs=self.max_epochs,
-                train_split=None,
-                callbacks=[("clip", GradientNormClipping(self.grad_clip))],
-                iterator_train__shuffle=True,
-                iterator_train__generator=torch.Generator().manual_seed(shuffle_seed),
-                verbose=self.verbose,
-            )
+            self.net_ = self._build_net(
+                X.shape[2], sizes, shuffle_seed, mean=flat.mean(axis=0),
+                scale=np.where(scale > 0, scale, 1.0),
+                diff_scale=np.where(diff_scale > 0, diff_scale, 1.0))
             self.net_.fit(X, steps)
         self.n_iter_ = len(self.net_.history)
         return self
@@ -512,6 +520,179 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         """The fitted :class:`StreamingLSTMNetwork` (eval mode is the caller's choice)."""
         check_is_fitted(self, "net_")
         return self.net_.module_
+
+    def get_fitted_state(self):
+        """The fitted classifier as plain data: JSON-able values and numpy arrays.
+
+        :meth:`from_fitted_state` rebuilds a classifier predicting identically from it;
+        :func:`skcam.persistence.save_model` stores it without pickle.
+
+        Returns
+        -------
+        state : dict
+            ``"params"``: ``get_params()`` as JSON values (tuples become lists);
+            ``"attributes"``: ``classes_``, ``n_features_in_``, ``n_channels_in_``,
+            ``n_iter_``, ``pos_weight_`` and the training ``history``; ``"arrays"``:
+            the network's ``state_dict`` (weights and the input normalisation) as
+            numpy arrays keyed by name.
+
+        Raises
+        ------
+        ValueError
+            When ``random_state`` is not an int or None (not plain data).
+
+        Examples
+        --------
+        >>> import json
+        >>> import numpy as np
+        >>> from skcam.nn import StreamingLSTMClassifier
+        >>> rng = np.random.default_rng(0)
+        >>> X, y = rng.normal(size=(16, 20, 2)), np.arange(16) % 2
+        >>> net = StreamingLSTMClassifier(hidden_sizes=(4,), max_epochs=1,
+        ...                               random_state=0).fit(X, y)
+        >>> state = net.get_fitted_state()
+        >>> _ = json.dumps([state["params"], state["attributes"]])  # plain data
+        >>> clone = StreamingLSTMClassifier.from_fitted_state(state)
+        >>> bool(np.array_equal(clone.predict_proba(X), net.predict_proba(X)))
+        True
+        """
+        check_is_fitted(self)
+        params = self.get_params(deep=False)
+        rs = params["random_state"]
+        if not (rs is None or (isinstance(rs, Integral) and not isinstance(rs, bool))):
+            raise ValueError(f"Cannot export random_state={rs!r}: only an int or None is "
+                             "plain data.")
+        params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in params.items()}
+        params["hidden_sizes"] = [int(h) for h in self.hidden_sizes]
+        params["random_state"] = None if rs is None else int(rs)
+        attributes = {
+            "classes_": _json_plain(np.asarray(self.classes_).tolist()),
+            "n_features_in_": int(self.n_features_in_),
+            "n_channels_in_": int(self.n_channels_in_),
+            "n_iter_": int(self.n_iter_),
+            "pos_weight_": float(self.pos_weight_),
+            "history": _json_plain(list(self.net_.history)),
+        }
+        arrays = {k: v.detach().cpu().numpy().copy()
+                  for k, v in self.module_.state_dict().items()}
+        return {"params": params, "attributes": attributes, "arrays": arrays}
+
+    @classmethod
+    def from_fitted_state(cls, state):
+        """A fitted classifier rebuilt from :meth:`get_fitted_state`'s plain data.
+
+        Parameters are checked against their constraints, attributes against their
+        types, and every array's shape against the network the parameters describe
+        (built on torch's ``meta`` device, which allocates nothing) before the network
+        is allocated: a hostile state cannot make torch allocate more than the arrays
+        it brings.
+
+        Parameters
+        ----------
+        state : dict
+            ``{"params": ..., "attributes": ..., "arrays": ...}``.
+
+        Returns
+        -------
+        clf : StreamingLSTMClassifier
+            Fitted, predicting identically to the classifier that gave ``state``.
+
+        Raises
+        ------
+        ValueError
+            For a malformed state: unknown or invalid parameters, missing or
+            ill-typed attributes, missing, extra, mis-shaped or non-finite arrays.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skcam.nn import StreamingLSTMClassifier
+        >>> X, y = np.random.default_rng(0).normal(size=(8, 10, 3)), np.arange(8) % 2
+        >>> net = StreamingLSTMClassifier(hidden_sizes=(4,), max_epochs=1).fit(X, y)
+        >>> StreamingLSTMClassifier.from_fitted_state(net.get_fitted_state()).n_channels_in_
+        3
+        """
+        from skorch.history import History
+
+        if not isinstance(state, dict) or not {"params", "attributes", "arrays"} <= set(state):
+            raise ValueError("The fitted state must be a dict with 'params', 'attributes' and "
+                             "'arrays'.")
+        params, attributes, arrays = state["params"], state["attributes"], state["arrays"]
+        if not (isinstance(params, dict) and isinstance(attributes, dict)
+                and isinstance(arrays, dict)):
+            raise ValueError("The fitted state's params, attributes and arrays must be dicts.")
+        unknown = sorted(set(params) - set(cls._get_param_names()))
+        if unknown:
+            raise ValueError(f"The fitted state gives {cls.__name__} unknown parameters "
+                             f"{unknown} (an incompatible version).")
+        params = dict(params)
+        if isinstance(params.get("hidden_sizes"), list):
+            params["hidden_sizes"] = tuple(params["hidden_sizes"])
+        clf = cls(**params)
+        try:
+            clf._validate_params()
+            sizes = clf._sizes()
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"Invalid parameters in the fitted state: {exc}") from exc
+
+        def positive_int(name):
+            value = attributes.get(name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"The fitted state's {name} must be a positive int; "
+                                 f"got {value!r}.")
+            return value
+
+        n_features, n_channels = positive_int("n_features_in_"), positive_int("n_channels_in_")
+        n_iter = attributes.get("n_iter_", 0)
+        if not isinstance(n_iter, int) or isinstance(n_iter, bool) or n_iter < 0:
+            raise ValueError(f"The fitted state's n_iter_ must be an int >= 0; got {n_iter!r}.")
+        pos_weight = attributes.get("pos_weight_")
+        if not isinstance(pos_weight, (int, float)) or isinstance(pos_weight, bool) or not (
+                np.isfinite(pos_weight) and pos_weight > 0):
+            raise ValueError(f"The fitted state's pos_weight_ must be a positive number; got "
+                             f"{pos_weight!r}.")
+        classes = attributes.get("classes_")
+        if not isinstance(classes, list) or len(classes) != 2 or not all(
+                isinstance(c, (int, float, str)) for c in classes) or classes[0] == classes[1]:
+            raise ValueError("The fitted state's classes_ must be a list of 2 distinct labels.")
+        history = attributes.get("history", [])
+        if not isinstance(history, list) or not all(isinstance(h, dict) for h in history):
+            raise ValueError("The fitted state's history must be a list of dicts.")
+
+        with torch.device("meta"):  # the shapes the parameters imply, nothing allocated
+            expected = StreamingLSTMNetwork(n_channels, sizes, clf.dropout).state_dict()
+        if set(arrays) != set(expected):
+            raise ValueError(f"The fitted state's arrays {sorted(arrays)} are not the "
+                             f"parameters of the network its params describe "
+                             f"({sorted(expected)}).")
+        weights = {}
+        for name, ref in expected.items():
+            arr = arrays[name]
+            if not isinstance(arr, np.ndarray) or tuple(arr.shape) != tuple(ref.shape):
+                shape = getattr(arr, "shape", type(arr).__name__)
+                raise ValueError(f"The fitted state's array {name!r} has shape {shape}; the "
+                                 f"network needs {tuple(ref.shape)}.")
+            if arr.dtype.kind != "f" or not np.isfinite(arr).all():
+                raise ValueError(f"The fitted state's array {name!r} must be finite floats; "
+                                 f"got dtype {arr.dtype}.")
+            weights[name] = torch.from_numpy(np.array(arr, dtype=np.float32))
+        for name in ("scale", "diff_scale"):  # the normalisation divides by them
+            if not (weights[name] > 0).all():
+                raise ValueError(f"The fitted state's {name!r} must be positive.")
+
+        clf.pos_weight_ = float(pos_weight)
+        # fork_rng: initialize() draws random weights; leave the caller's torch RNG alone.
+        with torch.random.fork_rng(devices=[]):
+            net = clf._build_net(n_channels, sizes, shuffle_seed=0)
+            net.initialize()
+        net.module_.load_state_dict(weights, strict=True)
+        net.history = History(history)
+        clf.classes_ = np.asarray(classes)
+        clf.n_features_in_ = n_features
+        clf.n_channels_in_ = n_channels
+        clf.n_iter_ = n_iter
+        clf.net_ = net
+        return clf
 
     def _check_X(self, X, *, window):
         check_is_fitted(self)

@@ -58,6 +58,7 @@ TRUSTED_CLASSES = frozenset({
     "skcam.baselines.WindowFeatures",
     "skcam.baselines.TrackingRule",
     "skcam.nn.LSTMClassifier",
+    "skcam.nn.StreamingLSTMClassifier",
     "skcam.ensemble.BalancedEnsembleClassifier",
     "skcam.online.AlarmPolicy",
     "skcam.online.BaseRateCalibrator",
