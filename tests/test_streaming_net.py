@@ -193,3 +193,111 @@ def test_tampered_fitted_states_are_refused_before_allocating(fitted):
     with pytest.raises(ValueError, match="has shape"):
         StreamingLSTMClassifier.from_fitted_state(
             _tampered(state, params=("hidden_sizes", [50000, 5])))
+
+
+# -- StreamingPredictor hosting the recurrent state ------------------------------------------
+
+def _chunks(raw, sizes=(1, 7, 50, 3, 139)):
+    i, k = 0, 0
+    while i < raw.shape[0]:
+        n = sizes[k % len(sizes)]
+        yield raw[i:i + n]
+        i, k = i + n, k + 1
+
+
+def test_predictor_steps_the_net_and_equals_it_over_the_sequence(fitted, small_recordings):
+    raw = small_recordings[1].raw_channels()[:1500]
+    offline = fitted.predict_sequence_proba(raw[None])[0]  # the net over the sequence
+    for hop in (1, 5):
+        sp = StreamingPredictor(fitted, hop=hop, fs=50.0)
+        assert sp.mode_ == "recurrent" and sp.compiled_ is None
+        out = [sp.update(c) for c in _chunks(raw)]
+        anchors = np.concatenate([o.anchor_index for o in out])
+        np.testing.assert_array_equal(anchors, np.arange(hop, raw.shape[0] + 1, hop))
+        # float32 steps vs one sequence call: rounding only
+        np.testing.assert_allclose(np.concatenate([o.proba for o in out]),
+                                   offline[anchors - 1], atol=1e-5)
+        trace = sp.predict_recording(raw)
+        np.testing.assert_allclose(trace.proba, offline[trace.anchor_index - 1], atol=1e-5)
+    assert sp.stream_.n_samples_seen_ == raw.shape[0]  # predict_recording left it alone
+
+
+def test_a_rejected_chunk_leaves_the_recurrent_state_unchanged(fitted, small_recordings):
+    raw = small_recordings[0].raw_channels()[:400]
+    offline = fitted.predict_sequence_proba(raw[None])[0]
+    sp = StreamingPredictor(fitted, hop=1, fs=50.0)
+    sp.update(raw[:200], timestamps=np.arange(200) / 50.0)
+    seen, before = sp.stream_.get_state()
+    bad = raw[200:210].copy()
+    bad[4, 2] = np.nan
+    with pytest.raises(ValueError, match="Sample 204"):
+        sp.update(bad)
+    with pytest.raises(ValueError, match="gap of 3 missing samples"):
+        sp.update(raw[200:210], timestamps=(np.arange(200, 210) + 3) / 50.0)
+    seen_after, after = sp.stream_.get_state()
+    assert seen_after == seen == sp.n_samples_seen_ == 200
+    assert all(torch.equal(a, b) for a, b in zip(before, after, strict=True))
+    rest = sp.update(raw[200:], timestamps=np.arange(200, 400) / 50.0)  # it goes on
+    np.testing.assert_allclose(rest.proba, offline[200:], atol=1e-5)
+
+
+def test_hold_repairs_the_stream_the_net_steps_over(fitted, small_recordings):
+    raw = small_recordings[0].raw_channels()[:300]
+    bad = raw.copy()
+    bad[120] = np.inf
+    repaired = raw.copy()
+    repaired[120] = raw[119]
+    sp = StreamingPredictor(fitted, hop=1, fs=50.0, glitch="hold")
+    got = np.concatenate([sp.update(c).proba for c in _chunks(bad)])
+    np.testing.assert_allclose(got, fitted.predict_sequence_proba(repaired[None])[0], atol=1e-5)
+    assert sp.glitches_["held"] == 1
+
+
+def test_recurrent_mode_applies_calibration_and_policy(fitted, small_recordings):
+    from skcam.online import AlarmPolicy, BaseRateCalibrator
+
+    rec = small_recordings[2]
+    raw = rec.raw_channels()
+    p = fitted.predict_sequence_proba(raw[None])[0]
+    rng = np.random.default_rng(0)
+    calibrator = BaseRateCalibrator(method="prior").fit(p, (rng.random(p.size) < 0.05) * 1)
+    moves = rec.metadata["camera_movements"] / rec.fs
+    policy = AlarmPolicy(threshold=float(np.quantile(calibrator.transform(p), 0.99)),
+                         refractory=2.0).fit([(np.arange(1, p.size + 1) / rec.fs,
+                                               calibrator.transform(p), moves)])
+    sp = StreamingPredictor(fitted, hop=5, fs=50.0, calibration=calibrator, policy=policy)
+    trace = sp.predict_recording(rec, movements=moves)
+    np.testing.assert_allclose(trace.proba, calibrator.transform(p[trace.anchor_index - 1]),
+                               atol=1e-5)
+    live = [sp.update(c, moving=None) for c in _chunks(raw[:3000])]
+    live_alarms = np.concatenate([o.alarm for o in live])
+    offline = policy.alarms(trace.time[:live_alarms.size], trace.proba[:live_alarms.size])
+    np.testing.assert_array_equal(trace.time[:live_alarms.size][live_alarms], offline)
+
+
+def test_recurrent_mode_needs_samplewise_steps_and_a_stateful_net(small_recordings, fitted):
+    from sklearn.pipeline import make_pipeline
+
+    from skcam import KinematicFilter, Windower, make_camera_pipeline
+
+    labeller = HorizonLabeller(history=1.0, negatives_per_positive=3, random_state=0)
+    X, y, _ = labeller.fit_resample(small_recordings[:2])
+    pipe = make_camera_pipeline("streaming-lstm", duration=0.5, random_state=0)
+    pipe.set_params(classifier__hidden_sizes=(4,), classifier__max_epochs=1).fit(X, y)
+    # window labels: "auto" keeps the training semantics (a fresh state per window)
+    assert StreamingPredictor(pipe, hop=5).mode_ == "window"
+    sp = StreamingPredictor(pipe, hop=5, mode="recurrent")  # Windower: a crop, per sample
+    assert sp.mode_ == "recurrent" and sp.preprocessing_ == "pointwise"
+    raw = small_recordings[0].raw_channels()[:500]
+    net = pipe[-1]
+    np.testing.assert_allclose(sp.predict_recording(raw).proba,
+                               net.predict_sequence_proba(raw[None])[0][4::5], atol=1e-5)
+    filtered = make_pipeline(KinematicFilter(mode="causal"), Windower(duration=0.5),
+                             type(net)(hidden_sizes=(4,), max_epochs=1, random_state=0))
+    filtered.fit(X, y)
+    with pytest.raises(ValueError, match="sample by sample"):
+        StreamingPredictor(filtered, mode="recurrent")
+    with pytest.raises(ValueError, match="backend must be"):
+        StreamingPredictor(fitted, fs=50.0, mode="recurrent", backend="onnx")
+    with pytest.raises(ValueError, match="In recurrent mode"):
+        StreamingPredictor(fitted, fs=50.0).predict_histories(X[:1])

@@ -333,6 +333,11 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         ``module_.step(x, *state)`` one step (see :class:`StreamingLSTMNetwork`).
     pos_weight_ : float
     n_iter_ : int
+    sequence_targets_ : bool
+        Whether it was fitted on per-step targets of continuous sequences (True) or on
+        window labels (False: each window from a fresh state).
+        :class:`~skcam.online.StreamingPredictor` carries its state over the stream
+        by default only when True.
 
     See Also
     --------
@@ -494,6 +499,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError(f"X and y have different numbers of samples: {X.shape[0]} and "
                              f"{y_arr.shape[0]}.")
         steps, self.classes_ = self._targets(y_arr, X)
+        self.sequence_targets_ = bool(y_arr.ndim == 2)
         X = np.ascontiguousarray(X, dtype=np.float32)
         flat = X.reshape(-1, X.shape[2])
         diffs = np.diff(X, axis=1).reshape(-1, X.shape[2]) if X.shape[1] > 1 else flat * 0
@@ -532,7 +538,8 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         state : dict
             ``"params"``: ``get_params()`` as JSON values (tuples become lists);
             ``"attributes"``: ``classes_``, ``n_features_in_``, ``n_channels_in_``,
-            ``n_iter_``, ``pos_weight_`` and the training ``history``; ``"arrays"``:
+            ``n_iter_``, ``pos_weight_``, ``sequence_targets_`` and the training
+            ``history``; ``"arrays"``:
             the network's ``state_dict`` (weights and the input normalisation) as
             numpy arrays keyed by name.
 
@@ -571,6 +578,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
             "n_channels_in_": int(self.n_channels_in_),
             "n_iter_": int(self.n_iter_),
             "pos_weight_": float(self.pos_weight_),
+            "sequence_targets_": bool(self.sequence_targets_),
             "history": _json_plain(list(self.net_.history)),
         }
         arrays = {k: v.detach().cpu().numpy().copy()
@@ -651,6 +659,10 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
                 np.isfinite(pos_weight) and pos_weight > 0):
             raise ValueError(f"The fitted state's pos_weight_ must be a positive number; got "
                              f"{pos_weight!r}.")
+        sequence_targets = attributes.get("sequence_targets_")
+        if not isinstance(sequence_targets, bool):
+            raise ValueError(f"The fitted state's sequence_targets_ must be a bool; got "
+                             f"{sequence_targets!r}.")
         classes = attributes.get("classes_")
         if not isinstance(classes, list) or len(classes) != 2 or not all(
                 isinstance(c, (int, float, str)) for c in classes) or classes[0] == classes[1]:
@@ -681,6 +693,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
                 raise ValueError(f"The fitted state's {name!r} must be positive.")
 
         clf.pos_weight_ = float(pos_weight)
+        clf.sequence_targets_ = sequence_targets
         # fork_rng: initialize() draws random weights; leave the caller's torch RNG alone.
         with torch.random.fork_rng(devices=[]):
             net = clf._build_net(n_channels, sizes, shuffle_seed=0)
@@ -837,6 +850,46 @@ class RecurrentStream:
         """
         self._state = self._module.initial_state(1)
         self.n_samples_seen_ = 0
+        return self
+
+    def get_state(self):
+        """A copy of the stream's state, to restore with :meth:`set_state`.
+
+        Returns
+        -------
+        state : tuple
+            ``(n_samples_seen_, tensors)``: the previous sample, the started flag and
+            each layer's ``(h, c)`` (see :meth:`StreamingLSTMNetwork.initial_state`).
+        """
+        return self.n_samples_seen_, tuple(t.clone() for t in self._state)
+
+    def set_state(self, state):
+        """Restore a state from :meth:`get_state` (of this stream's network).
+
+        Parameters
+        ----------
+        state : tuple
+            ``(n_samples_seen_, tensors)``.
+
+        Returns
+        -------
+        self : RecurrentStream
+        """
+        try:
+            n_seen, tensors = state
+            tensors = tuple(tensors)
+        except (TypeError, ValueError) as exc:
+            raise ValueError("state must be (n_samples_seen_, tensors) from get_state().") \
+                from exc
+        reference = self._module.initial_state(1)
+        if (not isinstance(n_seen, Integral) or n_seen < 0 or len(tensors) != len(reference)
+                or any(not isinstance(t, torch.Tensor) or t.shape != r.shape
+                       for t, r in zip(tensors, reference, strict=True))):
+            raise ValueError("state does not fit this stream's network: expected "
+                             f"(n_samples_seen_, {len(reference)} tensors of shapes "
+                             f"{[tuple(r.shape) for r in reference]}).")
+        self._state = tuple(t.clone() for t in tensors)
+        self.n_samples_seen_ = int(n_seen)
         return self
 
     def update(self, samples):

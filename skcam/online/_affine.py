@@ -60,6 +60,7 @@ class AffinePreprocessing:
 
     def __init__(self, steps, n_timesteps, n_channels, *, rtol=1e-9, random_state=0):
         T, C = int(n_timesteps), int(n_channels)
+        self.n_timesteps, self.n_channels = T, C
         zero = np.asarray(steps.transform(np.zeros((1, T, C))), dtype=np.float64)
         if zero.ndim != 3:
             raise ValueError(
@@ -99,6 +100,35 @@ class AffinePreprocessing:
                 f"The preprocessing is not affine in the history (relative difference "
                 f"{self.max_error:.3g} > {rtol:g} on random histories); run its steps instead."
             )
+
+    def pointwise(self, rtol=1e-9):
+        """The map as one affine map per sample, when it is one (else None).
+
+        A crop (``Windower``) and per-channel affine steps (``ZScore``) map the sample
+        at each kept time to an affine function of the input sample at the same time
+        only, the same at every time; filters and differences do not.
+
+        Returns
+        -------
+        weights, bias : ndarray of shape (C, F) and (F,), or None
+            ``out[k] = x[T - K + k] @ weights + bias``.
+        """
+        K, F = self.bias.shape
+        T, C = self.n_timesteps, self.n_channels
+        if not np.allclose(self.bias, self.bias[:1], rtol=rtol, atol=0.0):
+            return None
+        weights = np.zeros((C, F))
+        diagonal = (np.arange(K), T - K + np.arange(K))
+        for matrices, cs, fs in self.groups:
+            for matrix, c, f in zip(matrices, cs, fs, strict=True):
+                w = matrix[K - 1, T - 1]
+                expected = np.zeros_like(matrix)
+                expected[diagonal] = w
+                if w == 0.0 or not np.allclose(matrix, expected, rtol=rtol,
+                                               atol=rtol * abs(w)):
+                    return None
+                weights[c, f] = w
+        return weights, self.bias[0].copy()
 
     def transform(self, X, dtype=np.float32):
         """``A x + b`` for each history of ``X`` (n, T, C), as ``dtype``."""

@@ -115,6 +115,21 @@ class StreamingPredictor:
     policy : fitted AlarmPolicy or None, default=None
         Turns the emitted probabilities into alarms: :meth:`update` and
         :meth:`predict_recording` then also return ``alarm``.
+    mode : {"auto", "window", "recurrent"}, default="auto"
+        ``"window"``: every anchor's history runs through the pipeline (above).
+        ``"recurrent"``: the classifier carries a recurrent state from sample to sample
+        (it has ``stream()``, e.g. :class:`skcam.nn.StreamingLSTMClassifier`): one
+        step per sample, the state kept between calls (``stream_``), and anchors
+        ``hop, 2 hop, ...`` (each sees the whole stream so far); the steps before
+        it must act sample by sample (a crop such as ``Windower``, per-channel affine
+        such as ``ZScore``), checked when built. Glitches are handled as in window
+        mode: a rejected chunk leaves the recurrent state unchanged; a clock jump
+        under ``"hold"`` restarts it. ``"auto"``: recurrent when the classifier has
+        ``stream()``, was trained on continuous sequences (its ``sequence_targets_``
+        is not False) and the steps before it act sample by sample, else window. A net
+        fitted through the window API (``make_camera_pipeline("streaming-lstm")`` on
+        labelled windows) learnt from a fresh state per window, so ``"auto"`` keeps it
+        in window mode; ``mode="recurrent"`` runs it over the whole stream instead.
 
     Attributes
     ----------
@@ -124,10 +139,16 @@ class StreamingPredictor:
         Raw channels per sample.
     fs_ : float
         Sampling rate in Hz.
-    compiled_ : CompiledClassifier
-        The classifier on its runtime; ``compiled_.backend`` is the one in use.
-    preprocessing_ : {"affine", "pipeline", "none"}
-        How the preprocessing runs ("none": the pipeline is a bare classifier).
+    compiled_ : CompiledClassifier or None
+        The classifier on its runtime; ``compiled_.backend`` is the one in use (None in
+        recurrent mode: the net's own torch step runs).
+    preprocessing_ : {"affine", "pipeline", "none", "pointwise"}
+        How the preprocessing runs ("none": the pipeline is a bare classifier;
+        "pointwise": recurrent mode, one affine map per sample).
+    mode_ : {"window", "recurrent"}
+        The mode in use.
+    stream_ : RecurrentStream or None
+        Recurrent mode: the classifier's live stream (its state: ``stream_.get_state()``).
     n_samples_seen_ : int
         Samples received since construction or :meth:`reset` (with ``glitch="hold"``,
         the samples of the repaired stream: filled gaps count, skipped repeats do not).
@@ -177,7 +198,7 @@ class StreamingPredictor:
 
     def __init__(self, pipeline, *, hop=1, fs=None, backend="auto", preprocessing="auto",
                  n_threads=1, batch_size=256, dtype="float32", pos_label=1, glitch="reject",
-                 max_abs=1e6, calibration=None, policy=None):
+                 max_abs=1e6, calibration=None, policy=None, mode="auto"):
         self.pipeline = pipeline
         self.hop = hop
         self.fs = fs
@@ -191,6 +212,7 @@ class StreamingPredictor:
         self.max_abs = max_abs
         self.calibration = calibration
         self.policy = policy
+        self.mode = mode
         self._setup()
         self.reset()
 
@@ -251,9 +273,55 @@ class StreamingPredictor:
         for name in ("calibration", "policy"):
             if getattr(self, name) is not None:
                 check_is_fitted(getattr(self, name))
+        self._classifier = classifier
+        self.mode_ = self._resolve_mode(preprocessing, classifier)
+        if self.mode_ == "recurrent":
+            self._first_anchor = self.hop
+            self.compiled_ = None
+            return
+        self._first_anchor = self.n_history_
         self._setup_preprocessing(preprocessing)
         self.compiled_ = compile_classifier(classifier, self.backend, n_threads=self.n_threads,
                                             batch_size=self.batch_size)
+
+    def _resolve_mode(self, steps, classifier):
+        """"window" or "recurrent"; in recurrent mode, the per-sample map before the net."""
+        if self.mode not in ("auto", "window", "recurrent"):
+            raise ValueError(f"mode must be 'auto', 'window' or 'recurrent'; got {self.mode!r}.")
+        streams = callable(getattr(classifier, "stream", None))
+        sequences = getattr(classifier, "sequence_targets_", True) is not False
+        if self.mode == "window" or (self.mode == "auto" and not (streams and sequences)):
+            return "window"
+        if not streams:
+            raise ValueError(f"mode='recurrent' needs a classifier that carries its state "
+                             f"(a stream() method, e.g. skcam.nn.StreamingLSTMClassifier); "
+                             f"{type(classifier).__name__} has none.")
+        pointwise = None
+        if steps is None:
+            pointwise = (np.eye(self.n_channels_), np.zeros(self.n_channels_))
+        else:
+            try:
+                pointwise = AffinePreprocessing(steps, self.n_history_,
+                                                self.n_channels_).pointwise()
+            except ValueError:
+                pointwise = None
+        if pointwise is None:
+            if self.mode == "auto":
+                return "window"
+            raise ValueError("mode='recurrent' feeds the net one sample at a time, so the steps "
+                             f"before it must act sample by sample (a crop or per-channel "
+                             f"affine map, e.g. Windower, ZScore); {steps} do not. Use "
+                             "mode='window'.")
+        if pointwise[0].shape[1] != classifier.n_channels_in_:
+            raise ValueError(f"The steps before the net give {pointwise[0].shape[1]} channels "
+                             f"per sample; the net takes {classifier.n_channels_in_}.")
+        if self.backend not in ("auto", "torch"):
+            raise ValueError(f"mode='recurrent' runs the net's own torch step; backend must be "
+                             f"'auto' or 'torch', got {self.backend!r} (for ONNX, export the "
+                             "step with skcam.online.export_step_onnx).")
+        self._pointwise = pointwise
+        self.preprocessing_ = "pointwise"
+        return "recurrent"
 
     def _setup_preprocessing(self, steps):
         if self.preprocessing not in ("auto", "affine", "pipeline"):
@@ -292,6 +360,7 @@ class StreamingPredictor:
         self.glitches_ = dict.fromkeys(("held", "dropped", "repeated", "filled", "restarts"), 0)
         if self.policy is not None:
             self.policy.reset()
+        self.stream_ = self._classifier.stream() if self.mode_ == "recurrent" else None
         return self
 
     # -- prediction -------------------------------------------------------------------------
@@ -309,6 +378,10 @@ class StreamingPredictor:
             Probability of ``pos_label`` (ensembles: their ``combine`` rule, the mean
             member probability), calibrated when ``calibration`` is set.
         """
+        if self.mode_ == "recurrent":
+            raise ValueError("In recurrent mode the net carries its state over the stream; "
+                             "predict with update() or predict_recording(), or build the "
+                             "predictor with mode='window' to predict histories.")
         histories = np.asarray(histories)
         if histories.ndim != 3 or histories.shape[1:] != (self.n_history_, self.n_channels_):
             raise ValueError(
@@ -386,7 +459,7 @@ class StreamingPredictor:
 
     def _anchors(self, first, last, origin=0):
         """Emitted anchors ``a`` with ``first <= a <= last``, histories starting at ``origin``."""
-        start = origin + self.n_history_
+        start = origin + self._first_anchor
         k0 = max(0, -(-(first - start) // self.hop))
         k1 = (last - start) // self.hop
         return start + self.hop * np.arange(k0, k1 + 1) if k1 >= k0 else \
@@ -506,9 +579,41 @@ class StreamingPredictor:
         """A clock jump: the next history starts at the next sample."""
         self._tail = np.empty((0, self.n_channels_))
         self._origin = self.n_samples_seen_
+        if self.stream_ is not None:
+            self.stream_.reset()
+
+    def _steps(self, x):
+        """Recurrent mode: the probability after each sample of ``x``, state carried."""
+        weights, bias = self._pointwise
+        z = (x @ weights + bias).astype(np.float32)
+        proba = self.stream_.update(z).proba
+        if self.calibration is not None and proba.size:
+            proba = self.calibration.transform(proba)
+        return proba
+
+    def _push_recurrent(self, x, last_time):
+        """Step the net over checked samples; the state is restored if it fails."""
+        start = self.n_samples_seen_
+        stop = start + x.shape[0]
+        anchors = self._anchors(start + 1, stop, self._origin)
+        proba = np.empty(0)
+        if x.shape[0]:
+            saved = self.stream_.get_state()
+            proba = self._steps(x)[anchors - start - 1]
+            if not np.isfinite(proba).all():
+                self.stream_.set_state(saved)
+                raise ValueError(
+                    "The net gives non-finite probabilities at samples "
+                    f"{anchors[~np.isfinite(proba)].tolist()}; the chunk was not used.")
+            self._last_good = x[-1]
+            self._last_time = last_time if last_time is not None else self._last_time
+        self.n_samples_seen_ = stop
+        return self._result(anchors, proba)
 
     def _push(self, x, last_time):
         """Append checked samples; predict the anchors they complete. State changes last."""
+        if self.mode_ == "recurrent":
+            return self._push_recurrent(x, last_time)
         start = self.n_samples_seen_
         stop = start + x.shape[0]
         anchors = self._anchors(start + 1, stop, self._origin)
@@ -567,7 +672,15 @@ class StreamingPredictor:
         raw = self._check_samples(raw, 0)
         anchors = self._anchors(1, raw.shape[0])
         proba = np.empty(anchors.size)
-        if anchors.size:
+        if self.mode_ == "recurrent":
+            live = self.stream_
+            try:  # a fresh stream over the whole recording: the live one is left alone
+                self.stream_ = self._classifier.stream()
+                if anchors.size:
+                    proba = self._steps(raw)[anchors - 1]
+            finally:
+                self.stream_ = live
+        elif anchors.size:
             windows = sliding_window_view(raw, self.n_history_, axis=0)  # a view: no copy
             for start in range(0, anchors.size, self.batch_size):
                 chosen = anchors[start:start + self.batch_size] - self.n_history_
