@@ -10,20 +10,28 @@ control ``coupling=0``: the fraction of camera movements anticipated with a lead
 the same ticks (every 5 samples) and the same alarm rules (refractory 2 s after an
 alarm, 1 s after a movement):
 
-* the Bayes ceiling: ``skcam.metrics.oracle_trace`` of the simulator's true onset
-  probability (it reads the true future intensity). Measured: under these alarm rules it
-  scores BELOW the reactive rule (see the notes), so it is not an upper bound of this
-  event-level objective as computed;
+* the event-level ceiling: ``skcam.metrics.event_ceiling`` (the alarm plan that maximises
+  expected recall minus cost x false alarms given the simulator's true decision intensity,
+  reaction delays and movement history, over every alarm policy; the hull of its points):
+  the share of movements predictable at all at each false-alarm rate;
+* two traces from the ground truth, for reference: ``oracle_trace`` of the true per-sample
+  onset probability (the old "ceiling" row: not one under these rules) and the true
+  decision intensity at the current sample ("intensity now": a causal model that knew the
+  simulator's cues exactly);
 * the reactive working-point rule (``TrackingRule``: instruments' midpoint leaves the
   view centre), streamed;
-* the window ensemble (``BalancedEnsembleClassifier`` of small LSTMs, 2 s histories);
+* the window ensemble (``BalancedEnsembleClassifier`` of small LSTMs, 2 s histories) and
+  the package's best window model (``make_camera_pipeline("features-hgb")``: window
+  statistics + geometry, 5 x gradient boosting), both with the policy;
 * the streaming-native net (``StreamingLSTMClassifier``, trained on continuous
-  sequences, one step per sample);
+  sequences), streamed by ``StreamingPredictor`` in recurrent mode (one step per sample);
 * random alarms at the same rate (``random_alarm_recall``).
 
 Columns "@r" (and "re-arm@1": the same rules, but a run above the threshold alarms
-again every second) read the held-out operating curve (the best threshold on held-out data,
-as one reads a ROC curve); "policy@1" is deployable: an ``AlarmPolicy`` fitted on the
+again every second; "hull@1": the upper concave hull of both rules' points, as the
+ceiling's, so the comparison with the ceiling is on equal terms) read the held-out
+operating curve (the best threshold on held-out data, as one reads a ROC curve);
+"policy@1" is deployable: an ``AlarmPolicy`` fitted on the
 validation surgeon to 1 false alarm/min, applied to the held-out ones (recall and the
 false-alarm rate it actually gets). Calibration: the mean streamed probability before
 and after ``BaseRateCalibrator`` against the held-out base rate.
@@ -42,11 +50,19 @@ import numpy as np
 import torch
 from sklearn.pipeline import make_pipeline
 
+from skcam import make_camera_pipeline
 from skcam.baselines import TrackingRule
 from skcam.datasets import simulate_recordings
 from skcam.ensemble import BalancedEnsembleClassifier
 from skcam.labelling import HorizonLabeller
-from skcam.metrics import event_curve, oracle_trace, random_alarm_recall, recall_at
+from skcam.metrics import (
+    event_ceiling,
+    event_curve,
+    oracle_trace,
+    random_alarm_recall,
+    recall_at,
+    upper_hull,
+)
 from skcam.nn import LSTMClassifier, LSTMNetwork, StreamingLSTMClassifier, make_step_sequences
 from skcam.online import (
     AlarmPolicy,
@@ -107,32 +123,47 @@ def fit_models(train, args):
                                   batch_size=16, lr=3e-3, n_threads=1, random_state=0)
     net.fit(Xs, ys)
     t_net = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    best = make_camera_pipeline("features-hgb", fs=FS, duration=1.0, random_state=0).fit(X, y)
+    t_best = time.perf_counter() - t0
     print(f"  fitted: window ensemble ({args.members} x LSTM 32, {args.epochs} epochs, "
           f"{len(y)} windows) {t_ens:.0f} s; streaming net (LSTM 64, {args.net_epochs} "
-          f"epochs, {len(Xs)} sequences of 600 steps) {t_net:.0f} s")
-    return ensemble, rule, net
+          f"epochs, {len(Xs)} sequences of 600 steps) {t_net:.0f} s; features-hgb "
+          f"{t_best:.0f} s")
+    return ensemble, rule, net, best
 
 
 def traces_for(models, recs):
-    ensemble, rule, net = models
+    ensemble, rule, net, best = models
     moves = movements_of(recs)
     ens_stream = StreamingPredictor(ensemble, hop=HOP, n_threads=1)
     n_history = ens_stream.n_history_
+    # recurrent mode: one step per sample, anchors HOP, 2 HOP, ...: keep the window
+    # models' ticks (n_history is a multiple of HOP)
+    net_stream = StreamingPredictor(net, hop=HOP, fs=FS)
+    assert net_stream.mode_ == "recurrent" and n_history % HOP == 0
     out = {
         "window ensemble": recording_traces(ens_stream, recs, movements=moves),
+        "features-hgb": recording_traces(StreamingPredictor(best, hop=HOP), recs,
+                                         movements=moves),
         "reactive rule": recording_traces(StreamingPredictor(rule, hop=HOP), recs,
                                           movements=moves),
         "streaming net": [on_ticks(tr, n_history)
-                          for tr in recording_traces(net, recs, movements=moves)],
+                          for tr in recording_traces(net_stream, recs, movements=moves)],
     }
-    ceiling = []
+    oracle, now = [], []
     for rec, tr in zip(recs, out["window ensemble"], strict=True):
-        oracle = oracle_trace(rec.metadata["onset_probability"], rec.fs, lead_window=LEAD,
-                              start=n_history, hop=HOP)
-        assert np.array_equal(oracle.anchor_index, tr.anchor_index)
-        ceiling.append(dict(time=oracle.time, proba=oracle.proba, movements=tr.movements))
-    out["Bayes ceiling"] = ceiling
-    return out, ens_stream.compiled_.backend
+        o = oracle_trace(rec.metadata["onset_probability"], rec.fs, lead_window=LEAD,
+                         start=n_history, hop=HOP)
+        assert np.array_equal(o.anchor_index, tr.anchor_index)
+        oracle.append(dict(time=o.time, proba=o.proba, movements=tr.movements))
+        lam = rec.metadata["decision_intensity"][o.anchor_index - 1]  # the last sample seen
+        # as a probability: a decision within the lead window's width at that rate
+        now.append(dict(time=o.time, proba=-np.expm1(-lam * (LEAD[1] - LEAD[0])),
+                        movements=tr.movements))
+    out["onset-prob trace"], out["intensity now"] = oracle, now
+    truths = [dict(rec.metadata, fs=rec.fs) for rec in recs]
+    return out, ens_stream.compiled_.backend, dict(truths=truths, start=n_history)
 
 
 def event_table(coupling, args):
@@ -142,29 +173,40 @@ def event_table(coupling, args):
           f"{len(held_out)} held-out recordings "
           f"({sum(len(movements_of([r])[r.name]) for r in held_out)} held-out movements)")
     models = fit_models(train, args)
-    val, backend = traces_for(models, validation)
-    test, _ = traces_for(models, held_out)
+    val, backend, _ = traces_for(models, validation)
+    test, _, truth = traces_for(models, held_out)
     print(f"  window ensemble runtime: {backend}")
     header = "  ".join(f"@{r:g}/min" for r in RATES)
-    print(f"  {'model':16s} {header}  area<=2  re-arm@1  policy@1: recall  FA/min  "
+    print(f"  {'model':16s} {header}  area<=2  re-arm@1  hull@1  policy@1: recall  FA/min  "
           f"mean p (raw -> calibrated) vs base rate")
-    results = {}
-    for name in ("Bayes ceiling", "streaming net", "window ensemble", "reactive rule"):
+    ceiling = event_ceiling(truth["truths"], lead_window=LEAD, start=truth["start"], hop=HOP)
+    cells = "  ".join(f"{recall_at(ceiling, r):7.1%}" for r in RATES)
+    print(f"  {'ceiling':16s} {cells}  {ceiling.area:7.3f}  {'':8s}  "
+          f"{recall_at(ceiling, 1.0):6.1%}  (best plan given the true intensity; "
+          f"{ceiling.n_onsets} movements)")
+    results = {"ceiling": recall_at(ceiling, 1.0)}
+    for name in ("onset-prob trace", "intensity now", "streaming net", "window ensemble",
+                 "features-hgb", "reactive rule"):
         curve = event_curve(test[name], lead_window=LEAD, **RULES)
         cells = "  ".join(f"{recall_at(curve, r):7.1%}" for r in RATES)
-        rearm = recall_at(event_curve(test[name], lead_window=LEAD, **REARM), 1.0)
+        rearmed = event_curve(test[name], lead_window=LEAD, **REARM)
+        rearm = recall_at(rearmed, 1.0)
+        hx, hy = upper_hull(np.r_[curve.false_alarms_per_minute, rearmed.false_alarms_per_minute],
+                            np.r_[curve.recall, rearmed.recall])
+        hull = float(np.interp(1.0, hx, hy))
         policy = AlarmPolicy(target_rate=1.0, lead_window=LEAD, **RULES).fit(val[name])
         deployed = policy.score(test[name])
-        p_test, y_test = trace_targets(test[name], horizon=1.0)
         calib = ""
-        if name != "Bayes ceiling":
+        if name not in ("onset-prob trace", "intensity now"):
+            p_test, y_test = trace_targets(test[name], horizon=1.0)
             cal = BaseRateCalibrator().fit_traces(val[name], horizon=1.0)
             calib = (f"{p_test.mean():.3f} -> {cal.transform(np.clip(p_test, 0, 1)).mean():.3f}"
                      f" vs {y_test.mean():.3f}")
-        print(f"  {name:16s} {cells}  {curve.area:7.3f}  {rearm:8.1%}  "
+        print(f"  {name:16s} {cells}  {curve.area:7.3f}  {rearm:8.1%}  {hull:6.1%}  "
               f"{deployed.detection_rate:14.1%}  "
               f"{deployed.false_alarms_per_minute:6.2f}  {calib}")
         results[name] = recall_at(curve, 1.0)
+        results[name + " hull"] = hull
     cells = "  ".join(f"{random_alarm_recall(r, LEAD):7.1%}" for r in RATES)
     print(f"  {'random alarms':16s} {cells}")
     return results
@@ -260,12 +302,16 @@ def main():
     if not args.skip_events:
         results = event_table(1.0, args)
         event_table(0.0, args)
-        best = max(results["streaming net"], results["window ensemble"])
-        ceiling, rule = results["Bayes ceiling"], results["reactive rule"]
-        print(f"\nTargets at 1 false alarm/min (coupling 1): best online model {best:.1%} = "
-              f"{best / ceiling if ceiling else float('nan'):.0%} of the ceiling ({ceiling:.1%}; "
-              f"target >= 80 %), {best / rule if rule else float('inf'):.1f}x the reactive rule "
-              f"({rule:.1%}; target >= 2x)")
+        learned = ("streaming net", "window ensemble", "features-hgb")
+        ceiling = results["ceiling"]
+        for suffix, what in (("", "fixed rules"), (" hull", "hull of both rules")):
+            name = max(learned, key=lambda n, s=suffix: results[n + s])
+            best, rule = results[name + suffix], results["reactive rule" + suffix]
+            print(f"\nTargets at 1 false alarm/min (coupling 1, {what}): best online model "
+                  f"({name}) {best:.1%} = {best / ceiling if ceiling else float('nan'):.0%} of "
+                  f"the ceiling ({ceiling:.1%}; target >= 80 %), "
+                  f"{best / rule if rule else float('inf'):.1f}x the reactive rule "
+                  f"({rule:.1%}; target >= 2x)")
     if costs:
         paper = min(c for (label, _), c in costs.items() if label == "paper")
         default = min(c for (label, _), c in costs.items() if label == "default")
