@@ -301,3 +301,21 @@ def test_recurrent_mode_needs_samplewise_steps_and_a_stateful_net(small_recordin
         StreamingPredictor(fitted, fs=50.0, mode="recurrent", backend="onnx")
     with pytest.raises(ValueError, match="In recurrent mode"):
         StreamingPredictor(fitted, fs=50.0).predict_histories(X[:1])
+
+
+# -- stateful truncated back-propagation through time ------------------------------------------
+
+def test_stateful_tbptt_steps_once_per_chunk_and_equals_full_bptt_when_one_chunk():
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(8, 120, 2))
+    y = np.where(np.arange(120) < 5, -1, (X[:, :, 0] > 0).astype(int))
+    kw = dict(hidden_sizes=(4,), max_epochs=2, batch_size=4, n_threads=1, random_state=0)
+    whole = StreamingLSTMClassifier(**kw).fit(X, y)
+    one_chunk = StreamingLSTMClassifier(tbptt=120, **kw).fit(X, y)
+    np.testing.assert_allclose(one_chunk.predict_sequence_proba(X),
+                               whole.predict_sequence_proba(X), atol=1e-6)
+    # 2 epochs x 2 batches x ceil(120 / 50) = 3 chunks: 12 Adam steps (none without one)
+    chunked = StreamingLSTMClassifier(tbptt=50, **kw).fit(X, y)
+    steps = {int(s["step"]) for s in chunked.net_.optimizer_.state.values()}
+    assert steps == {12}
+    assert {int(s["step"]) for s in whole.net_.optimizer_.state.values()} == {4}

@@ -21,7 +21,8 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_array, check_is_fitted
 from skorch import NeuralNet
 from skorch.callbacks import GradientNormClipping
-from skorch.utils import to_tensor
+from skorch.dataset import unpack_data
+from skorch.utils import TeeGenerator, to_tensor
 from torch import nn
 
 from ..labelling import detect_camera_movements
@@ -199,10 +200,55 @@ class _MaskedBCE(nn.Module):
 
 
 class _SequenceNet(NeuralNet):
-    """skorch net whose module's forward is the per-step ``forward_sequence``."""
+    """skorch net whose module's forward is the per-step ``forward_sequence``.
+
+    With ``tbptt`` (steps), stateful truncated back-propagation through time: each
+    batch of long sequences is run in consecutive chunks of ``tbptt`` steps, one
+    optimizer step per chunk, the state carried from chunk to chunk detached (the
+    gradient stops at the chunk's start, the memory does not).
+    """
+
+    def __init__(self, *args, tbptt=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.tbptt = tbptt
 
     def infer(self, x, **fit_params):
         return self.module_.forward_sequence(to_tensor(x, device=self.device))[0]
+
+    def train_step(self, batch, **fit_params):
+        if self.tbptt is None:
+            return super().train_step(batch, **fit_params)
+        self._set_training(True)
+        Xi, yi = unpack_data(batch)
+        x, y = to_tensor(Xi, device=self.device), to_tensor(yi, device=self.device)
+        state, losses, logits = None, [], []
+        for start in range(0, x.shape[1], self.tbptt):
+            xs, ys = x[:, start:start + self.tbptt], y[:, start:start + self.tbptt]
+            out = {}
+
+            def step_fn(xs=xs, ys=ys, out=out, state=state):
+                self._zero_grad_optimizer()
+                z, out["state"] = self.module_.forward_sequence(xs, state)
+                loss = self.get_loss(z, ys, X=xs, training=True)
+                loss.backward()
+                self.notify("on_grad_computed",
+                            named_parameters=TeeGenerator(self.get_all_learnable_params()),
+                            batch=(xs, ys), training=True)
+                out["loss"], out["z"] = loss, z
+                return loss
+
+            if bool((ys != MASKED).any()):
+                self._step_optimizer(step_fn)
+                losses.append(out["loss"].detach())
+                logits.append(out["z"].detach())
+                state = out["state"]
+            else:  # nothing to learn here: carry the state on
+                with torch.no_grad():
+                    z, state = self.module_.forward_sequence(xs, state)
+                logits.append(z)
+            state = tuple(t.detach() for t in state)
+        loss = torch.stack(losses).mean() if losses else torch.zeros(())
+        return {"loss": loss, "y_pred": torch.cat(logits, dim=1)}
 
 
 def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, stride=None,
@@ -313,6 +359,14 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         :class:`~skcam.online.BaseRateCalibrator`).
     grad_clip : float, default=1.0
         Gradient norm clipping (recurrent nets on long sequences).
+    tbptt : int or None, default=None
+        Stateful truncated back-propagation through time: each training sequence is
+        run in consecutive chunks of ``tbptt`` steps, an optimizer step per chunk, the
+        state carried over detached, so a long sequence (e.g. a whole recording from
+        :func:`make_step_sequences` with a large ``length`` and no burn-in) trains
+        with its memory intact and a bounded gradient path. None: back-propagate
+        through each whole sequence (truncation = the sequences'
+        ``burn_in + length``).
     random_state : int, RandomState instance or None, default=None
         Seeds initialisation, dropout and shuffling (torch's global state untouched).
     n_threads : int or None, default=None
@@ -370,14 +424,15 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         "max_epochs": [Interval(Integral, 1, None, closed="left")],
         "class_weight": [StrOptions({"balanced"}), None],
         "grad_clip": [Interval(Real, 0, None, closed="neither")],
+        "tbptt": [Interval(Integral, 1, None, closed="left"), None],
         "random_state": ["random_state"],
         "n_threads": [Interval(Integral, 1, None, closed="left"), None],
         "verbose": ["verbose"],
     }
 
     def __init__(self, hidden_sizes=(64,), dropout=0.0, lr=3e-3, batch_size=16, max_epochs=10,
-                 class_weight="balanced", grad_clip=1.0, random_state=None, n_threads=None,
-                 verbose=0):
+                 class_weight="balanced", grad_clip=1.0, tbptt=None, random_state=None,
+                 n_threads=None, verbose=0):
         self.hidden_sizes = hidden_sizes
         self.dropout = dropout
         self.lr = lr
@@ -385,6 +440,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         self.max_epochs = max_epochs
         self.class_weight = class_weight
         self.grad_clip = grad_clip
+        self.tbptt = tbptt
         self.random_state = random_state
         self.n_threads = n_threads
         self.verbose = verbose
@@ -468,6 +524,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
             iterator_train__shuffle=True,
             iterator_train__generator=torch.Generator().manual_seed(shuffle_seed),
             verbose=self.verbose,
+            tbptt=None if self.tbptt is None else int(self.tbptt),
         )
 
     @_fit_context(prefer_skip_nested_validation=True)
