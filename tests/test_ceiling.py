@@ -2,7 +2,10 @@
 
 import numpy as np
 import pytest
+from sklearn.pipeline import make_pipeline
 
+from skcam import HorizonLabeller, KinematicFilter, Windower, make_camera_pipeline
+from skcam.baselines import TrackingRule
 from skcam.datasets import simulate_recordings
 from skcam.metrics import (
     ceiling_alarms,
@@ -15,6 +18,7 @@ from skcam.metrics import (
     recall_at,
     upper_hull,
 )
+from skcam.online import StreamingPredictor, recording_traces
 
 FS = 50.0
 START, HOP = 100, 5
@@ -80,7 +84,7 @@ def coupled():
     return simulate_recordings(n_experts=1, n_novices=1, duration=600.0, random_state=5)
 
 
-def test_ceiling_tops_scores_built_from_the_ground_truth(coupled):
+def test_ceiling_tops_ground_truth_scores_and_fitted_models(coupled):
     # The ceiling maximises expected recall - cost * false alarms over every alarm policy
     # given the intensity path, so in expectation no score computed from that path (or
     # from less: kinematics) does better at any false-alarm rate, whatever its rule. The
@@ -99,6 +103,19 @@ def test_ceiling_tops_scores_built_from_the_ground_truth(coupled):
             (q.time, m["decision_intensity"][np.maximum(q.anchor_index - 1, 0)], moves))
         o = oracle_trace(m["onset_probability"], r.fs, start=START, hop=HOP)
         scores["onset probability"].append((o.time, o.proba, moves))
+    # and two fitted models, streamed: the reactive rule and a window model (fitted on these
+    # very recordings: in-sample, so if anything optimistic)
+    labeller = HorizonLabeller(horizon=0.5, history=2.0, movements="metadata",
+                               random_state=0)
+    X, y, _ = labeller.fit_resample(coupled)
+    moves = {r.name: r.metadata["camera_movements"] for r in coupled}
+    for name, model in (
+            ("reactive rule", make_pipeline(KinematicFilter(mode="causal"),
+                                            Windower(duration=1.0), TrackingRule())),
+            ("features-logreg", make_camera_pipeline("features-logreg", random_state=0))):
+        model.fit(X, y)
+        scores[name] = [(t.time, t.proba, t.movements) for t in recording_traces(
+            StreamingPredictor(model, hop=HOP), coupled, movements=moves)]
     n = ceiling.n_onsets
     for name, traces in scores.items():
         th = default_thresholds(np.concatenate([p for _, p, _ in traces]), n=60)
