@@ -63,6 +63,13 @@ def test_bad_precision_is_refused(sequences):
         StreamingLSTMClassifier(**TINY, precision="float64").fit(X, y)
 
 
+def test_stateful_tbptt_refuses_mixed_precision(sequences):
+    # its chunked step runs its own backward, outside autocast and the loss scaler
+    X, y = sequences
+    with pytest.raises(ValueError, match="tbptt=5 trains in float32 only"):
+        StreamingLSTMClassifier(**TINY, tbptt=5, precision="bfloat16").fit(X, y)
+
+
 @needs_cuda
 def test_cuda_stream_equals_the_sequence_and_matches_a_cpu_copy(sequences):
     X, y = sequences

@@ -135,3 +135,187 @@ def test_factory_builds_it_from_raw_histories(small_recordings):
     assert pipe.predict_proba(X[:3]).shape == (3, 2)
     trace = StreamingPredictor(pipe, hop=25).predict_recording(small_recordings[0])
     assert trace.proba.size > 0 and np.all((trace.proba >= 0) & (trace.proba <= 1))
+
+
+# -- saving and loading (skcam.persistence through get_fitted_state) ------------------------
+
+def test_save_load_round_trip_predicts_identically(fitted, sequences, tmp_path):
+    from skcam.persistence import load_model, save_model
+
+    X, _, _ = sequences
+    path = tmp_path / "net.skcam"
+    save_model(fitted, path)
+    loaded = load_model(path)
+    assert type(loaded) is StreamingLSTMClassifier and loaded.hidden_sizes == (8, 5)
+    np.testing.assert_array_equal(loaded.predict_sequence_proba(X[40:42]),
+                                  fitted.predict_sequence_proba(X[40:42]))
+    np.testing.assert_array_equal(loaded.predict_proba(X[:5]), fitted.predict_proba(X[:5]))
+    a, b = fitted.stream(), loaded.stream()
+    np.testing.assert_array_equal(np.concatenate([a.update(x).proba for x in X[41, :30]]),
+                                  np.concatenate([b.update(x).proba for x in X[41, :30]]))
+    assert loaded.pos_weight_ == fitted.pos_weight_ and loaded.n_iter_ == fitted.n_iter_
+    # the loader's bounded-reading limits apply to it like to any model
+    with pytest.raises(ValueError, match="more than the limit 10"):
+        load_model(path, limits={"max_json_bytes": 10})
+
+
+def _tampered(state, **changes):
+    out = {"params": dict(state["params"]), "attributes": dict(state["attributes"]),
+           "arrays": dict(state["arrays"])}
+    for where, (key, value) in changes.items():
+        if value is None:
+            del out[where][key]
+        else:
+            out[where][key] = value
+    return out
+
+
+def test_tampered_fitted_states_are_refused_before_allocating(fitted):
+    state = fitted.get_fitted_state()
+    name = "lstms.0.weight_ih_l0"
+    w = state["arrays"][name]
+    cases = {
+        "has shape": {"arrays": (name, np.zeros((w.shape[0] + 4, w.shape[1]), np.float32))},
+        "finite floats": {"arrays": (name, np.full(w.shape, np.nan, np.float32))},
+        "are not the parameters": {"arrays": ("head.extra", np.zeros(2, np.float32))},
+        "'scale' must be positive": {"arrays": ("scale", np.zeros(
+            state["arrays"]["scale"].shape, np.float32))},
+        "Invalid parameters": {"params": ("hidden_sizes", [8, 0])},
+        "unknown parameters": {"params": ("layers", 3)},
+        "n_channels_in_ must be": {"attributes": ("n_channels_in_", -1)},
+        "pos_weight_ must be": {"attributes": ("pos_weight_", float("inf"))},
+        "classes_ must be": {"attributes": ("classes_", [0, 0])},
+    }
+    for message, change in cases.items():
+        with pytest.raises(ValueError, match=message):
+            StreamingLSTMClassifier.from_fitted_state(_tampered(state, **change))
+    # a network far bigger than the arrays it brings is refused before any allocation
+    with pytest.raises(ValueError, match="has shape"):
+        StreamingLSTMClassifier.from_fitted_state(
+            _tampered(state, params=("hidden_sizes", [50000, 5])))
+
+
+# -- StreamingPredictor hosting the recurrent state ------------------------------------------
+
+def _chunks(raw, sizes=(1, 7, 50, 3, 139)):
+    i, k = 0, 0
+    while i < raw.shape[0]:
+        n = sizes[k % len(sizes)]
+        yield raw[i:i + n]
+        i, k = i + n, k + 1
+
+
+def test_predictor_steps_the_net_and_equals_it_over_the_sequence(fitted, small_recordings):
+    raw = small_recordings[1].raw_channels()[:1500]
+    offline = fitted.predict_sequence_proba(raw[None])[0]  # the net over the sequence
+    for hop in (1, 5):
+        sp = StreamingPredictor(fitted, hop=hop, fs=50.0)
+        assert sp.mode_ == "recurrent" and sp.compiled_ is None
+        out = [sp.update(c) for c in _chunks(raw)]
+        anchors = np.concatenate([o.anchor_index for o in out])
+        np.testing.assert_array_equal(anchors, np.arange(hop, raw.shape[0] + 1, hop))
+        # float32 steps vs one sequence call: rounding only
+        np.testing.assert_allclose(np.concatenate([o.proba for o in out]),
+                                   offline[anchors - 1], atol=1e-5)
+        trace = sp.predict_recording(raw)
+        np.testing.assert_allclose(trace.proba, offline[trace.anchor_index - 1], atol=1e-5)
+    assert sp.stream_.n_samples_seen_ == raw.shape[0]  # predict_recording left it alone
+
+
+def test_a_rejected_chunk_leaves_the_recurrent_state_unchanged(fitted, small_recordings):
+    raw = small_recordings[0].raw_channels()[:400]
+    offline = fitted.predict_sequence_proba(raw[None])[0]
+    sp = StreamingPredictor(fitted, hop=1, fs=50.0)
+    sp.update(raw[:200], timestamps=np.arange(200) / 50.0)
+    seen, before = sp.stream_.get_state()
+    bad = raw[200:210].copy()
+    bad[4, 2] = np.nan
+    with pytest.raises(ValueError, match="Sample 204"):
+        sp.update(bad)
+    with pytest.raises(ValueError, match="gap of 3 missing samples"):
+        sp.update(raw[200:210], timestamps=(np.arange(200, 210) + 3) / 50.0)
+    seen_after, after = sp.stream_.get_state()
+    assert seen_after == seen == sp.n_samples_seen_ == 200
+    assert all(torch.equal(a, b) for a, b in zip(before, after, strict=True))
+    rest = sp.update(raw[200:], timestamps=np.arange(200, 400) / 50.0)  # it goes on
+    np.testing.assert_allclose(rest.proba, offline[200:], atol=1e-5)
+
+
+def test_hold_repairs_the_stream_the_net_steps_over(fitted, small_recordings):
+    raw = small_recordings[0].raw_channels()[:300]
+    bad = raw.copy()
+    bad[120] = np.inf
+    repaired = raw.copy()
+    repaired[120] = raw[119]
+    sp = StreamingPredictor(fitted, hop=1, fs=50.0, glitch="hold")
+    got = np.concatenate([sp.update(c).proba for c in _chunks(bad)])
+    np.testing.assert_allclose(got, fitted.predict_sequence_proba(repaired[None])[0], atol=1e-5)
+    assert sp.glitches_["held"] == 1
+
+
+def test_recurrent_mode_applies_calibration_and_policy(fitted, small_recordings):
+    from skcam.online import AlarmPolicy, BaseRateCalibrator
+
+    rec = small_recordings[2]
+    raw = rec.raw_channels()
+    p = fitted.predict_sequence_proba(raw[None])[0]
+    rng = np.random.default_rng(0)
+    calibrator = BaseRateCalibrator(method="prior").fit(p, (rng.random(p.size) < 0.05) * 1)
+    moves = rec.metadata["camera_movements"] / rec.fs
+    policy = AlarmPolicy(threshold=float(np.quantile(calibrator.transform(p), 0.99)),
+                         refractory=2.0).fit([(np.arange(1, p.size + 1) / rec.fs,
+                                               calibrator.transform(p), moves)])
+    sp = StreamingPredictor(fitted, hop=5, fs=50.0, calibration=calibrator, policy=policy)
+    trace = sp.predict_recording(rec, movements=moves)
+    np.testing.assert_allclose(trace.proba, calibrator.transform(p[trace.anchor_index - 1]),
+                               atol=1e-5)
+    live = [sp.update(c, moving=None) for c in _chunks(raw[:3000])]
+    live_alarms = np.concatenate([o.alarm for o in live])
+    offline = policy.alarms(trace.time[:live_alarms.size], trace.proba[:live_alarms.size])
+    np.testing.assert_array_equal(trace.time[:live_alarms.size][live_alarms], offline)
+
+
+def test_recurrent_mode_needs_samplewise_steps_and_a_stateful_net(small_recordings, fitted):
+    from sklearn.pipeline import make_pipeline
+
+    from skcam import KinematicFilter, Windower, make_camera_pipeline
+
+    labeller = HorizonLabeller(history=1.0, negatives_per_positive=3, random_state=0)
+    X, y, _ = labeller.fit_resample(small_recordings[:2])
+    pipe = make_camera_pipeline("streaming-lstm", duration=0.5, random_state=0)
+    pipe.set_params(classifier__hidden_sizes=(4,), classifier__max_epochs=1).fit(X, y)
+    # window labels: "auto" keeps the training semantics (a fresh state per window)
+    assert StreamingPredictor(pipe, hop=5).mode_ == "window"
+    sp = StreamingPredictor(pipe, hop=5, mode="recurrent")  # Windower: a crop, per sample
+    assert sp.mode_ == "recurrent" and sp.preprocessing_ == "pointwise"
+    raw = small_recordings[0].raw_channels()[:500]
+    net = pipe[-1]
+    np.testing.assert_allclose(sp.predict_recording(raw).proba,
+                               net.predict_sequence_proba(raw[None])[0][4::5], atol=1e-5)
+    filtered = make_pipeline(KinematicFilter(mode="causal"), Windower(duration=0.5),
+                             type(net)(hidden_sizes=(4,), max_epochs=1, random_state=0))
+    filtered.fit(X, y)
+    with pytest.raises(ValueError, match="sample by sample"):
+        StreamingPredictor(filtered, mode="recurrent")
+    with pytest.raises(ValueError, match="backend must be"):
+        StreamingPredictor(fitted, fs=50.0, mode="recurrent", backend="onnx")
+    with pytest.raises(ValueError, match="In recurrent mode"):
+        StreamingPredictor(fitted, fs=50.0).predict_histories(X[:1])
+
+
+# -- stateful truncated back-propagation through time ------------------------------------------
+
+def test_stateful_tbptt_steps_once_per_chunk_and_equals_full_bptt_when_one_chunk():
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(8, 120, 2))
+    y = np.where(np.arange(120) < 5, -1, (X[:, :, 0] > 0).astype(int))
+    kw = dict(hidden_sizes=(4,), max_epochs=2, batch_size=4, n_threads=1, random_state=0)
+    whole = StreamingLSTMClassifier(**kw).fit(X, y)
+    one_chunk = StreamingLSTMClassifier(tbptt=120, **kw).fit(X, y)
+    np.testing.assert_allclose(one_chunk.predict_sequence_proba(X),
+                               whole.predict_sequence_proba(X), atol=1e-6)
+    # 2 epochs x 2 batches x ceil(120 / 50) = 3 chunks: 12 Adam steps (none without one)
+    chunked = StreamingLSTMClassifier(tbptt=50, **kw).fit(X, y)
+    steps = {int(s["step"]) for s in chunked.net_.optimizer_.state.values()}
+    assert steps == {12}
+    assert {int(s["step"]) for s in whole.net_.optimizer_.state.values()} == {4}

@@ -21,12 +21,14 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_array, check_is_fitted
 from skorch import NeuralNet
 from skorch.callbacks import GradientNormClipping
-from skorch.utils import to_tensor
+from skorch.dataset import unpack_data
+from skorch.utils import TeeGenerator, to_tensor
 from torch import nn
 
 from ..labelling import detect_camera_movements
 from ..metrics import onset_targets
 from ..utils import MAX_SEED, torch_threads, validate_sequences
+from ._classifier import _json_plain
 from ._precision import PRECISIONS, AutocastMixin, resolve_device
 
 __all__ = ["RecurrentStream", "StreamingLSTMClassifier", "StreamingLSTMNetwork",
@@ -199,10 +201,55 @@ class _MaskedBCE(nn.Module):
 
 
 class _SequenceNet(NeuralNet):
-    """skorch net whose module's forward is the per-step ``forward_sequence``."""
+    """skorch net whose module's forward is the per-step ``forward_sequence``.
+
+    With ``tbptt`` (steps), stateful truncated back-propagation through time: each
+    batch of long sequences is run in consecutive chunks of ``tbptt`` steps, one
+    optimizer step per chunk, the state carried from chunk to chunk detached (the
+    gradient stops at the chunk's start, the memory does not).
+    """
+
+    def __init__(self, *args, tbptt=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.tbptt = tbptt
 
     def infer(self, x, **fit_params):
         return self.module_.forward_sequence(to_tensor(x, device=self.device))[0]
+
+    def train_step(self, batch, **fit_params):
+        if self.tbptt is None:
+            return super().train_step(batch, **fit_params)
+        self._set_training(True)
+        Xi, yi = unpack_data(batch)
+        x, y = to_tensor(Xi, device=self.device), to_tensor(yi, device=self.device)
+        state, losses, logits = None, [], []
+        for start in range(0, x.shape[1], self.tbptt):
+            xs, ys = x[:, start:start + self.tbptt], y[:, start:start + self.tbptt]
+            out = {}
+
+            def step_fn(xs=xs, ys=ys, out=out, state=state):
+                self._zero_grad_optimizer()
+                z, out["state"] = self.module_.forward_sequence(xs, state)
+                loss = self.get_loss(z, ys, X=xs, training=True)
+                loss.backward()
+                self.notify("on_grad_computed",
+                            named_parameters=TeeGenerator(self.get_all_learnable_params()),
+                            batch=(xs, ys), training=True)
+                out["loss"], out["z"] = loss, z
+                return loss
+
+            if bool((ys != MASKED).any()):
+                self._step_optimizer(step_fn)
+                losses.append(out["loss"].detach())
+                logits.append(out["z"].detach())
+                state = out["state"]
+            else:  # nothing to learn here: carry the state on
+                with torch.no_grad():
+                    z, state = self.module_.forward_sequence(xs, state)
+                logits.append(z)
+            state = tuple(t.detach() for t in state)
+        loss = torch.stack(losses).mean() if losses else torch.zeros(())
+        return {"loss": loss, "y_pred": torch.cat(logits, dim=1)}
 
 
 class _MixedPrecisionSequenceNet(AutocastMixin, _SequenceNet):
@@ -317,6 +364,14 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         :class:`~skcam.online.BaseRateCalibrator`).
     grad_clip : float, default=1.0
         Gradient norm clipping (recurrent nets on long sequences).
+    tbptt : int or None, default=None
+        Stateful truncated back-propagation through time: each training sequence is
+        run in consecutive chunks of ``tbptt`` steps, an optimizer step per chunk, the
+        state carried over detached, so a long sequence (e.g. a whole recording from
+        :func:`make_step_sequences` with a large ``length`` and no burn-in) trains
+        with its memory intact and a bounded gradient path. None: back-propagate
+        through each whole sequence (truncation = the sequences'
+        ``burn_in + length``).
     random_state : int, RandomState instance or None, default=None
         Seeds initialisation, dropout and shuffling (torch's global state untouched).
     n_threads : int or None, default=None
@@ -348,6 +403,11 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         ``module_.step(x, *state)`` one step (see :class:`StreamingLSTMNetwork`).
     pos_weight_ : float
     n_iter_ : int
+    sequence_targets_ : bool
+        Whether it was fitted on per-step targets of continuous sequences (True) or on
+        window labels (False: each window from a fresh state).
+        :class:`~skcam.online.StreamingPredictor` carries its state over the stream
+        by default only when True.
 
     See Also
     --------
@@ -380,6 +440,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         "max_epochs": [Interval(Integral, 1, None, closed="left")],
         "class_weight": [StrOptions({"balanced"}), None],
         "grad_clip": [Interval(Real, 0, None, closed="neither")],
+        "tbptt": [Interval(Integral, 1, None, closed="left"), None],
         "random_state": ["random_state"],
         "n_threads": [Interval(Integral, 1, None, closed="left"), None],
         "device": [str],
@@ -388,8 +449,8 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
     }
 
     def __init__(self, hidden_sizes=(64,), dropout=0.0, lr=3e-3, batch_size=16, max_epochs=10,
-                 class_weight="balanced", grad_clip=1.0, random_state=None, n_threads=None,
-                 device="cpu", precision="float32", verbose=0):
+                 class_weight="balanced", grad_clip=1.0, tbptt=None, random_state=None,
+                 n_threads=None, device="cpu", precision="float32", verbose=0):
         self.hidden_sizes = hidden_sizes
         self.dropout = dropout
         self.lr = lr
@@ -397,6 +458,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         self.max_epochs = max_epochs
         self.class_weight = class_weight
         self.grad_clip = grad_clip
+        self.tbptt = tbptt
         self.random_state = random_state
         self.n_threads = n_threads
         self.device = device
@@ -461,6 +523,32 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         steps[:, -1] = encoder.transform(y)  # window labels: the last step only
         return steps, encoder.classes_
 
+    def _build_net(self, n_channels, sizes, shuffle_seed, *, mean=None, scale=None,
+                   diff_scale=None, net_class=None, device="cpu", **extra):
+        return (net_class or _SequenceNet)(
+            module=StreamingLSTMNetwork,
+            module__n_channels=n_channels,
+            module__hidden_sizes=sizes,
+            module__dropout=self.dropout,
+            module__mean=mean,
+            module__scale=scale,
+            module__diff_scale=diff_scale,
+            criterion=_MaskedBCE,
+            criterion__pos_weight=self.pos_weight_,
+            optimizer=torch.optim.Adam,
+            lr=self.lr,
+            batch_size=self.batch_size,
+            max_epochs=self.max_epochs,
+            train_split=None,
+            callbacks=[("clip", GradientNormClipping(self.grad_clip))],
+            iterator_train__shuffle=True,
+            iterator_train__generator=torch.Generator().manual_seed(shuffle_seed),
+            verbose=self.verbose,
+            tbptt=None if self.tbptt is None else int(self.tbptt),
+            device=device,
+            **extra,
+        )
+
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y):
         """Train on sequences with per-step targets, or on labelled windows.
@@ -490,6 +578,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError(f"X and y have different numbers of samples: {X.shape[0]} and "
                              f"{y_arr.shape[0]}.")
         steps, self.classes_ = self._targets(y_arr, X)
+        self.sequence_targets_ = bool(y_arr.ndim == 2)
         X = np.ascontiguousarray(X, dtype=np.float32)
         flat = X.reshape(-1, X.shape[2])
         diffs = np.diff(X, axis=1).reshape(-1, X.shape[2]) if X.shape[1] > 1 else flat * 0
@@ -506,34 +595,22 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         if self.precision == "float16" and not cuda:
             raise ValueError(f"precision='float16' needs a CUDA device; got device="
                              f"{self.device!r}. Use precision='bfloat16' on the CPU.")
+        if self.tbptt is not None and self.precision != "float32":
+            # the chunked training step does its own backward, outside autocast and the
+            # float16 loss scaler
+            raise ValueError(f"tbptt={self.tbptt!r} trains in float32 only; got precision="
+                             f"{self.precision!r}. Use tbptt=None for mixed precision.")
         extra = {} if self.precision == "float32" else {"precision": self.precision}
         if cuda:  # page-locked batches: asynchronous host-to-device copies
             extra.update(iterator_train__pin_memory=True, iterator_valid__pin_memory=True)
         net_class = _SequenceNet if self.precision == "float32" else _MixedPrecisionSequenceNet
         with torch_threads(self.n_threads), torch.random.fork_rng(devices=None if cuda else []):
             torch.manual_seed(torch_seed)
-            self.net_ = net_class(
-                module=StreamingLSTMNetwork,
-                module__n_channels=X.shape[2],
-                module__hidden_sizes=sizes,
-                module__dropout=self.dropout,
-                module__mean=flat.mean(axis=0),
-                module__scale=np.where(scale > 0, scale, 1.0),
-                module__diff_scale=np.where(diff_scale > 0, diff_scale, 1.0),
-                criterion=_MaskedBCE,
-                criterion__pos_weight=self.pos_weight_,
-                optimizer=torch.optim.Adam,
-                lr=self.lr,
-                batch_size=self.batch_size,
-                max_epochs=self.max_epochs,
-                train_split=None,
-                callbacks=[("clip", GradientNormClipping(self.grad_clip))],
-                iterator_train__shuffle=True,
-                iterator_train__generator=torch.Generator().manual_seed(shuffle_seed),
-                device=device,
-                verbose=self.verbose,
-                **extra,
-            )
+            self.net_ = self._build_net(
+                X.shape[2], sizes, shuffle_seed, mean=flat.mean(axis=0),
+                scale=np.where(scale > 0, scale, 1.0),
+                diff_scale=np.where(diff_scale > 0, diff_scale, 1.0),
+                net_class=net_class, device=device, **extra)
             self.net_.fit(X, steps)
         self.n_iter_ = len(self.net_.history)
         return self
@@ -543,6 +620,186 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         """The fitted :class:`StreamingLSTMNetwork` (eval mode is the caller's choice)."""
         check_is_fitted(self, "net_")
         return self.net_.module_
+
+    def get_fitted_state(self):
+        """The fitted classifier as plain data: JSON-able values and numpy arrays.
+
+        :meth:`from_fitted_state` rebuilds a classifier predicting identically from it;
+        :func:`skcam.persistence.save_model` stores it without pickle.
+
+        Returns
+        -------
+        state : dict
+            ``"params"``: ``get_params()`` as JSON values (tuples become lists);
+            ``"attributes"``: ``classes_``, ``n_features_in_``, ``n_channels_in_``,
+            ``n_iter_``, ``pos_weight_``, ``sequence_targets_`` and the training
+            ``history``; ``"arrays"``:
+            the network's ``state_dict`` (weights and the input normalisation) as
+            numpy arrays keyed by name.
+
+        Raises
+        ------
+        ValueError
+            When ``random_state`` is not an int or None (not plain data).
+
+        Examples
+        --------
+        >>> import json
+        >>> import numpy as np
+        >>> from skcam.nn import StreamingLSTMClassifier
+        >>> rng = np.random.default_rng(0)
+        >>> X, y = rng.normal(size=(16, 20, 2)), np.arange(16) % 2
+        >>> net = StreamingLSTMClassifier(hidden_sizes=(4,), max_epochs=1,
+        ...                               random_state=0).fit(X, y)
+        >>> state = net.get_fitted_state()
+        >>> _ = json.dumps([state["params"], state["attributes"]])  # plain data
+        >>> clone = StreamingLSTMClassifier.from_fitted_state(state)
+        >>> bool(np.array_equal(clone.predict_proba(X), net.predict_proba(X)))
+        True
+        """
+        check_is_fitted(self)
+        params = self.get_params(deep=False)
+        rs = params["random_state"]
+        if not (rs is None or (isinstance(rs, Integral) and not isinstance(rs, bool))):
+            raise ValueError(f"Cannot export random_state={rs!r}: only an int or None is "
+                             "plain data.")
+        params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in params.items()}
+        params["hidden_sizes"] = [int(h) for h in self.hidden_sizes]
+        params["random_state"] = None if rs is None else int(rs)
+        attributes = {
+            "classes_": _json_plain(np.asarray(self.classes_).tolist()),
+            "n_features_in_": int(self.n_features_in_),
+            "n_channels_in_": int(self.n_channels_in_),
+            "n_iter_": int(self.n_iter_),
+            "pos_weight_": float(self.pos_weight_),
+            "sequence_targets_": bool(self.sequence_targets_),
+            "history": _json_plain(list(self.net_.history)),
+        }
+        arrays = {k: v.detach().cpu().numpy().copy()
+                  for k, v in self.module_.state_dict().items()}
+        return {"params": params, "attributes": attributes, "arrays": arrays}
+
+    @classmethod
+    def from_fitted_state(cls, state):
+        """A fitted classifier rebuilt from :meth:`get_fitted_state`'s plain data.
+
+        Parameters are checked against their constraints, attributes against their
+        types, and every array's shape against the network the parameters describe
+        (built on torch's ``meta`` device, which allocates nothing) before the network
+        is allocated: a hostile state cannot make torch allocate more than the arrays
+        it brings.
+
+        Parameters
+        ----------
+        state : dict
+            ``{"params": ..., "attributes": ..., "arrays": ...}``.
+
+        Returns
+        -------
+        clf : StreamingLSTMClassifier
+            Fitted, predicting identically to the classifier that gave ``state``.
+
+        Raises
+        ------
+        ValueError
+            For a malformed state: unknown or invalid parameters, missing or
+            ill-typed attributes, missing, extra, mis-shaped or non-finite arrays.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skcam.nn import StreamingLSTMClassifier
+        >>> X, y = np.random.default_rng(0).normal(size=(8, 10, 3)), np.arange(8) % 2
+        >>> net = StreamingLSTMClassifier(hidden_sizes=(4,), max_epochs=1).fit(X, y)
+        >>> StreamingLSTMClassifier.from_fitted_state(net.get_fitted_state()).n_channels_in_
+        3
+        """
+        from skorch.history import History
+
+        if not isinstance(state, dict) or not {"params", "attributes", "arrays"} <= set(state):
+            raise ValueError("The fitted state must be a dict with 'params', 'attributes' and "
+                             "'arrays'.")
+        params, attributes, arrays = state["params"], state["attributes"], state["arrays"]
+        if not (isinstance(params, dict) and isinstance(attributes, dict)
+                and isinstance(arrays, dict)):
+            raise ValueError("The fitted state's params, attributes and arrays must be dicts.")
+        unknown = sorted(set(params) - set(cls._get_param_names()))
+        if unknown:
+            raise ValueError(f"The fitted state gives {cls.__name__} unknown parameters "
+                             f"{unknown} (an incompatible version).")
+        params = dict(params)
+        if isinstance(params.get("hidden_sizes"), list):
+            params["hidden_sizes"] = tuple(params["hidden_sizes"])
+        clf = cls(**params)
+        try:
+            clf._validate_params()
+            sizes = clf._sizes()
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"Invalid parameters in the fitted state: {exc}") from exc
+
+        def positive_int(name):
+            value = attributes.get(name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"The fitted state's {name} must be a positive int; "
+                                 f"got {value!r}.")
+            return value
+
+        n_features, n_channels = positive_int("n_features_in_"), positive_int("n_channels_in_")
+        n_iter = attributes.get("n_iter_", 0)
+        if not isinstance(n_iter, int) or isinstance(n_iter, bool) or n_iter < 0:
+            raise ValueError(f"The fitted state's n_iter_ must be an int >= 0; got {n_iter!r}.")
+        pos_weight = attributes.get("pos_weight_")
+        if not isinstance(pos_weight, (int, float)) or isinstance(pos_weight, bool) or not (
+                np.isfinite(pos_weight) and pos_weight > 0):
+            raise ValueError(f"The fitted state's pos_weight_ must be a positive number; got "
+                             f"{pos_weight!r}.")
+        sequence_targets = attributes.get("sequence_targets_")
+        if not isinstance(sequence_targets, bool):
+            raise ValueError(f"The fitted state's sequence_targets_ must be a bool; got "
+                             f"{sequence_targets!r}.")
+        classes = attributes.get("classes_")
+        if not isinstance(classes, list) or len(classes) != 2 or not all(
+                isinstance(c, (int, float, str)) for c in classes) or classes[0] == classes[1]:
+            raise ValueError("The fitted state's classes_ must be a list of 2 distinct labels.")
+        history = attributes.get("history", [])
+        if not isinstance(history, list) or not all(isinstance(h, dict) for h in history):
+            raise ValueError("The fitted state's history must be a list of dicts.")
+
+        with torch.device("meta"):  # the shapes the parameters imply, nothing allocated
+            expected = StreamingLSTMNetwork(n_channels, sizes, clf.dropout).state_dict()
+        if set(arrays) != set(expected):
+            raise ValueError(f"The fitted state's arrays {sorted(arrays)} are not the "
+                             f"parameters of the network its params describe "
+                             f"({sorted(expected)}).")
+        weights = {}
+        for name, ref in expected.items():
+            arr = arrays[name]
+            if not isinstance(arr, np.ndarray) or tuple(arr.shape) != tuple(ref.shape):
+                shape = getattr(arr, "shape", type(arr).__name__)
+                raise ValueError(f"The fitted state's array {name!r} has shape {shape}; the "
+                                 f"network needs {tuple(ref.shape)}.")
+            if arr.dtype.kind != "f" or not np.isfinite(arr).all():
+                raise ValueError(f"The fitted state's array {name!r} must be finite floats; "
+                                 f"got dtype {arr.dtype}.")
+            weights[name] = torch.from_numpy(np.array(arr, dtype=np.float32))
+        for name in ("scale", "diff_scale"):  # the normalisation divides by them
+            if not (weights[name] > 0).all():
+                raise ValueError(f"The fitted state's {name!r} must be positive.")
+
+        clf.pos_weight_ = float(pos_weight)
+        clf.sequence_targets_ = sequence_targets
+        # fork_rng: initialize() draws random weights; leave the caller's torch RNG alone.
+        with torch.random.fork_rng(devices=[]):
+            net = clf._build_net(n_channels, sizes, shuffle_seed=0)
+            net.initialize()
+        net.module_.load_state_dict(weights, strict=True)
+        net.history = History(history)
+        clf.classes_ = np.asarray(classes)
+        clf.n_features_in_ = n_features
+        clf.n_channels_in_ = n_channels
+        clf.n_iter_ = n_iter
+        clf.net_ = net
+        return clf
 
     def _check_X(self, X, *, window):
         check_is_fitted(self)
@@ -687,6 +944,46 @@ class RecurrentStream:
         """
         self._state = self._module.initial_state(1)
         self.n_samples_seen_ = 0
+        return self
+
+    def get_state(self):
+        """A copy of the stream's state, to restore with :meth:`set_state`.
+
+        Returns
+        -------
+        state : tuple
+            ``(n_samples_seen_, tensors)``: the previous sample, the started flag and
+            each layer's ``(h, c)`` (see :meth:`StreamingLSTMNetwork.initial_state`).
+        """
+        return self.n_samples_seen_, tuple(t.clone() for t in self._state)
+
+    def set_state(self, state):
+        """Restore a state from :meth:`get_state` (of this stream's network).
+
+        Parameters
+        ----------
+        state : tuple
+            ``(n_samples_seen_, tensors)``.
+
+        Returns
+        -------
+        self : RecurrentStream
+        """
+        try:
+            n_seen, tensors = state
+            tensors = tuple(tensors)
+        except (TypeError, ValueError) as exc:
+            raise ValueError("state must be (n_samples_seen_, tensors) from get_state().") \
+                from exc
+        reference = self._module.initial_state(1)
+        if (not isinstance(n_seen, Integral) or n_seen < 0 or len(tensors) != len(reference)
+                or any(not isinstance(t, torch.Tensor) or t.shape != r.shape
+                       for t, r in zip(tensors, reference, strict=True))):
+            raise ValueError("state does not fit this stream's network: expected "
+                             f"(n_samples_seen_, {len(reference)} tensors of shapes "
+                             f"{[tuple(r.shape) for r in reference]}).")
+        self._state = tuple(t.clone() for t in tensors)
+        self.n_samples_seen_ = int(n_seen)
         return self
 
     def update(self, samples):
