@@ -211,6 +211,7 @@ def main():
         ("true parameters, last 2 s, no reframe", ["true"], 2.0, False),
         ("typical parameters, last 2 s, no reframe", [TYPICAL], 2.0, False),
         ("typical parameters, last 4 s, no reframe", [TYPICAL], 4.0, False),
+        ("typical parameters, last 2 s, sub-task start known", [TYPICAL], 2.0, True),
     ]
     grid = [{"dead_zone": dz, "margin": mg, "dwell_s": t}
             for dz, mg in zip(GRID["dead_zone"], np.resize(GRID["margin"], 5), strict=True)

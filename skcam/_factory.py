@@ -11,7 +11,7 @@ from sklearn.utils import check_random_state
 from .baselines import MiniRocketClassifier, WindowFeatures
 from .ensemble import BalancedEnsembleClassifier
 from .nn import LSTMClassifier, StreamingLSTMClassifier
-from .preprocessing import CameraGeometry, KinematicFilter, Windower, ZScore
+from .preprocessing import CameraGeometry, DwellFeatures, KinematicFilter, Windower, ZScore
 
 __all__ = ["BEST_MODEL", "camera_model_names", "make_camera_pipeline", "register_camera_model"]
 
@@ -172,6 +172,40 @@ def _features_hgb(*, fs, duration, random_state):
     ]
 
 
+def _dwell(fs, *, statistics):
+    """Dwell summaries (DwellFeatures) and geometry summaries, with window statistics or not."""
+    parts = [("statistics", WindowFeatures())] if statistics else []
+    return FeatureUnion(parts + [
+        ("geometry", CameraGeometry(output="summary", channel_names="filtered", fs=fs)),
+        ("dwell", DwellFeatures(channel_names="filtered", fs=fs)),
+    ])
+
+
+def _dwell_logreg(*, fs, duration, random_state):
+    rng = check_random_state(random_state)
+    return [
+        ("filter", KinematicFilter(fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+        ("features", _dwell(fs, statistics=False)),
+        ("scale", StandardScaler()),
+        ("classifier", LogisticRegression(C=0.1, class_weight="balanced", max_iter=2000,
+                                          random_state=_seed(rng))),
+    ]
+
+
+def _dwell_hgb(*, fs, duration, random_state):
+    rng = check_random_state(random_state)
+    return [
+        ("filter", KinematicFilter(fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+        ("features", _dwell(fs, statistics=True)),
+        ("classifier", BalancedEnsembleClassifier(
+            HistGradientBoostingClassifier(max_iter=100, learning_rate=0.05,
+                                           max_leaf_nodes=15, min_samples_leaf=20),
+            n_estimators=5, voting="soft", random_state=_seed(rng))),
+    ]
+
+
 def _streaming_lstm(*, fs, duration, random_state):
     rng = check_random_state(random_state)
     # raw channels in: the net normalises samples and their differences itself
@@ -203,6 +237,14 @@ register_camera_model(
     "features-hgb", _features_hgb, default_duration=1.0,
     description="window statistics + geometry summaries, 5 x histogram gradient boosting "
                 "balanced ensemble, soft vote")
+register_camera_model(
+    "dwell-logreg", _dwell_logreg, default_duration=2.0,
+    description="dwell off-centre / near the edge and tool travel (DwellFeatures) + geometry "
+                "summaries, balanced logistic regression, 2-s windows")
+register_camera_model(
+    "dwell-hgb", _dwell_hgb, default_duration=2.0,
+    description="window statistics + geometry summaries + DwellFeatures, 5 x histogram "
+                "gradient boosting balanced ensemble, soft vote, 2-s windows")
 register_camera_model(
     "streaming-lstm", _streaming_lstm, default_duration=2.0,
     description="streaming-native LSTM(64), one step per sample (skcam.nn."

@@ -10,7 +10,7 @@ from skcam.datasets import simulate_recordings
 from skcam.labelling import HorizonLabeller
 
 BUILT_IN = ("best", "lstm-ensemble", "paper", "minirocket", "features-logreg", "features-hgb",
-            "geometry-logreg")
+            "geometry-logreg", "dwell-logreg", "dwell-hgb")
 
 
 @pytest.fixture(scope="module")
@@ -51,6 +51,24 @@ def test_classical_models_fit_raw_histories_longer_than_their_window(histories, 
     assert pipe.named_steps["window"].n_timesteps_out_ == 50
     again = make_camera_pipeline(model, random_state=0).fit(X, y)
     np.testing.assert_array_equal(again.predict_proba(X), proba)
+
+
+@pytest.mark.parametrize("model", ["dwell-logreg", "dwell-hgb"])
+def test_dwell_models_choose_two_second_windows(histories, model):
+    X, y, _ = histories
+    pipe = make_camera_pipeline(model, random_state=0)
+    assert pipe.named_steps["window"].duration == 2.0
+    # a 1.5-s history is shorter than the model's own 2-s window: a clear error, never a crop
+    with pytest.raises(ValueError, match="longer history"):
+        pipe.fit(X, y)
+    short = make_camera_pipeline(model, duration=1.0, random_state=0).fit(X, y)
+    features = list(short.named_steps["features"].get_feature_names_out())
+    assert any("offcentre_r0.2_tau3" in f for f in features)
+    assert any("wp_travel_2s" in f for f in features)
+    proba = short.predict_proba(X)
+    np.testing.assert_allclose(proba.sum(axis=1), 1.0)
+    # the dwell summaries carry signal on the training data: positives score higher
+    assert proba[y == 1, 1].mean() > proba[y == 0, 1].mean()
 
 
 def test_lstm_ensemble_fits_with_its_shared_validation_set(histories):

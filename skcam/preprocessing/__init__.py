@@ -8,12 +8,15 @@ z-score standardises each channel.
 All three take ``(n_windows, n_timesteps, n_channels)`` arrays and return 3-D arrays;
 a 2-D ``X`` is read as one channel (see :func:`skcam.utils.validate_sequences`).
 :class:`CameraGeometry` adds where the working instruments are in the view: per time
-step for sequence models, or as window summaries for classical ones.
+step for sequence models, or as window summaries for classical ones;
+:class:`DwellFeatures` how long the work has stayed off-centre or near the edge.
 """
 
+from ._dwell import DwellFeatures
 from ._geometry import SUMMARIES, CameraGeometry
 from ._kinematic_filter import FEATURES, KinematicFilter
 from ._windower import Windower
 from ._zscore import ZScore
 
-__all__ = ["FEATURES", "SUMMARIES", "CameraGeometry", "KinematicFilter", "Windower", "ZScore"]
+__all__ = ["FEATURES", "SUMMARIES", "CameraGeometry", "DwellFeatures", "KinematicFilter",
+           "Windower", "ZScore"]
