@@ -29,6 +29,11 @@ rows are comparable with each other and with the models there:
   seconds can see at best of the two geometric mechanisms.
 * ``grid, last L s``: a grid of dead zones (0.10-0.35), margins (0.15-0.30) and dwell
   times (2, 4 s), integrated over the last L s: a model's reach without any parameter.
+* ``... sub-task start known``: the typical 2-s drives plus the true reframe drive.
+* ``... + tool travel over the last L s``: the typical 2-s drives plus the visible trace
+  of a sub-task change (the working point's net displacement and straightness, the
+  cosine of the two tips' displacements) over L = 2, 4, 8 s, from the recording (not
+  before the last camera movement), on the same anchors: does a longer history help?
 
 The reframe drive is recovered exactly as ``(lambda - sum of the other rates x drives) /
 r_reframe`` from the recorded intensity; the recomputed intensity's agreement with the
@@ -117,6 +122,32 @@ def features(recs, anchors, fs, *, params, since, reframe, include_reframe=True)
         for j, i in enumerate(idx):
             out[i] = block[j]
     return np.asarray(out)
+
+
+def travel(recs, anchors, fs, span):
+    """The tools' travel over the last ``span`` s (not before the last camera movement).
+
+    Per anchor: log net displacement of the working point, its straightness (net over
+    path length) and the cosine between the two tips' displacements: the visible trace
+    of a move to a new working site (DwellFeatures computes the same inside a window).
+    """
+    by_name = {r.name: r for r in recs}
+    out = np.zeros((anchors.recording.size, 3))
+    for name in np.unique(anchors.recording):
+        idx = np.flatnonzero(anchors.recording == name)
+        rec = by_name[name]
+        stop = anchors.anchor_index[idx]
+        start = np.maximum(segment_starts(rec, stop - 1), stop - int(round(span * fs)))
+        tips = rec.position[:, :2]
+        wp = tips.mean(axis=1)
+        for i, s, t in zip(idx, start, stop, strict=True):
+            net = np.linalg.norm(wp[t - 1] - wp[s])
+            path = np.linalg.norm(np.diff(wp[s:t], axis=0), axis=1).sum()
+            d = tips[t - 1] - tips[s]
+            norm = np.linalg.norm(d, axis=1).prod()
+            out[i] = [np.log(1e-4 + net), net / path if path > 0 else 0.0,
+                      d[0] @ d[1] / norm if norm > 0 else 0.0]
+    return out
 
 
 def reframe_drives(recs, fs):
@@ -221,6 +252,14 @@ def main():
     for label, params, window, with_reframe in runs:
         X = features(recs, anchors, fs, params=params, since=window, reframe=reframe,
                      include_reframe=with_reframe)
+        table.append((label, loso(X, y, groups, splits)))
+        print(f"  {label}: {table[-1][1][:, 0].mean():.3f}", flush=True)
+    # the visible trace of the hidden sub-task start, over longer and longer spans
+    typical = features(recs, anchors, fs, params=[TYPICAL], since=2.0, reframe=reframe,
+                       include_reframe=False)
+    for span in (2.0, 4.0, 8.0):
+        X = np.column_stack([typical, travel(recs, anchors, fs, span)])
+        label = f"typical parameters, last 2 s + tool travel over the last {span:g} s"
         table.append((label, loso(X, y, groups, splits)))
         print(f"  {label}: {table[-1][1][:, 0].mean():.3f}", flush=True)
 

@@ -6,10 +6,13 @@ Usage (from the repository root)::
     python benchmarks/compare_models.py --coupling 0          # the negative control
     python benchmarks/compare_models.py --models features-logreg lstm-ensemble --folds 4
     python benchmarks/compare_models.py --models "features-logreg@classifier__C=0.01"
+    python benchmarks/compare_models.py --history 4 --models "dwell-logreg@window__duration=4.0"
 
 Data: ``simulate_recordings(random_state=seed)`` (simulator v2 defaults: 7 surgeons x 2
 tasks, 10 min each), labelled by ``HorizonLabeller(horizon=0, history=2 s,
-movements="metadata")``. Each model is ``skcam.make_camera_pipeline(name)`` refitted on
+movements="metadata")`` (``--history``: longer histories drop the anchors that lie within
+that many seconds of a camera movement, so every model and the ceiling are then measured
+on the new, smaller set of anchors). Each model is ``skcam.make_camera_pipeline(name)`` refitted on
 each training fold (grouped by surgeon: ``--folds 7`` is leave-one-surgeon-out) and
 scored on the held-out surgeon's anchors: balanced accuracy of ``predict`` and ROC AUC
 of ``predict_proba``, mean +- sd over folds (and seeds), with fit and predict seconds
@@ -40,7 +43,8 @@ from skcam.datasets import simulate_recordings  # noqa: E402
 from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores  # noqa: E402
 from skcam.preprocessing import CameraGeometry, KinematicFilter, Windower  # noqa: E402
 
-FAST = ["geometry-logreg", "features-logreg", "features-hgb", "minirocket", "lstm-ensemble"]
+FAST = ["dwell-logreg", "dwell-hgb", "geometry-logreg", "features-logreg", "features-hgb",
+        "minirocket", "lstm-ensemble"]
 
 
 def geometry_logreg(duration, C=0.1):
@@ -116,6 +120,8 @@ def main():
     parser.add_argument("--folds", type=int, default=7, help="grouped folds (7 = LOSO)")
     parser.add_argument("--coupling", type=float, default=1.0)
     parser.add_argument("--duration", type=float, default=None)
+    parser.add_argument("--history", type=float, default=2.0,
+                        help="labeller history, s (the anchors depend on it)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--sim-duration", type=float, default=600.0)
     args = parser.parse_args()
@@ -126,12 +132,14 @@ def main():
     for seed in args.seeds:
         recs = simulate_recordings(duration=args.sim_duration, coupling=args.coupling,
                                    random_state=seed)
-        labeller = HorizonLabeller(history=2.0, movements="metadata", random_state=seed)
+        labeller = HorizonLabeller(history=args.history, movements="metadata",
+                                   random_state=seed)
         X, y, groups = labeller.fit_resample(recs)
         oracle = oracle_scores(labeller)
         splits = list(GroupKFold(n_splits=args.folds).split(X, y, groups))
         print(f"seed {seed}: {len(y)} anchors, {int(y.sum())} positives, "
-              f"{len(set(groups))} surgeons, {args.folds} grouped folds, coupling {args.coupling}")
+              f"{len(set(groups))} surgeons, {args.folds} grouped folds, coupling {args.coupling}, "
+              f"history {args.history} s")
         for _, test in splits:
             ceilings.append(bayes_ceiling(y[test], oracle[test], base_rate=y.mean()))
         for name in args.models:
