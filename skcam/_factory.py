@@ -16,12 +16,14 @@ from .preprocessing import CameraGeometry, DwellFeatures, KinematicFilter, Windo
 __all__ = ["BEST_MODEL", "camera_model_names", "make_camera_pipeline", "register_camera_model"]
 
 #: The model "best" stands for, chosen by benchmarks/compare_models.py on simulator v2,
-#: leave-one-surgeon-out (figures in the user guide, "Choosing durations and
-#: hyperparameters"): the balanced HGB ensemble on window statistics and geometry
-#: summaries had the highest balanced accuracy (0.697 +- 0.047, AUC 0.758) of the
-#: models measured, ahead of logistic regression on the geometry summaries (0.683 +-
-#: 0.068, AUC 0.724) by less than the fold-to-fold spread.
-BEST_MODEL = "features-hgb"
+#: leave-one-surgeon-out, 3 data seeds x 7 folds (figures in the user guide, "Choosing
+#: durations and hyperparameters"): the balanced HGB ensemble on window statistics,
+#: geometry summaries and dwell summaries had the highest mean balanced accuracy (0.697
+#: vs 0.679 for "features-hgb" and 0.681 for "dwell-logreg"; paired fold sd 0.03-0.04,
+#: ahead on 14 of 21 folds) and the highest AUC (0.770 vs 0.742, ahead on 18 of 21). On
+#: seed 0 alone the three tie (0.695-0.697). benchmarks/ceiling_gap.py shows why no
+#: model gets much closer to the ceiling (0.81): the rest is in unobservable state.
+BEST_MODEL = "dwell-hgb"
 
 _MODELS = {}
 
@@ -267,13 +269,16 @@ def make_camera_pipeline(model="best", *, fs=50.0, duration=None, random_state=N
         ``"best"`` (the recommended model: :data:`BEST_MODEL`), ``"lstm-ensemble"``,
         ``"paper"``, ``"minirocket"`` (needs ``skcam[baselines]``),
         ``"features-logreg"``, ``"features-hgb"``, ``"geometry-logreg"``,
-        ``"streaming-lstm"``, or a name added with :func:`register_camera_model`.
+        ``"dwell-logreg"``, ``"dwell-hgb"``, ``"streaming-lstm"``, or a name added
+        with :func:`register_camera_model`.
         :func:`camera_model_names` describes them.
     fs : float, default=50.0
         Sampling rate of the histories, Hz.
     duration : float or None, default=None
-        Window duration in seconds; None: the model's own choice (1 s for the
-        built-in models, the paper's best).
+        Window duration in seconds; None: the model's own choice (1 s for most
+        built-in models, the paper's best; 2 s for ``"dwell-logreg"`` and
+        ``"dwell-hgb"``, whose dwell integrals need the longer view, so their
+        histories must be at least 2 s long).
     random_state : int, RandomState instance or None, default=None
         Seeds every random step of the model.
 

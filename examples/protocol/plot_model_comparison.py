@@ -3,7 +3,7 @@ Model comparison: every named model beside the Bayes ceiling
 ============================================================
 
 :func:`skcam.make_camera_pipeline` builds each of the package's named models from the
-labeller's raw histories. Here two fast ones are compared on the same anchors and
+labeller's raw histories. Here three fast ones are compared on the same anchors and
 folds grouped by surgeon, beside the best any model can do on these anchors: the
 **Bayes ceiling**, the balanced accuracy of the simulator's own probability that a
 camera movement begins (:func:`skcam.labelling.oracle_scores`). On data where the
@@ -25,13 +25,15 @@ from skcam import make_camera_pipeline
 from skcam.datasets import simulate_recordings
 from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores
 
-MODELS = ["geometry-logreg", "features-logreg"]
+# dwell-logreg reads how long the work has stayed off-centre (DwellFeatures) in 2-s
+# windows, so the histories are 2 s long; the other two keep their 1-s windows.
+MODELS = ["geometry-logreg", "features-logreg", "dwell-logreg"]
 
 
 def compare(coupling):
     recs = simulate_recordings(n_experts=2, n_novices=2, duration=300.0, coupling=coupling,
                                random_state=0)
-    labeller = HorizonLabeller(history=1.5, negatives_per_positive=5, movements="metadata",
+    labeller = HorizonLabeller(history=2.0, negatives_per_positive=5, movements="metadata",
                                random_state=0)
     X, y, groups = labeller.fit_resample(recs)
     oracle = oracle_scores(labeller)
