@@ -278,7 +278,8 @@ def make_camera_pipeline(model="best", *, fs=50.0, duration=None, random_state=N
         Window duration in seconds; None: the model's own choice (1 s for most
         built-in models, the paper's best; 2 s for ``"dwell-logreg"`` and
         ``"dwell-hgb"``, whose dwell integrals need the longer view, so their
-        histories must be at least 2 s long).
+        histories must be at least 2 s long; on exactly 2-s histories their window
+        keeps the filter's start, a zero-phase filter's small edge effect).
     random_state : int, RandomState instance or None, default=None
         Seeds every random step of the model.
 
