@@ -11,17 +11,19 @@ from sklearn.utils import check_random_state
 from .baselines import MiniRocketClassifier, WindowFeatures
 from .ensemble import BalancedEnsembleClassifier
 from .nn import LSTMClassifier, StreamingLSTMClassifier
-from .preprocessing import CameraGeometry, KinematicFilter, Windower, ZScore
+from .preprocessing import CameraGeometry, DwellFeatures, KinematicFilter, Windower, ZScore
 
 __all__ = ["BEST_MODEL", "camera_model_names", "make_camera_pipeline", "register_camera_model"]
 
 #: The model "best" stands for, chosen by benchmarks/compare_models.py on simulator v2,
-#: leave-one-surgeon-out (figures in the user guide, "Choosing durations and
-#: hyperparameters"): the balanced HGB ensemble on window statistics and geometry
-#: summaries had the highest balanced accuracy (0.697 +- 0.047, AUC 0.758) of the
-#: models measured, ahead of logistic regression on the geometry summaries (0.683 +-
-#: 0.068, AUC 0.724) by less than the fold-to-fold spread.
-BEST_MODEL = "features-hgb"
+#: leave-one-surgeon-out, 3 data seeds x 7 folds (figures in the user guide, "Choosing
+#: durations and hyperparameters"): the balanced HGB ensemble on window statistics,
+#: geometry summaries and dwell summaries had the highest mean balanced accuracy (0.697
+#: vs 0.679 for "features-hgb" and 0.681 for "dwell-logreg"; paired fold sd 0.03-0.04,
+#: ahead on 14 of 21 folds) and the highest AUC (0.770 vs 0.742, ahead on 18 of 21). On
+#: seed 0 alone the three tie (0.695-0.697). benchmarks/ceiling_gap.py shows why no
+#: model gets much closer to the ceiling (0.81): the rest is in unobservable state.
+BEST_MODEL = "dwell-hgb"
 
 _MODELS = {}
 
@@ -172,6 +174,40 @@ def _features_hgb(*, fs, duration, random_state):
     ]
 
 
+def _dwell(fs, *, statistics):
+    """Dwell summaries (DwellFeatures) and geometry summaries, with window statistics or not."""
+    parts = [("statistics", WindowFeatures())] if statistics else []
+    return FeatureUnion(parts + [
+        ("geometry", CameraGeometry(output="summary", channel_names="filtered", fs=fs)),
+        ("dwell", DwellFeatures(channel_names="filtered", fs=fs)),
+    ])
+
+
+def _dwell_logreg(*, fs, duration, random_state):
+    rng = check_random_state(random_state)
+    return [
+        ("filter", KinematicFilter(fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+        ("features", _dwell(fs, statistics=False)),
+        ("scale", StandardScaler()),
+        ("classifier", LogisticRegression(C=0.1, class_weight="balanced", max_iter=2000,
+                                          random_state=_seed(rng))),
+    ]
+
+
+def _dwell_hgb(*, fs, duration, random_state):
+    rng = check_random_state(random_state)
+    return [
+        ("filter", KinematicFilter(fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+        ("features", _dwell(fs, statistics=True)),
+        ("classifier", BalancedEnsembleClassifier(
+            HistGradientBoostingClassifier(max_iter=100, learning_rate=0.05,
+                                           max_leaf_nodes=15, min_samples_leaf=20),
+            n_estimators=5, voting="soft", random_state=_seed(rng))),
+    ]
+
+
 def _streaming_lstm(*, fs, duration, random_state):
     rng = check_random_state(random_state)
     # raw channels in: the net normalises samples and their differences itself
@@ -204,6 +240,14 @@ register_camera_model(
     description="window statistics + geometry summaries, 5 x histogram gradient boosting "
                 "balanced ensemble, soft vote")
 register_camera_model(
+    "dwell-logreg", _dwell_logreg, default_duration=2.0,
+    description="dwell off-centre / near the edge and tool travel (DwellFeatures) + geometry "
+                "summaries, balanced logistic regression, 2-s windows")
+register_camera_model(
+    "dwell-hgb", _dwell_hgb, default_duration=2.0,
+    description="window statistics + geometry summaries + DwellFeatures, 5 x histogram "
+                "gradient boosting balanced ensemble, soft vote, 2-s windows")
+register_camera_model(
     "streaming-lstm", _streaming_lstm, default_duration=2.0,
     description="streaming-native LSTM(64), one step per sample (skcam.nn."
                 "StreamingLSTMClassifier; window labels: the last step's loss)")
@@ -225,13 +269,17 @@ def make_camera_pipeline(model="best", *, fs=50.0, duration=None, random_state=N
         ``"best"`` (the recommended model: :data:`BEST_MODEL`), ``"lstm-ensemble"``,
         ``"paper"``, ``"minirocket"`` (needs ``skcam[baselines]``),
         ``"features-logreg"``, ``"features-hgb"``, ``"geometry-logreg"``,
-        ``"streaming-lstm"``, or a name added with :func:`register_camera_model`.
+        ``"dwell-logreg"``, ``"dwell-hgb"``, ``"streaming-lstm"``, or a name added
+        with :func:`register_camera_model`.
         :func:`camera_model_names` describes them.
     fs : float, default=50.0
         Sampling rate of the histories, Hz.
     duration : float or None, default=None
-        Window duration in seconds; None: the model's own choice (1 s for the
-        built-in models, the paper's best).
+        Window duration in seconds; None: the model's own choice (1 s for most
+        built-in models, the paper's best; 2 s for ``"dwell-logreg"`` and
+        ``"dwell-hgb"``, whose dwell integrals need the longer view, so their
+        histories must be at least 2 s long; on exactly 2-s histories their window
+        keeps the filter's start, a zero-phase filter's small edge effect).
     random_state : int, RandomState instance or None, default=None
         Seeds every random step of the model.
 
