@@ -7,6 +7,7 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import FeatureUnion, Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import Interval, validate_params
 
 from .baselines import MiniRocketClassifier, WindowFeatures
 from .ensemble import BalancedEnsembleClassifier
@@ -253,6 +254,12 @@ register_camera_model(
                 "StreamingLSTMClassifier; window labels: the last step's loss)")
 
 
+@validate_params(
+    {"model": [str], "fs": [Interval(Real, 0, None, closed="neither")],
+     "duration": [Interval(Real, 0, None, closed="neither"), None],
+     "random_state": ["random_state"]},
+    prefer_skip_nested_validation=True,
+)
 def make_camera_pipeline(model="best", *, fs=50.0, duration=None, random_state=None):
     """An unfitted Pipeline from raw histories to the probability of a camera movement.
 
@@ -305,17 +312,11 @@ def make_camera_pipeline(model="best", *, fs=50.0, duration=None, random_state=N
     ValueError: Unknown model 'nope'; choose one of 'best', 'lstm-ensemble', 'paper', ...
     """
     names = camera_model_names()
-    if not isinstance(model, str) or model not in names:
+    if model not in names:
         raise ValueError(
             f"Unknown model {model!r}; choose one of "
             f"{', '.join(repr(n) for n in names)}."
         )
-    if not isinstance(fs, Real) or isinstance(fs, bool) or not fs > 0:
-        raise ValueError(f"fs must be a positive number of Hz; got {fs!r}.")
-    if duration is not None and (not isinstance(duration, Real) or isinstance(duration, bool)
-                                 or not duration > 0):
-        raise ValueError(f"duration must be a positive number of seconds or None; "
-                         f"got {duration!r}.")
     builder, default_duration, _ = _MODELS[BEST_MODEL if model == "best" else model]
     steps = builder(fs=float(fs), duration=default_duration if duration is None else duration,
                     random_state=random_state)

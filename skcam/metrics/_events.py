@@ -9,6 +9,7 @@ from numbers import Real
 
 import numpy as np
 from sklearn.utils import Bunch
+from sklearn.utils._param_validation import Interval, validate_params
 
 __all__ = ["check_traces", "default_thresholds", "detect_alarms", "event_curve", "event_scores",
            "movement_mask", "onset_targets", "oracle_trace", "plot_event_curve",
@@ -581,6 +582,8 @@ def default_thresholds(proba, n=150):
     return np.unique(np.concatenate([np.quantile(proba, q), [proba.max()]]))
 
 
+@validate_params({"max_rate": [Interval(Real, 0, None, closed="neither")]},
+                 prefer_skip_nested_validation=True)
 def event_curve(traces, *, lead_window=(0.25, 1.0), thresholds=None, persistence=0.0,
                 refractory=0.0, movement_refractory=0.0, rearm="run", max_rate=2.0):
     """The operating curve: movements anticipated vs false alarms per minute.
@@ -636,9 +639,6 @@ def event_curve(traces, *, lead_window=(0.25, 1.0), thresholds=None, persistence
     """
     traces = check_traces(traces)
     lead_window = _check_lead_window(lead_window, 0.0, 0.0)
-    if not isinstance(max_rate, Real) or not max_rate > 0:
-        raise ValueError(f"max_rate must be a positive number of alarms per minute; got "
-                         f"{max_rate!r}.")
     if thresholds is None:
         thresholds = default_thresholds(np.concatenate([p for _, p, _ in traces]))
     thresholds = np.unique(np.asarray(thresholds, dtype=np.float64).ravel())

@@ -10,6 +10,7 @@ ensemble of them. Any estimator implementing that surface compiles.
 from numbers import Integral
 
 import torch
+from sklearn.utils._param_validation import Interval, StrOptions, validate_params
 from sklearn.utils.validation import check_is_fitted
 
 from ._onnx import OnnxRuntime, onnx_available
@@ -60,6 +61,12 @@ def networks_of(classifier):
     return modules, combine
 
 
+@validate_params(
+    {"backend": [StrOptions({"auto", *BACKENDS})],
+     "n_threads": [Interval(Integral, 1, None, closed="left"), None],
+     "batch_size": [Interval(Integral, 1, None, closed="left")]},
+    prefer_skip_nested_validation=True,
+)
 def compile_classifier(classifier, backend="auto", *, n_threads=1, batch_size=256):
     """Run a fitted classifier's ``predict_proba`` on a faster runtime.
 
@@ -128,13 +135,6 @@ def compile_classifier(classifier, backend="auto", *, n_threads=1, batch_size=25
     True
     """
     check_is_fitted(classifier)
-    choices = ("auto", *BACKENDS)
-    if backend not in choices:
-        raise ValueError(f"backend must be one of {choices}; got {backend!r}.")
-    if n_threads is not None and (not isinstance(n_threads, Integral) or n_threads < 1):
-        raise ValueError(f"n_threads must be a positive int or None; got {n_threads!r}.")
-    if not isinstance(batch_size, Integral) or batch_size < 1:
-        raise ValueError(f"batch_size must be a positive int; got {batch_size!r}.")
     members = networks_of(classifier)
     if backend == "auto":
         backend = "sklearn" if members is None else ("onnx" if onnx_available() else "torch")

@@ -3,6 +3,7 @@
 from numbers import Real
 
 import numpy as np
+from sklearn.utils._param_validation import Interval, validate_params
 
 from ..labelling import detect_camera_movements
 from ..metrics import event_curve, recall_at
@@ -51,6 +52,8 @@ def recording_traces(predictor, recordings, *, movements=None):
     return traces
 
 
+@validate_params({"rate": [Interval(Real, 0, None, closed="neither")]},
+                 prefer_skip_nested_validation=True)
 def make_event_scorer(rate=1.0, *, lead_window=(0.25, 1.0), hop=5, refractory=2.0,
                       movement_refractory=1.0, backend="auto", n_threads=1):
     """A scorer: the fraction of movements anticipated at ``rate`` false alarms/min.
@@ -103,9 +106,6 @@ def make_event_scorer(rate=1.0, *, lead_window=(0.25, 1.0), hop=5, refractory=2.
     >>> all(0.0 <= s <= 1.0 for s in scores)
     True
     """
-    if not isinstance(rate, Real) or not rate > 0:
-        raise ValueError(f"rate must be a positive number of false alarms per minute; got "
-                         f"{rate!r}.")
 
     def scorer(estimator, recordings, y=None):
         predictor = estimator if hasattr(estimator, "predict_recording") else \

@@ -119,6 +119,8 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
         The input channel names.
     position_channels_ : ndarray of shape (2, 3), dtype int
         Indices (found by name) of the x, y, z channels of each working arm.
+    view_scale_ : ndarray of shape (2,)
+        ``tan`` of the horizontal and vertical half-angles of ``field_of_view``.
     geometry_names_ : list of str
         The 20 geometry channel names.
 
@@ -205,7 +207,7 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
             raise ValueError(
                 f"working_arms must be two different arm names; got {self.working_arms!r}."
             )
-        self._view_scale()
+        self.view_scale_ = self._view_scale()  # validated once, here
         X = validate_sequences(self, X, reset=True)
         names = self._resolve_names(X.shape[2])
         index = {name: i for i, name in enumerate(names)}
@@ -243,7 +245,7 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
     def _geometry(self, X):
         """(n, T, C) -> (n, T, 20) geometry channels, float64."""
         tips = X[:, :, self.position_channels_].astype(np.float64)  # (n, T, 2, 3)
-        scale = self._view_scale()
+        scale = self.view_scale_
         circular = isinstance(self.field_of_view, Real)
         wp = tips.mean(axis=2)
 
