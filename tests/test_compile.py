@@ -80,3 +80,16 @@ def test_online_names_no_concrete_skcam_class_and_no_private_name_elsewhere():
         assert not re.search(r"isinstance\([^)]*(LSTMClassifier|BalancedEnsemble)", text), path
         assert not re.search(r"from \.\.\w+\._\w+ import|from \.\.\w+ import _", text), path
         assert "net_.module_" not in text and ".voting" not in text, path
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_torch_runtime_runs_a_gpu_trained_model_where_it_lives():
+    from skcam.nn import LSTMClassifier
+
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(40, 10, 3)).astype(np.float32)
+    y = (X[:, -3:, 0].mean(axis=1) > 0).astype(int)
+    clf = LSTMClassifier(hidden_sizes=(4,), max_epochs=2, device="cuda", random_state=0)
+    clf.fit(X, y)
+    fast = compile_classifier(clf, backend="torch")
+    np.testing.assert_allclose(fast.predict_proba(X), clf.predict_proba(X), atol=1e-5)

@@ -14,6 +14,13 @@ from ..utils import torch_threads
 __all__ = ["CompiledClassifier", "TorchRuntime"]
 
 
+def _device_of(module):
+    """The device of a module's first parameter or buffer (CPU for one with neither)."""
+    for tensor in (*module.parameters(), *module.buffers()):
+        return tensor.device
+    return torch.device("cpu")
+
+
 class TorchRuntime:
     """The members' modules in eval mode, one after the other, under inference_mode."""
 
@@ -30,8 +37,9 @@ class TorchRuntime:
             for module in self.modules:
                 was_training = module.training
                 module.eval()
-                try:
-                    probas.append(torch.softmax(module(x), dim=-1).numpy())
+                try:  # each member where it lives (a model trained on a GPU stays there)
+                    z = module(x.to(_device_of(module)))
+                    probas.append(torch.softmax(z, dim=-1).float().cpu().numpy())
                 finally:
                     module.train(was_training)
         return np.stack(probas)
