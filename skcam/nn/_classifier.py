@@ -23,6 +23,7 @@ from skorch.utils import noop
 from ..utils import MAX_SEED, check_finite_in_dtype, torch_threads, validate_sequences
 from ._module import LSTMNetwork
 from ._precision import PRECISIONS, AutocastMixin, resolve_device
+from ._state import split_state, state_classes, state_history, state_int, state_weights
 
 __all__ = ["LSTMClassifier", "PAPER_PARAMS"]
 
@@ -430,20 +431,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         """
         from skorch.history import History
 
-        if not isinstance(state, dict) or not {"params", "attributes", "arrays"} <= set(state):
-            raise ValueError("The fitted state must be a dict with 'params', 'attributes' and "
-                             "'arrays'.")
-        params, attributes, arrays = state["params"], state["attributes"], state["arrays"]
-        if not (isinstance(params, dict) and isinstance(attributes, dict)
-                and isinstance(arrays, dict)):
-            raise ValueError("The fitted state's params, attributes and arrays must be dicts.")
-        unknown = sorted(set(params) - set(cls._get_param_names()))
-        if unknown:
-            raise ValueError(f"The fitted state gives LSTMClassifier unknown parameters "
-                             f"{unknown} (an incompatible version).")
-        params = dict(params)
-        if isinstance(params.get("hidden_sizes"), list):
-            params["hidden_sizes"] = tuple(params["hidden_sizes"])
+        params, attributes, arrays = split_state(cls, state)
         if params.get("callbacks"):
             raise ValueError("The fitted state must not hold callbacks.")
         clf = cls(**params)
@@ -452,54 +440,16 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
             sizes = clf._check_hidden_sizes()
         except (ValueError, TypeError) as exc:
             raise ValueError(f"Invalid parameters in the fitted state: {exc}") from exc
-
-        def positive_int(name):
-            value = attributes.get(name)
-            if not isinstance(value, Integral) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"The fitted state's {name} must be a positive int; "
-                                 f"got {value!r}.")
-            return value
-
-        n_features, n_channels = positive_int("n_features_in_"), positive_int("n_channels_in_")
-        n_iter = attributes.get("n_iter_", 0)
-        if not isinstance(n_iter, Integral) or isinstance(n_iter, bool) or n_iter < 0:
-            raise ValueError(f"The fitted state's n_iter_ must be an int >= 0; got {n_iter!r}.")
-        classes = attributes.get("classes_")
-        if not isinstance(classes, list) or len(classes) < 2 or not all(
-                isinstance(c, (int, float, str)) for c in classes):
-            raise ValueError("The fitted state's classes_ must be a list of at least 2 labels.")
-        classes = np.asarray(classes)
-        if len(np.unique(classes)) != len(classes):
-            raise ValueError("The fitted state's classes_ has repeated labels.")
-        history = attributes.get("history", [])
-        if not isinstance(history, list) or not all(isinstance(h, dict) for h in history):
-            raise ValueError("The fitted state's history must be a list of dicts.")
-
+        n_features = state_int(attributes, "n_features_in_")
+        n_channels = state_int(attributes, "n_channels_in_")
+        n_iter = state_int(attributes, "n_iter_", minimum=0, default=0)
+        classes = state_classes(attributes)
+        history = state_history(attributes)
         # The shapes the parameters imply, without allocating (meta device).
         with torch.device("meta"):
             expected = LSTMNetwork(n_channels, sizes, clf.dropout, clf.n_batchnorm,
                                    len(classes)).state_dict()
-        if set(arrays) != set(expected):
-            raise ValueError(
-                f"The fitted state's arrays {sorted(arrays)} are not the parameters of the "
-                f"network its params describe ({sorted(expected)})."
-            )
-        weights = {}
-        for name, ref in expected.items():
-            arr = arrays[name]
-            if not isinstance(arr, np.ndarray) or tuple(arr.shape) != tuple(ref.shape):
-                shape = getattr(arr, "shape", type(arr).__name__)
-                raise ValueError(f"The fitted state's array {name!r} has shape {shape}; the "
-                                 f"network needs {tuple(ref.shape)}.")
-            if ref.dtype.is_floating_point:
-                if arr.dtype.kind != "f" or not np.isfinite(arr).all():
-                    raise ValueError(f"The fitted state's array {name!r} must be finite "
-                                     f"floats; got dtype {arr.dtype}.")
-            elif arr.dtype.kind not in "iu":
-                raise ValueError(f"The fitted state's array {name!r} must be integers; got "
-                                 f"dtype {arr.dtype}.")
-            dtype = str(ref.dtype).removeprefix("torch.")  # e.g. "float32"
-            weights[name] = torch.from_numpy(np.array(arr, dtype=dtype))
+        weights = state_weights(arrays, expected)
 
         # fork_rng: initialize() draws random weights; leave the caller's torch RNG alone.
         with torch.random.fork_rng(devices=[]):

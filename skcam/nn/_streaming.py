@@ -30,6 +30,7 @@ from ..metrics import onset_targets
 from ..utils import MAX_SEED, torch_threads, validate_sequences
 from ._classifier import _json_plain
 from ._precision import PRECISIONS, AutocastMixin, resolve_device
+from ._state import split_state, state_classes, state_history, state_int, state_weights
 
 __all__ = ["RecurrentStream", "StreamingLSTMClassifier", "StreamingLSTMNetwork",
            "make_step_sequences"]
@@ -716,40 +717,18 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         """
         from skorch.history import History
 
-        if not isinstance(state, dict) or not {"params", "attributes", "arrays"} <= set(state):
-            raise ValueError("The fitted state must be a dict with 'params', 'attributes' and "
-                             "'arrays'.")
-        params, attributes, arrays = state["params"], state["attributes"], state["arrays"]
-        if not (isinstance(params, dict) and isinstance(attributes, dict)
-                and isinstance(arrays, dict)):
-            raise ValueError("The fitted state's params, attributes and arrays must be dicts.")
-        unknown = sorted(set(params) - set(cls._get_param_names()))
-        if unknown:
-            raise ValueError(f"The fitted state gives {cls.__name__} unknown parameters "
-                             f"{unknown} (an incompatible version).")
-        params = dict(params)
-        if isinstance(params.get("hidden_sizes"), list):
-            params["hidden_sizes"] = tuple(params["hidden_sizes"])
+        params, attributes, arrays = split_state(cls, state)
         clf = cls(**params)
         try:
             clf._validate_params()
             sizes = clf._sizes()
         except (ValueError, TypeError) as exc:
             raise ValueError(f"Invalid parameters in the fitted state: {exc}") from exc
-
-        def positive_int(name):
-            value = attributes.get(name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"The fitted state's {name} must be a positive int; "
-                                 f"got {value!r}.")
-            return value
-
-        n_features, n_channels = positive_int("n_features_in_"), positive_int("n_channels_in_")
-        n_iter = attributes.get("n_iter_", 0)
-        if not isinstance(n_iter, int) or isinstance(n_iter, bool) or n_iter < 0:
-            raise ValueError(f"The fitted state's n_iter_ must be an int >= 0; got {n_iter!r}.")
+        n_features = state_int(attributes, "n_features_in_")
+        n_channels = state_int(attributes, "n_channels_in_")
+        n_iter = state_int(attributes, "n_iter_", minimum=0, default=0)
         pos_weight = attributes.get("pos_weight_")
-        if not isinstance(pos_weight, (int, float)) or isinstance(pos_weight, bool) or not (
+        if not isinstance(pos_weight, Real) or isinstance(pos_weight, bool) or not (
                 np.isfinite(pos_weight) and pos_weight > 0):
             raise ValueError(f"The fitted state's pos_weight_ must be a positive number; got "
                              f"{pos_weight!r}.")
@@ -757,31 +736,11 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         if not isinstance(sequence_targets, bool):
             raise ValueError(f"The fitted state's sequence_targets_ must be a bool; got "
                              f"{sequence_targets!r}.")
-        classes = attributes.get("classes_")
-        if not isinstance(classes, list) or len(classes) != 2 or not all(
-                isinstance(c, (int, float, str)) for c in classes) or classes[0] == classes[1]:
-            raise ValueError("The fitted state's classes_ must be a list of 2 distinct labels.")
-        history = attributes.get("history", [])
-        if not isinstance(history, list) or not all(isinstance(h, dict) for h in history):
-            raise ValueError("The fitted state's history must be a list of dicts.")
-
+        classes = state_classes(attributes, n_classes=2)
+        history = state_history(attributes)
         with torch.device("meta"):  # the shapes the parameters imply, nothing allocated
             expected = StreamingLSTMNetwork(n_channels, sizes, clf.dropout).state_dict()
-        if set(arrays) != set(expected):
-            raise ValueError(f"The fitted state's arrays {sorted(arrays)} are not the "
-                             f"parameters of the network its params describe "
-                             f"({sorted(expected)}).")
-        weights = {}
-        for name, ref in expected.items():
-            arr = arrays[name]
-            if not isinstance(arr, np.ndarray) or tuple(arr.shape) != tuple(ref.shape):
-                shape = getattr(arr, "shape", type(arr).__name__)
-                raise ValueError(f"The fitted state's array {name!r} has shape {shape}; the "
-                                 f"network needs {tuple(ref.shape)}.")
-            if arr.dtype.kind != "f" or not np.isfinite(arr).all():
-                raise ValueError(f"The fitted state's array {name!r} must be finite floats; "
-                                 f"got dtype {arr.dtype}.")
-            weights[name] = torch.from_numpy(np.array(arr, dtype=np.float32))
+        weights = state_weights(arrays, expected)
         for name in ("scale", "diff_scale"):  # the normalisation divides by them
             if not (weights[name] > 0).all():
                 raise ValueError(f"The fitted state's {name!r} must be positive.")

@@ -1,0 +1,93 @@
+"""Checks of a network's fitted state (plain data), shared by the package's torch estimators.
+
+A fitted state is hostile input (it may come from a file): every check here runs on the
+plain data before a tensor is allocated, and the expected array shapes come from a
+network built on torch's ``meta`` device, which allocates nothing.
+"""
+
+from numbers import Integral
+
+import numpy as np
+import torch
+
+
+def split_state(cls, state):
+    """``(params, attributes, arrays)`` of a fitted state, checked for shape and parameters.
+
+    ``params`` names only parameters of ``cls`` (lists of hidden sizes become tuples).
+    """
+    if not isinstance(state, dict) or not {"params", "attributes", "arrays"} <= set(state):
+        raise ValueError("The fitted state must be a dict with 'params', 'attributes' and "
+                         "'arrays'.")
+    params, attributes, arrays = state["params"], state["attributes"], state["arrays"]
+    if not (isinstance(params, dict) and isinstance(attributes, dict)
+            and isinstance(arrays, dict)):
+        raise ValueError("The fitted state's params, attributes and arrays must be dicts.")
+    unknown = sorted(set(params) - set(cls._get_param_names()))
+    if unknown:
+        raise ValueError(f"The fitted state gives {cls.__name__} unknown parameters "
+                         f"{unknown} (an incompatible version).")
+    params = dict(params)
+    if isinstance(params.get("hidden_sizes"), list):
+        params["hidden_sizes"] = tuple(params["hidden_sizes"])
+    return params, attributes, arrays
+
+
+def state_int(attributes, name, *, minimum=1, default=None):
+    """The integer attribute ``name`` (at least ``minimum``), or a ValueError naming it."""
+    value = attributes.get(name, default)
+    if not isinstance(value, Integral) or isinstance(value, bool) or value < minimum:
+        kind = "a positive int" if minimum == 1 else f"an int >= {minimum}"
+        raise ValueError(f"The fitted state's {name} must be {kind}; got {value!r}.")
+    return int(value)
+
+
+def state_classes(attributes, *, n_classes=None):
+    """The fitted state's ``classes_``: a list of distinct labels (``n_classes`` of them)."""
+    classes = attributes.get("classes_")
+    wanted = "at least 2" if n_classes is None else str(n_classes)
+    if (not isinstance(classes, list) or len(classes) < 2
+            or (n_classes is not None and len(classes) != n_classes)
+            or not all(isinstance(c, (int, float, str)) for c in classes)):
+        raise ValueError(f"The fitted state's classes_ must be a list of {wanted} labels.")
+    classes = np.asarray(classes)
+    if len(np.unique(classes)) != len(classes):
+        raise ValueError("The fitted state's classes_ must be distinct labels; it has "
+                         "repeated labels.")
+    return classes
+
+
+def state_history(attributes):
+    """The fitted state's training ``history``: a list of dicts."""
+    history = attributes.get("history", [])
+    if not isinstance(history, list) or not all(isinstance(h, dict) for h in history):
+        raise ValueError("The fitted state's history must be a list of dicts.")
+    return history
+
+
+def state_weights(arrays, expected):
+    """The state's arrays as tensors, checked against ``expected`` (a meta ``state_dict``).
+
+    Names, shapes and dtypes must match; floating arrays must be finite.
+    """
+    if set(arrays) != set(expected):
+        raise ValueError(f"The fitted state's arrays {sorted(arrays)} are not the "
+                         f"parameters of the network its params describe "
+                         f"({sorted(expected)}).")
+    weights = {}
+    for name, ref in expected.items():
+        arr = arrays[name]
+        if not isinstance(arr, np.ndarray) or tuple(arr.shape) != tuple(ref.shape):
+            shape = getattr(arr, "shape", type(arr).__name__)
+            raise ValueError(f"The fitted state's array {name!r} has shape {shape}; the "
+                             f"network needs {tuple(ref.shape)}.")
+        if ref.dtype.is_floating_point:
+            if arr.dtype.kind != "f" or not np.isfinite(arr).all():
+                raise ValueError(f"The fitted state's array {name!r} must be finite floats; "
+                                 f"got dtype {arr.dtype}.")
+        elif arr.dtype.kind not in "iu":
+            raise ValueError(f"The fitted state's array {name!r} must be integers; got "
+                             f"dtype {arr.dtype}.")
+        dtype = str(ref.dtype).removeprefix("torch.")  # e.g. "float32"
+        weights[name] = torch.from_numpy(np.array(arr, dtype=dtype))
+    return weights
