@@ -211,6 +211,8 @@ PRESETS = {
             "with both",
             "the model comparison leaves out the paper's ensemble (15 x 1100-300 LSTM, hours "
             "a fold on a CPU; paper preset: included)",
+            "the event level streams the tracking rule and two cheap window models only "
+            "(paper preset: the factory's LSTM ensemble and streaming-native net too)",
         ),
     ),
     "paper": StudyConfig(
@@ -226,7 +228,11 @@ PRESETS = {
         network="paper",
         max_members=30,
         search_candidates=512,
-        options={"models": {"slow": ()}},  # the comparison includes the paper's ensemble
+        # the comparison includes the paper's ensemble; the event level adds the
+        # factory's LSTM ensemble and streaming-native net
+        options={"models": {"slow": ()},
+                 "online": {"models": ("tracking", "features-logreg", "best",
+                                       "lstm-ensemble", "streaming-lstm")}},
         simplifications=(
             "simulated data unless recordings are given (the paper: 28 real recordings)",
             "the search samples 512 of the grid's candidates and halves them with epochs "

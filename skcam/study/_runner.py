@@ -51,8 +51,8 @@ def study_cells(config, experiments=None):
     >>> from skcam.study import PRESETS, study_cells
     >>> cells = study_cells(PRESETS["quick"])
     >>> sorted({c["experiment"] for c in cells})  # doctest: +NORMALIZE_WHITESPACE
-    ['ablation', 'baselines', 'horizon', 'leak', 'lstm_core', 'models', 'protocol',
-     'search', 'undersampling']
+    ['ablation', 'baselines', 'horizon', 'leak', 'lstm_core', 'models', 'online',
+     'protocol', 'search', 'undersampling']
     """
     exps = sorted(selected(config, experiments), key=lambda e: e.stage)
     return [{"experiment": e.name, **c} for e in exps for c in e.cells(config)]
