@@ -144,8 +144,9 @@ experiments (--experiments, default: all of the preset's):
 data:
   without --data the study runs on the built-in simulator's data set; with --data
   it reads a folder of recordings (skcam.io.read_folder: CSV/Parquet tables and a
-  manifest). The protocol and leak experiments, and the model comparison's negative
-  control (coupling 0), always simulate (they need a known coupling between the
+  manifest). The protocol and leak experiments, the model comparison's negative
+  control (coupling 0) and the event level (online: its ceiling needs the simulator's
+  true decision intensity) always simulate (they need a known coupling between the
   instruments and the camera).
 
 Results go to --out: runs.csv (the rows of each cell, appended as cells finish, so a
