@@ -935,8 +935,8 @@ def _model_label(model):
 class Online(Experiment):
     name = "online"
     title = "Event level"
-    help = ("event level on held-out surgeons' whole recordings: each model streamed every "
-            "`hop` samples, the share of camera movements anticipated 0.25-1 s ahead at "
+    help = ("event level on held-out surgeons' whole recordings: each model streamed (a "
+            "tick every 5 samples), the share of camera movements anticipated 0.25-1 s ahead at "
             "0.5, 1 and 2 false alarms per minute, beside the event-level ceiling "
             "(skcam.metrics.event_ceiling) and random alarms, at coupling 1 and 0")
     #: ``models``: study pipeline names (the factory's or the study's own, see
