@@ -899,9 +899,11 @@ _RATE_GRID = np.round(np.arange(0.0, 2.0001, 0.05), 2)
 # Measured seconds of one cell of the default data set (7 surgeons x 2 tasks x 10 min) on
 # one core of the development machine (quick preset, 15 s a cell in all): simulation,
 # labelling and the event-level ceiling, then each model's fit and streaming over the 6
-# validation and held-out recordings; scaled by the recorded minutes in the dry run, and
-# 60 s for a model not measured (the LSTMs: minutes).
-_ONLINE_SECONDS = {"data": 4.0, "tracking": 1.5, "features-logreg": 4.0, "best": 8.0}
+# validation and held-out recordings (the paper preset's LSTMs: one cell beside other
+# jobs, 90 s in all); scaled by the recorded minutes in the dry run, 60 s for a model not
+# measured.
+_ONLINE_SECONDS = {"data": 4.0, "tracking": 1.5, "features-logreg": 4.0, "best": 8.0,
+                   "lstm-ensemble": 22.0, "streaming-lstm": 28.0}
 
 
 def online_split(recordings):
