@@ -977,15 +977,7 @@ class Online(Experiment):
         seed = cell["seed"] if self.params(store.config)["new_data"] else 0
         return store.recordings_for(cell["coupling"], data_seed=seed)
 
-    def run(self, cell, data, config):
-        from threadpoolctl import threadpool_limits
-
-        # One thread per cell, as the LSTMs': gradient boosting's OpenMP threads fought
-        # over the shared cores (one cell took 15 s alone, minutes beside other jobs).
-        with threadpool_limits(limits=1):
-            return self._run(cell, data, config)
-
-    def _run(self, cell, data, config):
+    def run(self, cell, data, config):  # the runner limits each cell to one thread
         from ..labelling import HorizonLabeller
         from ..metrics import event_ceiling, event_curve, recall_at
         from ..online import AlarmPolicy, StreamingPredictor, recording_traces

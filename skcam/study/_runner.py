@@ -69,7 +69,12 @@ def _with_search(config, rows):
 
 
 def _run(experiment, cell, data, config):
-    return experiment.run(cell, data, config)
+    from threadpoolctl import threadpool_limits
+
+    # One BLAS/OpenMP thread per cell, as the LSTMs' one torch thread: cells run side by
+    # side (n_jobs), and gradient boosting's threads fought over the cores otherwise.
+    with threadpool_limits(limits=1):
+        return experiment.run(cell, data, config)
 
 
 def dry_run(config=None, *, preset="quick", experiments=None, recordings=None,
