@@ -1,0 +1,186 @@
+"""A grouped search for the defaults of the factory's ``"lstm-ensemble"``, then a held-out check.
+
+Usage (from the repository root)::
+
+    python benchmarks/search_lstm.py                      # the documented run (~25 min, 1 core)
+    python benchmarks/search_lstm.py --search-seed 10 --cv 3 --eval-seeds 0 1 2
+    python benchmarks/search_lstm.py --eval-seeds          # the search only
+
+**Search.** ``GridSearchCV`` over the pipeline ``make_camera_pipeline("lstm-ensemble")``
+(filter -> camera-geometry channels -> window -> z-score -> 5 balanced LSTM members,
+shared balanced validation set per surgeon, soft voting), scored by balanced accuracy with
+``GroupKFold(--cv)`` by surgeon, on its own data draw ``simulate_recordings(random_state=
+--search-seed)`` labelled as benchmarks/compare_models.py does (``HorizonLabeller(horizon=0,
+history=2 s, movements="metadata")``). Grid (36 candidates):
+
+- ``hidden_sizes`` (16,), (32,), (64,);
+- ``lr`` / ``max_epochs`` / ``patience``: 3e-3 / 30 / 4, 1e-3 / 30 / 4, 1e-3 / 60 / 8
+  (at 3e-3 the members reach their lowest validation loss after 7-10 epochs and stop by
+  epoch 14, so 60 epochs or patience 8 restore the same weights there; at 1e-3 the best
+  epoch lies at 18-28, so 30 epochs can cut training short);
+- window duration 1 s, 2 s (the labeller's histories are 2 s, so both see the same
+  anchors);
+- camera-geometry channels on (``CameraGeometry(output="channels")``) or off
+  (``geometry="passthrough"``: the 12 filtered kinematic channels only).
+
+Class weights are not searched: every member is trained on a balanced subsample (all
+positives, as many negatives), where ``class_weight="balanced"`` gives both classes
+weight 1.
+
+**Held-out check.** The search's data seed is not one of the evaluation seeds, so the
+chosen candidate is not selected on the folds it is scored on. The chosen candidate and
+the current default are then fitted leave-one-surgeon-out on ``--eval-seeds`` (the anchors,
+folds and ``random_state=seed`` of compare_models.py, so the default's rows reproduce its
+``lstm-ensemble`` figures), and their per-fold balanced accuracies are compared paired
+(mean difference, its sd over folds, folds won).
+"""
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from sklearn.metrics import balanced_accuracy_score, roc_auc_score  # noqa: E402
+from sklearn.model_selection import GridSearchCV, GroupKFold  # noqa: E402
+
+from skcam import make_camera_pipeline  # noqa: E402
+from skcam.datasets import simulate_recordings  # noqa: E402
+from skcam.labelling import HorizonLabeller  # noqa: E402
+
+#: The factory's current settings, in the grid's terms.
+DEFAULT = {"units": 32, "lr": 3e-3, "max_epochs": 30, "patience": 4, "duration": 1.0,
+           "geometry": True}
+
+_M = "classifier__estimator__"
+
+
+def grid():
+    """The candidates, as a list of GridSearchCV grids (lr, epochs and patience tied)."""
+    common = {f"{_M}hidden_sizes": [(16,), (32,), (64,)], "window__duration": [1.0, 2.0],
+              "geometry": ["on", "passthrough"]}
+    schedules = [(3e-3, 30, 4), (1e-3, 30, 4), (1e-3, 60, 8)]
+    return [{**common, f"{_M}lr": [lr], f"{_M}max_epochs": [e], f"{_M}patience": [p]}
+            for lr, e, p in schedules]
+
+
+def plain(params):
+    """A candidate's parameters in the DEFAULT dict's terms."""
+    return {"units": params[f"{_M}hidden_sizes"][0], "lr": params[f"{_M}lr"],
+            "max_epochs": params[f"{_M}max_epochs"], "patience": params[f"{_M}patience"],
+            "duration": params["window__duration"], "geometry": params["geometry"] == "on"}
+
+
+def text(c):
+    return (f"{c['units']} units, lr {c['lr']:g}, {c['max_epochs']}/{c['patience']}, "
+            f"{c['duration']:g} s, geometry {'on' if c['geometry'] else 'off'}")
+
+
+def pipeline(candidate, seed):
+    """The factory's lstm-ensemble with a candidate's settings."""
+    pipe = make_camera_pipeline("lstm-ensemble", duration=candidate["duration"],
+                                random_state=seed)
+    pipe.set_params(**{f"{_M}hidden_sizes": (candidate["units"],), f"{_M}lr": candidate["lr"],
+                       f"{_M}max_epochs": candidate["max_epochs"],
+                       f"{_M}patience": candidate["patience"]})
+    if not candidate["geometry"]:
+        pipe.set_params(geometry="passthrough")
+    return pipe
+
+
+def data(seed, sim_duration):
+    recs = simulate_recordings(duration=sim_duration, random_state=seed)
+    labeller = HorizonLabeller(horizon=0, history=2.0, movements="metadata", random_state=seed)
+    return labeller.fit_resample(recs)
+
+
+def search(args):
+    X, y, groups = data(args.search_seed, args.sim_duration)
+    print(f"search data seed {args.search_seed}: {len(y)} anchors, {int(y.sum())} positives, "
+          f"{len(set(groups))} surgeons, GroupKFold({args.cv})", flush=True)
+    base = make_camera_pipeline("lstm-ensemble", random_state=0)
+    geometry = base.named_steps["geometry"]
+    grids = [{**g, "geometry": [geometry if v == "on" else v for v in g["geometry"]]}
+             for g in grid()]
+    t0 = time.perf_counter()
+    gs = GridSearchCV(base, grids, scoring="balanced_accuracy", cv=GroupKFold(args.cv),
+                      refit=False, n_jobs=1, verbose=args.verbose)
+    gs.fit(X, y, groups=groups, classifier__groups=groups)
+    res = gs.cv_results_
+    rows = []
+    for i, params in enumerate(res["params"]):
+        params = {**params, "geometry": "passthrough" if params["geometry"] == "passthrough"
+                  else "on"}
+        rows.append((plain(params), res["mean_test_score"][i], res["std_test_score"][i],
+                     res["mean_fit_time"][i]))
+    rows.sort(key=lambda r: -r[1])
+    print(f"\nsearch: {len(rows)} candidates x {args.cv} folds in "
+          f"{time.perf_counter() - t0:.0f} s\n")
+    print("| rank | candidate | balanced accuracy (mean +- sd over folds) | fit s |")
+    print("|---|---|---|---|")
+    for rank, (c, m, s, t) in enumerate(rows, start=1):
+        mark = " (current default)" if c == DEFAULT else ""
+        print(f"| {rank} | {text(c)}{mark} | {m:.3f} +- {s:.3f} | {t:.0f} |")
+    return rows[0][0]
+
+
+def held_out(candidates, args):
+    """Per-fold LOSO balanced accuracy and AUC of each candidate on the evaluation seeds."""
+    scores = {name: [] for name in candidates}
+    for seed in args.eval_seeds:
+        X, y, groups = data(seed, args.sim_duration)
+        splits = list(GroupKFold(n_splits=7).split(X, y, groups))
+        for name, cand in candidates.items():
+            for k, (train, test) in enumerate(splits, start=1):
+                pipe = pipeline(cand, seed)
+                t0 = time.perf_counter()
+                pipe.fit(X[train], y[train], classifier__groups=groups[train])
+                fit = time.perf_counter() - t0
+                ba = balanced_accuracy_score(y[test], pipe.predict(X[test]))
+                auc = roc_auc_score(y[test], pipe.predict_proba(X[test])[:, 1])
+                scores[name].append((ba, auc, fit))
+                print(f"    seed {seed} {name} fold {k}: bal.acc {ba:.3f} AUC {auc:.3f} "
+                      f"fit {fit:.0f} s", flush=True)
+    print(f"\nleave-one-surgeon-out, seeds {args.eval_seeds} "
+          f"({7 * len(args.eval_seeds)} folds)\n")
+    print("| model | balanced accuracy | ROC AUC | fit s / fold |")
+    print("|---|---|---|---|")
+    for name, rows in scores.items():
+        r = np.array(rows)
+        print(f"| {name}: {text(candidates[name])} | {r[:, 0].mean():.3f} +- "
+              f"{r[:, 0].std(ddof=1):.3f} | {r[:, 1].mean():.3f} +- {r[:, 1].std(ddof=1):.3f} "
+              f"| {r[:, 2].mean():.1f} |")
+    names = list(scores)
+    if len(names) == 2:
+        a, b = (np.array(scores[n]) for n in names)
+        for j, metric in enumerate(["balanced accuracy", "ROC AUC"]):
+            d = a[:, j] - b[:, j]
+            print(f"paired {names[0]} - {names[1]}, {metric}: {d.mean():+.3f} "
+                  f"(sd {d.std(ddof=1):.3f}, se {d.std(ddof=1) / np.sqrt(len(d)):.3f}; "
+                  f"ahead on {int((d > 0).sum())} of {len(d)} folds)")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--search-seed", type=int, default=10,
+                        help="data seed of the search (not an evaluation seed)")
+    parser.add_argument("--cv", type=int, default=3, help="grouped folds of the search")
+    parser.add_argument("--eval-seeds", type=int, nargs="*", default=[0, 1, 2],
+                        help="data seeds of the held-out LOSO check (none: skip it)")
+    parser.add_argument("--sim-duration", type=float, default=600.0)
+    parser.add_argument("--verbose", type=int, default=2, help="GridSearchCV's verbosity")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    if args.search_seed in args.eval_seeds:
+        parser.error("--search-seed must differ from the --eval-seeds (selection bias)")
+    best = search(args)
+    if args.eval_seeds:
+        candidates = {"chosen": best} if best == DEFAULT else {"chosen": best,
+                                                                "default": DEFAULT}
+        held_out(candidates, args)
+
+
+if __name__ == "__main__":
+    main()
