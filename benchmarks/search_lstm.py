@@ -28,11 +28,14 @@ positives, as many negatives), where ``class_weight="balanced"`` gives both clas
 weight 1.
 
 **Held-out check.** The search's data seed is not one of the evaluation seeds, so the
-chosen candidate is not selected on the folds it is scored on. The chosen candidate and
-the current default are then fitted leave-one-surgeon-out on ``--eval-seeds`` (the anchors,
-folds and ``random_state=seed`` of compare_models.py, so the default's rows reproduce its
-``lstm-ensemble`` figures), and their per-fold balanced accuracies are compared paired
-(mean difference, its sd over folds, folds won).
+chosen candidate is not selected on the folds it is scored on. The chosen candidate, the
+current default (when it differs) and the search's next ``--compare`` candidates are then
+fitted leave-one-surgeon-out on ``--eval-seeds`` (the anchors, folds and
+``random_state=seed`` of compare_models.py, so the default's rows reproduce its
+``lstm-ensemble`` figures), and each one's per-fold balanced accuracy and AUC are compared
+with the chosen one's, paired (mean difference, its sd and standard error over folds,
+folds ahead). The runners-up are a check of the choice, not a second selection: picking
+among them on these folds would be selection on the reported folds.
 """
 
 import argparse
@@ -123,7 +126,7 @@ def search(args):
     for rank, (c, m, s, t) in enumerate(rows, start=1):
         mark = " (current default)" if c == DEFAULT else ""
         print(f"| {rank} | {text(c)}{mark} | {m:.3f} +- {s:.3f} | {t:.0f} |")
-    return rows[0][0]
+    return [c for c, *_ in rows]
 
 
 def held_out(candidates, args):
@@ -152,12 +155,13 @@ def held_out(candidates, args):
         print(f"| {name}: {text(candidates[name])} | {r[:, 0].mean():.3f} +- "
               f"{r[:, 0].std(ddof=1):.3f} | {r[:, 1].mean():.3f} +- {r[:, 1].std(ddof=1):.3f} "
               f"| {r[:, 2].mean():.1f} |")
-    names = list(scores)
-    if len(names) == 2:
-        a, b = (np.array(scores[n]) for n in names)
+    first, *others = scores
+    a = np.array(scores[first])
+    for name in others:
+        b = np.array(scores[name])
         for j, metric in enumerate(["balanced accuracy", "ROC AUC"]):
-            d = a[:, j] - b[:, j]
-            print(f"paired {names[0]} - {names[1]}, {metric}: {d.mean():+.3f} "
+            d = b[:, j] - a[:, j]
+            print(f"paired {name} - {first}, {metric}: {d.mean():+.3f} "
                   f"(sd {d.std(ddof=1):.3f}, se {d.std(ddof=1) / np.sqrt(len(d)):.3f}; "
                   f"ahead on {int((d > 0).sum())} of {len(d)} folds)")
 
@@ -169,16 +173,21 @@ def main():
     parser.add_argument("--cv", type=int, default=3, help="grouped folds of the search")
     parser.add_argument("--eval-seeds", type=int, nargs="*", default=[0, 1, 2],
                         help="data seeds of the held-out LOSO check (none: skip it)")
+    parser.add_argument("--compare", type=int, default=3,
+                        help="also check the search's next COMPARE candidates held out")
     parser.add_argument("--sim-duration", type=float, default=600.0)
     parser.add_argument("--verbose", type=int, default=2, help="GridSearchCV's verbosity")
     args = parser.parse_args()
     torch.set_num_threads(1)
     if args.search_seed in args.eval_seeds:
         parser.error("--search-seed must differ from the --eval-seeds (selection bias)")
-    best = search(args)
+    ranked = search(args)
     if args.eval_seeds:
-        candidates = {"chosen": best} if best == DEFAULT else {"chosen": best,
-                                                                "default": DEFAULT}
+        candidates = {"chosen": ranked[0]}
+        if ranked[0] != DEFAULT:
+            candidates["default"] = DEFAULT
+        for rank, cand in enumerate(ranked[1:1 + args.compare], start=2):
+            candidates.setdefault("default" if cand == DEFAULT else f"rank {rank}", cand)
         held_out(candidates, args)
 
 

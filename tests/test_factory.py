@@ -82,6 +82,22 @@ def test_lstm_ensemble_fits_with_its_shared_validation_set(histories):
     assert pipe.predict_proba(X[:5]).shape == (5, 2)
 
 
+def test_lstm_ensemble_defaults_are_those_the_grouped_search_chose():
+    # benchmarks/search_lstm.py ranked these first (user guide, "The LSTM ensemble's
+    # defaults"); a change here must come with a new search and new docs
+    pipe = make_camera_pipeline("lstm-ensemble")
+    geometry = pipe.named_steps["geometry"]
+    assert isinstance(geometry, skcam.preprocessing.CameraGeometry)
+    assert geometry.output == "channels"
+    assert pipe.named_steps["window"].duration == 1.0
+    ens = pipe.named_steps["classifier"]
+    assert (ens.n_estimators, ens.voting, ens.validation) == (5, "soft", "shared")
+    member = ens.estimator
+    assert (member.hidden_sizes, member.lr, member.max_epochs, member.patience) == (
+        (32,), 3e-3, 30, 4)
+    assert member.class_weight is None  # balanced members: class weights would all be 1
+
+
 def test_paper_model_is_the_paper_configuration():
     ens = make_camera_pipeline("paper").named_steps["classifier"]
     assert ens.n_estimators == 15 and ens.voting == "hard"
