@@ -5,6 +5,7 @@ Usage (from the repository root)::
     python benchmarks/search_lstm.py                      # the documented run (~25 min, 1 core)
     python benchmarks/search_lstm.py --search-seed 10 --cv 3 --eval-seeds 0 1 2
     python benchmarks/search_lstm.py --eval-seeds          # the search only
+    python benchmarks/search_lstm.py --quick               # a smoke run (~2 min)
 
 **Search.** ``GridSearchCV`` over the pipeline ``make_camera_pipeline("lstm-ensemble")``
 (filter -> camera-geometry channels -> window -> z-score -> 5 balanced LSTM members,
@@ -60,9 +61,9 @@ DEFAULT = {"units": 32, "lr": 3e-3, "max_epochs": 30, "patience": 4, "duration":
 _M = "classifier__estimator__"
 
 
-def grid():
+def grid(units=(16, 32, 64)):
     """The candidates, as a list of GridSearchCV grids (lr, epochs and patience tied)."""
-    common = {f"{_M}hidden_sizes": [(16,), (32,), (64,)], "window__duration": [1.0, 2.0],
+    common = {f"{_M}hidden_sizes": [(u,) for u in units], "window__duration": [1.0, 2.0],
               "geometry": ["on", "passthrough"]}
     schedules = [(3e-3, 30, 4), (1e-3, 30, 4), (1e-3, 60, 8)]
     return [{**common, f"{_M}lr": [lr], f"{_M}max_epochs": [e], f"{_M}patience": [p]}
@@ -106,7 +107,7 @@ def search(args):
     base = make_camera_pipeline("lstm-ensemble", random_state=0)
     geometry = base.named_steps["geometry"]
     grids = [{**g, "geometry": [geometry if v == "on" else v for v in g["geometry"]]}
-             for g in grid()]
+             for g in grid(units=(16,) if args.quick else (16, 32, 64))]
     t0 = time.perf_counter()
     gs = GridSearchCV(base, grids, scoring="balanced_accuracy", cv=GroupKFold(args.cv),
                       refit=False, n_jobs=1, verbose=args.verbose)
@@ -177,7 +178,12 @@ def main():
                         help="also check the search's next COMPARE candidates held out")
     parser.add_argument("--sim-duration", type=float, default=600.0)
     parser.add_argument("--verbose", type=int, default=2, help="GridSearchCV's verbosity")
+    parser.add_argument("--quick", action="store_true",
+                        help="a smoke run: 3-min recordings, 16 units only, 2 folds, "
+                             "seed 0, one runner-up (figures meaningless)")
     args = parser.parse_args()
+    if args.quick:
+        args.sim_duration, args.cv, args.eval_seeds, args.compare = 180.0, 2, [0], 1
     torch.set_num_threads(1)
     if args.search_seed in args.eval_seeds:
         parser.error("--search-seed must differ from the --eval-seeds (selection bias)")
