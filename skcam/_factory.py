@@ -99,6 +99,9 @@ def _features(fs):
 
 
 def _lstm_ensemble(*, fs, duration, random_state):
+    # units, lr, epochs/patience, 1-s window and geometry channels: ranked first of 36 by
+    # the grouped search of benchmarks/search_lstm.py, none of its runners-up better on
+    # held-out surgeons (user guide, "The LSTM ensemble's defaults")
     rng = check_random_state(random_state)
     member = LSTMClassifier(hidden_sizes=(32,), lr=3e-3, max_epochs=30, patience=4,
                             n_threads=1)
