@@ -5,6 +5,7 @@ Usage (from the repository root)::
     python benchmarks/search_lstm.py                      # the documented run (~25 min, 1 core)
     python benchmarks/search_lstm.py --search-seed 10 --cv 3 --eval-seeds 0 1 2
     python benchmarks/search_lstm.py --eval-seeds          # the search only
+    python benchmarks/search_lstm.py --stopping            # the early-stopping arm (~10 min)
     python benchmarks/search_lstm.py --quick               # a smoke run (~2 min)
 
 **Search.** ``GridSearchCV`` over the pipeline ``make_camera_pipeline("lstm-ensemble")``
@@ -28,6 +29,11 @@ Class weights are not searched: every member is trained on a balanced subsample 
 positives, as many negatives), where ``class_weight="balanced"`` gives both classes
 weight 1.
 
+``--stopping`` scores, the same way, the default with a shared validation set of 30 % of
+the positives instead of 15 %, and without early stopping (no validation set: 5 or 10
+epochs on all positives), then checks all of them held out: a test of whether the small
+validation set (about 85 windows per fold) makes early stopping arbitrary.
+
 **Held-out check.** The search's data seed is not one of the evaluation seeds, so the
 chosen candidate is not selected on the folds it is scored on. The chosen candidate, the
 current default (when it differs) and the search's next ``--compare`` candidates are then
@@ -48,7 +54,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from sklearn.metrics import balanced_accuracy_score, roc_auc_score  # noqa: E402
-from sklearn.model_selection import GridSearchCV, GroupKFold  # noqa: E402
+from sklearn.model_selection import GridSearchCV, GroupKFold, cross_val_score  # noqa: E402
 
 from skcam import make_camera_pipeline  # noqa: E402
 from skcam.datasets import simulate_recordings  # noqa: E402
@@ -78,8 +84,21 @@ def plain(params):
 
 
 def text(c):
-    return (f"{c['units']} units, lr {c['lr']:g}, {c['max_epochs']}/{c['patience']}, "
-            f"{c['duration']:g} s, geometry {'on' if c['geometry'] else 'off'}")
+    out = (f"{c['units']} units, lr {c['lr']:g}, {c['max_epochs']}/{c['patience']}, "
+           f"{c['duration']:g} s, geometry {'on' if c['geometry'] else 'off'}")
+    if not c.get("early_stopping", True):
+        return out.replace(f"{c['max_epochs']}/{c['patience']}",
+                           f"{c['max_epochs']} epochs, no early stopping")
+    if c.get("validation_fraction", 0.15) != 0.15:
+        out += f", validation {c['validation_fraction']:g} of the positives"
+    return out
+
+
+#: ``--stopping``: the default with a larger shared validation set, or without early
+#: stopping (no validation set drawn, a fixed number of epochs).
+STOPPING = [DEFAULT, {**DEFAULT, "validation_fraction": 0.3},
+            {**DEFAULT, "early_stopping": False, "max_epochs": 5},
+            {**DEFAULT, "early_stopping": False, "max_epochs": 10}]
 
 
 def pipeline(candidate, seed):
@@ -91,7 +110,25 @@ def pipeline(candidate, seed):
                        f"{_M}patience": candidate["patience"]})
     if not candidate["geometry"]:
         pipe.set_params(geometry="passthrough")
+    if not candidate.get("early_stopping", True):
+        # no validation set at all: every positive trains the members
+        pipe.set_params(classifier__validation="member", **{f"{_M}early_stopping": False})
+    elif "validation_fraction" in candidate:
+        pipe.set_params(classifier__validation_fraction=candidate["validation_fraction"])
     return pipe
+
+
+def stopping(args):
+    """The early-stopping arm: STOPPING scored like the search (same seed and folds)."""
+    X, y, groups = data(args.search_seed, args.sim_duration)
+    print(f"early-stopping arm, data seed {args.search_seed}, GroupKFold({args.cv})")
+    print("| candidate | balanced accuracy (mean +- sd over folds) |\n|---|---|")
+    for cand in STOPPING:
+        score = cross_val_score(pipeline(cand, 0), X, y, groups=groups,
+                                cv=GroupKFold(args.cv), scoring="balanced_accuracy",
+                                params={"classifier__groups": groups})
+        print(f"| {text(cand)} | {score.mean():.3f} +- {score.std():.3f} |", flush=True)
+    return STOPPING
 
 
 def data(seed, sim_duration):
@@ -178,6 +215,10 @@ def main():
                         help="also check the search's next COMPARE candidates held out")
     parser.add_argument("--sim-duration", type=float, default=600.0)
     parser.add_argument("--verbose", type=int, default=2, help="GridSearchCV's verbosity")
+    parser.add_argument("--stopping", action="store_true",
+                        help="instead of the grid: the default with a larger validation set "
+                             "(30 %% of the positives) or without early stopping (5 or 10 "
+                             "epochs), scored the same way, all checked held out")
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: 3-min recordings, 16 units only, 2 folds, "
                              "seed 0, one runner-up (figures meaningless)")
@@ -187,13 +228,17 @@ def main():
     torch.set_num_threads(1)
     if args.search_seed in args.eval_seeds:
         parser.error("--search-seed must differ from the --eval-seeds (selection bias)")
-    ranked = search(args)
+    if args.stopping:
+        ranked, args.compare = stopping(args), len(STOPPING) - 1
+    else:
+        ranked = search(args)
     if args.eval_seeds:
         candidates = {"chosen": ranked[0]}
         if ranked[0] != DEFAULT:
             candidates["default"] = DEFAULT
         for rank, cand in enumerate(ranked[1:1 + args.compare], start=2):
-            candidates.setdefault("default" if cand == DEFAULT else f"rank {rank}", cand)
+            name = "default" if cand == DEFAULT else ("variant" if args.stopping else "rank")
+            candidates.setdefault(name if name == "default" else f"{name} {rank}", cand)
         held_out(candidates, args)
 
 
