@@ -402,3 +402,16 @@ def test_dry_run_lists_the_model_comparison_with_each_models_description():
     assert {p["cell"]["model"] for p in plan} == set(EXPERIMENTS["models"].models(TINY))
     assert all(p["network"] == names[p["cell"]["model"]] for p in plan
                if p["cell"]["model"] in names)
+
+
+def test_detected_onsets_take_the_ceiling_from_exact_ones_without_warning(recwarn):
+    # The study labels with detected onsets by default; the oracle on those is only a lower
+    # estimate (and warns), so the study takes the ceiling from exact onsets instead and
+    # must not show users that warning.
+    from skcam.datasets import simulate_recordings
+    from skcam.study._data import StudyData, held_out_ceiling
+
+    recs = simulate_recordings(**TINY.simulator, random_state=0)
+    data = StudyData(TINY, recs, 0).get(onsets="detected")
+    assert not [w for w in recwarn if "oracle_scores on detected" in str(w.message)]
+    assert np.isfinite(held_out_ceiling(data, np.arange(len(data.y))))

@@ -1,5 +1,6 @@
 """The study's labelled data sets, built on demand and cached by scenario."""
 
+import warnings
 from collections import OrderedDict, namedtuple
 
 import numpy as np
@@ -128,7 +129,12 @@ class StudyData:
                                   movements="metadata" if onsets == "exact" else "detect",
                                   random_state=self.random_state)
             X, y, groups = lab.fit_resample(recs)
-            oracle, exact = _oracle(lab), None
+            with warnings.catch_warnings():
+                # with detected onsets this only says whether ground truth exists: the
+                # ceiling is then taken from exact onsets below, not from this lower estimate
+                warnings.filterwarnings("ignore", message="oracle_scores on detected movements",
+                                        category=UserWarning)
+                oracle, exact = _oracle(lab), None
             if onsets != "exact" and oracle is not None:
                 # The simulator's oracle is defined for exact onsets; with detected ones it
                 # measured 0.01 balanced accuracy on the negative control (not a ceiling),
