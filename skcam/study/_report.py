@@ -129,7 +129,9 @@ def write_report(out, config, experiments=None):
              f"grouped by surgeon ({config.n_splits} folds) unless stated. *Accuracy* is "
              "(TPR + TNR) / 2, the expected accuracy on a balanced test set like the "
              f"paper's. Cells are mean ± sd over seeds. {SD_NOTE} Rows: `runs.csv`. "
-             "Figures: PNG (300 dpi) and SVG."]
+             "Figures: PNG (300 dpi) and SVG. LSTMs trained on device "
+             f"`{config.device}`, precision `{config.precision}`, members "
+             f"{config.member_training}."]
     if config.simplifications:
         parts += ["How this preset departs from the paper's study:",
                   "\n".join(f"- {s}" for s in config.simplifications)]

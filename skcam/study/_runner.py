@@ -20,6 +20,31 @@ COLUMNS = ("experiment", "model", "arch", "duration", "horizon", "features", "vo
            "n_test_pos", "n_test_neg", "fit_seconds", "detail")
 
 
+#: The settings that change a study's numbers without being part of any cell's key: a
+#: folder's rows must all have been computed under the same ones.
+RUN_SETTINGS = ("device", "precision", "member_training")
+
+
+def _check_run_settings(out, config, resume):
+    """Record the run settings in ``out/study.json``; refuse to resume under others."""
+    path = out / "study.json"
+    settings = {name: getattr(config, name) for name in RUN_SETTINGS}
+    if resume and path.exists() and (out / "runs.csv").exists():
+        try:
+            recorded = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path} is not readable JSON ({exc}); remove it or use "
+                             "resume=False.") from exc
+        differ = {k: (recorded.get(k), v) for k, v in settings.items()
+                  if k in recorded and recorded[k] != v}
+        if differ:
+            said = ", ".join(f"{k}={old!r} (now {new!r})" for k, (old, new) in differ.items())
+            raise ValueError(f"{out / 'runs.csv'} was computed with {said}; resuming would "
+                             "mix rows of both. Use another output folder, resume=False, or "
+                             "the recorded settings.")
+    path.write_text(json.dumps(settings, indent=1))
+
+
 def _resolve(config, preset):
     if config is None:
         if preset not in PRESETS:
@@ -248,6 +273,7 @@ def run_study(recordings=None, *, preset="quick", config=None, out_dir="skcam-re
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "runs.csv"
+    _check_run_settings(out, config, resume)
     if recordings is None:
         recordings = simulate_recordings(**{**config.simulator, "random_state": random_state})
     recordings = list(recordings)
