@@ -1,6 +1,5 @@
 """The study's labelled data sets, built on demand and cached by scenario."""
 
-import warnings
 from collections import OrderedDict, namedtuple
 
 import numpy as np
@@ -36,6 +35,11 @@ def _oracle(labeller):
         return np.asarray(oracle_scores(labeller), dtype=float)
     except (ValueError, KeyError):  # recordings without ground truth (real data)
         return None
+
+
+def _has_ground_truth(labeller):
+    """Whether the simulator recorded the truth of every labelled recording."""
+    return set(labeller.anchors_.recording) <= set(getattr(labeller, "ground_truth_", {}))
 
 
 def held_out_ceiling(data, test):
@@ -129,17 +133,11 @@ class StudyData:
                                   movements="metadata" if onsets == "exact" else "detect",
                                   random_state=self.random_state)
             X, y, groups = lab.fit_resample(recs)
-            with warnings.catch_warnings():
-                # with detected onsets this only says whether ground truth exists: the
-                # ceiling is then taken from exact onsets below, not from this lower estimate
-                warnings.filterwarnings("ignore", message="oracle_scores on detected movements",
-                                        category=UserWarning)
-                oracle, exact = _oracle(lab), None
-            if onsets != "exact" and oracle is not None:
+            oracle, exact = (_oracle(lab) if onsets == "exact" else None), None
+            if onsets != "exact" and _has_ground_truth(lab):
                 # The simulator's oracle is defined for exact onsets; with detected ones it
                 # measured 0.01 balanced accuracy on the negative control (not a ceiling),
                 # so the ceiling comes from the same recordings labelled with exact onsets.
-                oracle = None
                 ex = HorizonLabeller(horizon=horizon, history=cfg.history,
                                      negatives_per_positive=cfg.negatives_per_positive,
                                      movements="metadata", random_state=self.random_state)
