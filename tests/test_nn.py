@@ -467,7 +467,8 @@ def test_rebuilding_leaves_torch_random_state_alone(fitted_deep):
     assert torch.equal(torch.random.get_rng_state(), before)
 
 
-@pytest.mark.parametrize("method", ["predict_proba", "predict"])
+@pytest.mark.parametrize("method", ["predict_proba", "predict", "predict_log_proba",
+                                    "decision_function"])
 def test_values_beyond_float32_are_refused_not_nan(fitted_deep, method):
     # 1e39 is finite in float64 but inf in float32, the network's dtype: before, NaN / class 0
     X, clf = fitted_deep

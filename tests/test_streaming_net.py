@@ -319,3 +319,15 @@ def test_stateful_tbptt_steps_once_per_chunk_and_equals_full_bptt_when_one_chunk
     steps = {int(s["step"]) for s in chunked.net_.optimizer_.state.values()}
     assert steps == {12}
     assert {int(s["step"]) for s in whole.net_.optimizer_.state.values()} == {4}
+
+
+@pytest.mark.parametrize("window", [False, True])
+def test_values_beyond_float32_are_refused_not_nan(fitted, sequences, window):
+    # 1e39 is finite in float64 but inf in float32, the network's dtype
+    X = np.array(sequences[0][:3], dtype=np.float64)
+    X[1, 4, 0] = 1e39
+    with pytest.raises(ValueError, match=r"holds 1e\+39, which is not finite in float32"):
+        if window:
+            fitted.predict_proba(X[:, :fitted.n_features_in_])
+        else:
+            fitted.predict_sequence_proba(X)

@@ -642,9 +642,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         proba : ndarray of shape (n_windows, n_classes)
             Probability of each class, in the order of ``classes_``.
         """
-        check_is_fitted(self)
-        X = validate_sequences(self, X, reset=False)
-        X = check_finite_in_dtype(X, np.float32, axis_name="window")  # the network's dtype
+        X = self._windows(X)
         with torch_threads(self.n_threads):
             proba = self.net_.predict_proba(X).astype(np.float64)
         if not np.isfinite(proba).all():  # finite float32 input can still overflow inside
@@ -672,11 +670,15 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         proba = self.predict_proba(X)  # checks fitted before classes_ is read
         return self.classes_[np.argmax(proba, axis=1)]
 
-    def _logits(self, X):
-        """The network's logits in float64, (n_windows, n_classes)."""
+    def _windows(self, X):
+        """``X`` checked against the fit and finite in float32, the network's dtype."""
         check_is_fitted(self)
         X = validate_sequences(self, X, reset=False)
-        X = np.ascontiguousarray(X, dtype=np.float32)
+        return check_finite_in_dtype(X, np.float32, axis_name="window")
+
+    def _logits(self, X):
+        """The network's logits in float64, (n_windows, n_classes)."""
+        X = self._windows(X)
         with torch_threads(self.n_threads):
             logits = self.net_.forward(X, training=False)
         return logits.detach().cpu().numpy().astype(np.float64)

@@ -27,7 +27,7 @@ from torch import nn
 
 from ..labelling import detect_camera_movements
 from ..metrics import onset_targets
-from ..utils import MAX_SEED, torch_threads, validate_sequences
+from ..utils import MAX_SEED, check_finite_in_dtype, torch_threads, validate_sequences
 from ._classifier import _json_plain
 from ._precision import PRECISIONS, AutocastMixin, resolve_device
 from ._state import split_state, state_classes, state_history, state_int, state_weights
@@ -771,7 +771,8 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
             if X.ndim != 3 or X.shape[2] != self.n_channels_in_:
                 raise ValueError(f"Expected sequences of shape (n, T, {self.n_channels_in_}); "
                                  f"got shape {X.shape}.")
-        return np.ascontiguousarray(X, dtype=np.float32)
+        # finite in float32, the network's dtype (1e39 is finite only in float64)
+        return check_finite_in_dtype(X, np.float32, axis_name="window" if window else "sequence")
 
     def _sequence_proba(self, X):
         module = self.module_
