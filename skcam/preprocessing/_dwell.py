@@ -26,6 +26,11 @@ def _grid(name, values, *, upper=None):
     return tuple(float(v) for v in values)
 
 
+def _lag_steps(seconds, fs, n_steps):
+    """Steps back from a window's last sample to ``seconds`` before it, within the window."""
+    return min(max(int(round(seconds * fs)), 1), n_steps - 1) if n_steps > 1 else 0
+
+
 def _leaky_last(drive, fs, time_constant):
     """Last value of a first-order causal leaky integral along axis 1, first value held.
 
@@ -255,12 +260,12 @@ class DwellFeatures(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None)
         wp = tips.mean(axis=2)
         step = np.linalg.norm(np.diff(wp, axis=1), axis=2)  # (n, T - 1)
         for t in grids["travel"]:
-            k = min(max(int(round(t * fs)), 1), n_steps - 1) if n_steps > 1 else 0
+            k = _lag_steps(t, fs, n_steps)
             displacement = np.linalg.norm(wp[:, -1] - wp[:, -1 - k], axis=1)
             path = step[:, step.shape[1] - k:].sum(axis=1)
             columns.append(np.log(_TRAVEL_FLOOR + displacement))
             columns.append(np.where(path > 0, displacement / np.maximum(path, 1e-300), 0.0))
-        k = min(max(int(round(max(grids["travel"]) * fs)), 1), n_steps - 1) if n_steps > 1 else 0
+        k = _lag_steps(max(grids["travel"]), fs, n_steps)
         moved = tips[:, -1] - tips[:, -1 - k]  # (n, 2, 3)
         norms = np.linalg.norm(moved, axis=2).prod(axis=1)
         dot = np.einsum("ni,ni->n", moved[:, 0], moved[:, 1])
