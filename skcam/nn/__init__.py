@@ -4,6 +4,7 @@ streaming-native net."""
 from ._batched import fit_batched
 from ._classifier import PAPER_PARAMS, LSTMClassifier
 from ._module import LSTMNetwork, batchnorm_slots
+from ._precision import resolve_device
 from ._stacked import StackedLSTMNetwork
 from ._streaming import (
     RecurrentStream,
@@ -23,4 +24,5 @@ __all__ = [
     "batchnorm_slots",
     "fit_batched",
     "make_step_sequences",
+    "resolve_device",
 ]

@@ -24,6 +24,7 @@ def resolve_device(device):
 
     Examples
     --------
+    >>> from skcam.nn import resolve_device
     >>> resolve_device("cpu")
     'cpu'
     >>> resolve_device("auto") in ("cpu", "cuda")

@@ -8,44 +8,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from ..nn import LSTMClassifier, fit_batched
-from ._experiments import _FLOPS_PER_SECOND, lstm_params
-
-#: The study's LSTMs see every channel of the kinematic filter (sin/cos angles included).
-N_CHANNELS = 21
+from ..nn import LSTMClassifier, fit_batched, resolve_device
+from ._experiments import _FLOPS_PER_SECOND, N_CHANNELS, forward_flops, lstm_params
 
 # Calibration windows x members at most (memory: 8192 windows of 4 s are 0.3 GB).
 _MAX_WINDOWS = 8192
-
-
-def forward_flops(hidden_sizes, n_steps, n_channels=N_CHANNELS):
-    """Multiply-add FLOPs of one window's forward pass through the LSTM layers.
-
-    The dry run's cost model (the head and the gates' nonlinearities are negligible):
-    ``2 * 4 * h * (width + h)`` per step and layer of ``h`` units on ``width`` inputs.
-
-    Parameters
-    ----------
-    hidden_sizes : tuple of int
-    n_steps : int
-        Time steps per window.
-    n_channels : int, default=21
-
-    Returns
-    -------
-    flops : float
-
-    Examples
-    --------
-    >>> from skcam.study import forward_flops
-    >>> forward_flops((32,), 50) == 8 * 32 * (21 + 32) * 50
-    True
-    """
-    flops, width = 0.0, n_channels
-    for h in hidden_sizes:
-        flops += 8.0 * h * (width + h)
-        width = h
-    return flops * n_steps
 
 
 @dataclass(frozen=True)
@@ -118,7 +85,7 @@ class Throughput:
         -------
         throughput : Throughput
         """
-        device = "cpu" if config is None else _resolve_device(config.device)
+        device = "cpu" if config is None else resolve_device(config.device)
         return cls(device=device, device_name="nominal", member_training=getattr(
             config, "member_training", "sequential"), precision=getattr(
             config, "precision", "float32"), points={"sequential": ((1.0, _FLOPS_PER_SECOND),)},
@@ -172,10 +139,6 @@ class Throughput:
                 f"{p[1] / 1e9:.1f} GFLOP/s at {p[0] / 1e6:.2f} MFLOP per step"
                 for p in pts))
         return "\n".join(lines)
-
-
-def _resolve_device(device):
-    return ("cuda" if torch.cuda.is_available() else "cpu") if device == "auto" else device
 
 
 def _device_name(device):
@@ -310,7 +273,7 @@ def calibrate(config, *, budget=5.0, n_points=3, timer=time.perf_counter, train=
         raise ValueError(f"budget must be a positive number of seconds; got {budget!r}.")
     if not (isinstance(n_points, int) and n_points >= 1):
         raise ValueError(f"n_points must be a positive int; got {n_points!r}.")
-    device = _resolve_device(config.device)
+    device = resolve_device(config.device)
     train = _train if train is None else train
     start = timer()
     options = {"device": device, "precision": config.precision}

@@ -236,16 +236,47 @@ def matched(splits, other, y, seed):
     return out
 
 
+#: The study's LSTMs see every channel of the kinematic filter (sin/cos angles included).
+N_CHANNELS = 21
+
+
+def forward_flops(hidden_sizes, n_steps, n_channels=N_CHANNELS):
+    """Multiply-add FLOPs of one window's forward pass through the LSTM layers.
+
+    The dry run's cost model (the head and the gates' nonlinearities are negligible):
+    ``2 * 4 * h * (width + h)`` per step and layer of ``h`` units on ``width`` inputs.
+
+    Parameters
+    ----------
+    hidden_sizes : tuple of int
+    n_steps : int
+        Time steps per window.
+    n_channels : int, default=21
+
+    Returns
+    -------
+    flops : float
+
+    Examples
+    --------
+    >>> from skcam.study import forward_flops
+    >>> forward_flops((32,), 50) == 8 * 32 * (21 + 32) * 50
+    True
+    """
+    flops, width = 0.0, n_channels
+    for h in hidden_sizes:
+        flops += 8.0 * h * (width + h)
+        width = h
+    return flops * n_steps
+
+
 def lstm_cost(config, network, n_train, duration, members, n_folds, throughput=None, *,
               hidden_sizes=None, epochs=None):
     """Estimated seconds to fit an LSTM ensemble (upper bound: every epoch runs) at
     ``throughput`` (a :class:`~skcam.study.Throughput`; None: the fixed rate)."""
     p = lstm_params(config, network)
     steps = int(round(duration * 50))
-    flops, width = 0.0, 21
-    for h in hidden_sizes or p.get("hidden_sizes", (32,)):
-        flops += 8 * h * (width + h)
-        width = h
+    flops = forward_flops(hidden_sizes or p.get("hidden_sizes", (32,)), 1)  # per step
     epochs = epochs or p.get("max_epochs", 100)
     work = 3 * flops * steps * n_train * epochs * members * n_folds
     if throughput is None:
