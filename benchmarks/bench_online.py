@@ -75,6 +75,7 @@ from skcam.online import (
     trace_targets,
 )
 from skcam.preprocessing import KinematicFilter, Windower, ZScore
+from skcam.study import online_split
 
 FS = 50.0
 HOP = 5
@@ -83,14 +84,6 @@ RULES = dict(refractory=2.0, movement_refractory=1.0)
 # the same with re-arming: a probability that stays high warns again every second
 REARM = dict(refractory=1.0, movement_refractory=1.0, rearm="refractory")
 RATES = (0.5, 1.0, 2.0)
-
-
-def split(recordings):
-    surgeons = sorted({r.surgeon for r in recordings})
-    held_out, validation = set(surgeons[-2:]), {surgeons[-3]}
-    train = [r for r in recordings if r.surgeon not in held_out | validation]
-    return (train, [r for r in recordings if r.surgeon in validation],
-            [r for r in recordings if r.surgeon in held_out])
 
 
 def movements_of(recs):
@@ -168,7 +161,7 @@ def traces_for(models, recs):
 
 def event_table(coupling, args):
     recordings = simulate_recordings(coupling=coupling, random_state=0, **args.sim)
-    train, validation, held_out = split(recordings)
+    train, validation, held_out = online_split(recordings)
     print(f"\ncoupling={coupling:g}: {len(train)} training, {len(validation)} validation, "
           f"{len(held_out)} held-out recordings "
           f"({sum(len(movements_of([r])[r.name]) for r in held_out)} held-out movements)")

@@ -6,6 +6,7 @@ Needs the ``study`` extra (pandas, statsmodels, matplotlib, tqdm):
 """
 
 from ._calibration import Throughput, calibrate, forward_flops
+from ._experiments import online_split
 from ._presets import PAPER_ARCHITECTURES, PAPER_GRID, PRESETS, StudyConfig
 from ._protocol import whole_recording_windows
 from ._registry import EXPERIMENTS, Experiment, register
@@ -28,6 +29,7 @@ __all__ = [
     "format_anova_table",
     "format_plan",
     "forward_flops",
+    "online_split",
     "register",
     "run_study",
     "study_cells",

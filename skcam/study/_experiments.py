@@ -938,8 +938,29 @@ _ONLINE_SECONDS = {"data": 4.0, "tracking": 1.5, "features-logreg": 4.0, "best":
 
 
 def online_split(recordings):
-    """Train / validation / held-out recordings by surgeon (``bench_online.py``'s split):
-    the last two surgeons (sorted by name) are held out, the one before validates."""
+    """Train / validation / held-out recordings by surgeon, for the event-level comparisons.
+
+    The last two surgeons (sorted by name) are held out, the one before validates (an
+    alarm policy is fitted there), the others train. Used by the study's ``online``
+    experiment and ``benchmarks/bench_online.py``.
+
+    Parameters
+    ----------
+    recordings : list of Recording
+        From at least 4 surgeons.
+
+    Returns
+    -------
+    train, validation, held_out : list of Recording
+
+    Examples
+    --------
+    >>> from skcam.datasets import simulate_recordings
+    >>> from skcam.study import online_split
+    >>> recs = simulate_recordings(n_experts=2, n_novices=2, duration=60.0, random_state=0)
+    >>> [sorted({r.surgeon for r in part}) for part in online_split(recs)]
+    [['E1'], ['E2'], ['N1', 'N2']]
+    """
     surgeons = sorted({r.surgeon for r in recordings})
     if len(surgeons) < 4:
         raise ValueError(f"The online experiment holds out 2 surgeons, validates on 1 and "
