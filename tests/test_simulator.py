@@ -229,6 +229,20 @@ def test_zero_coupling_leaves_only_unprompted_poisson_movements():
         assert np.ptp(lam[lam > 0]) < 1e-12 * lam.max()
 
 
+def test_intensity_by_mechanism_sums_to_the_decision_intensity():
+    for coupling in (1.0, 0.0):
+        for rec in simulate_recordings(coupling=coupling, random_state=1, **SHORT):
+            meta = rec.metadata
+            parts = meta["intensity_by_mechanism"]
+            assert set(parts) == set(meta["mechanism_rates"])
+            np.testing.assert_allclose(sum(parts.values()), meta["decision_intensity"],
+                                       rtol=1e-12, atol=1e-15)
+            assert all(p.shape == (rec.n_samples,) and np.all(p >= 0) for p in parts.values())
+            if coupling == 0:
+                # the negative control: nothing but the unprompted part
+                assert not any(np.any(p > 0) for n, p in parts.items() if n != "unprompted")
+
+
 def test_default_has_no_preparation_and_pedal_freeze_is_opt_in():
     plain = simulate_recordings(random_state=0, **SHORT)
     frozen = simulate_recordings(scenario={"recentre": 1.0, "unprompted": 0.2,

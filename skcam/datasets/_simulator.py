@@ -436,6 +436,8 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
         ``(n_experts + n_novices) * len(tasks)`` recordings. ``metadata`` holds the true
         movements (``true_onsets``, ``true_ends``, ``camera_movements``), the ground
         truth — ``decision_intensity`` (per second, each sample; 0 during movements),
+        ``intensity_by_mechanism`` (each mechanism's part ``r_m phi_m(t)`` of it, by
+        name: they sum to it),
         ``onset_probability`` (the probability that a movement begins at each sample
         given the simulator's state and no onset since the last movement; 0 where none
         can), ``movement_causes`` (the mechanism name of each movement),
@@ -585,6 +587,8 @@ def _simulate_one(seed, n, fs, n_arms, task, surgeon, per_min, camera_start, dec
             "true_ends": ends,
             "camera_movements": np.stack([onsets, ends], axis=1),
             "decision_intensity": intensity,
+            "intensity_by_mechanism": {name: rate * drive for name, rate, drive in zip(
+                names, rates.tolist(), out["drives"], strict=True)},
             "onset_probability": onset_probability,
             "movement_causes": np.array([names[i] for i in out["causes"]], dtype=str),
             "reaction_delay_pmf": delay,
