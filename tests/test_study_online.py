@@ -66,6 +66,13 @@ def test_online_rows_resume_and_the_ceiling_tops_every_model(study):
                 q = max(ceiling["recall"][rate], recall)
                 tol = 3 * np.sqrt(q * (1 - q) / n) + 1 / n
                 assert ceiling["recall"][rate] >= recall - tol, (model, coupling, rate)
+                # the hull of both alarm rules holds the fixed rule's points: never
+                # below it; and on the ceiling's terms, the same tolerance
+                hull = d["hull"][rate]
+                assert recall - 1e-12 <= hull <= 1.0, (model, coupling, rate)
+                q = max(ceiling["recall"][rate], hull)
+                tol = 3 * np.sqrt(q * (1 - q) / n) + 1 / n
+                assert ceiling["recall"][rate] >= hull - tol, (model, coupling, rate)
     # Coupling 1 carries timing information: the ceiling is far above random alarms
     # (measured 36 % vs 1.2 % at 1/min on the default data), at coupling 0 it is not.
     assert by[("ceiling", 1.0)]["recall"]["1"] > 5 * random_alarm_recall(1.0)
@@ -81,6 +88,10 @@ def test_online_report_has_the_table_with_ceiling_and_random_rows_and_a_figure(s
     random = " | ".join(f"{random_alarm_recall(r):.3f}" for r in (0.5, 1.0, 2.0))
     assert f"| coupling 1 | random alarms | {random} |" in report
     assert re.search(r"\| coupling 1 \| tracking rule \| \d\.\d{3} \|", report)
+    assert "| both rules (hull) @ 1 |" in report
+    # the random row's hull cell is the random recall at the policy's rate
+    assert f"| coupling 1 | random alarms | {random} | | {random_alarm_recall(1.0):.3f} | |" \
+        in report
     assert "![event level](online.png)" in report
     assert round(Image.open(out / "online.png").info["dpi"][0]) == 300
     texts = set(re.findall(r">([^<>]+)</text>", (out / "online.svg").read_text()))

@@ -1031,7 +1031,7 @@ class Online(Experiment):
 
     def run(self, cell, data, config):  # the runner limits each cell to one thread
         from ..labelling import HorizonLabeller
-        from ..metrics import event_ceiling, event_curve, recall_at
+        from ..metrics import event_ceiling, event_curve, recall_at, upper_hull
         from ..online import AlarmPolicy, StreamingPredictor, recording_traces
 
         p = self.params(config)
@@ -1068,10 +1068,18 @@ class Online(Experiment):
             val = recording_traces(stream, validation, movements=moves)
             stream_seconds = time.perf_counter() - t0
             curve = event_curve(test, lead_window=lead, **rules)
+            # the same rules, but a run above the threshold alarms again once the
+            # refractory period is over; the upper hull of both rules' points is read on
+            # the ceiling's terms (it is a hull over alarm plans)
+            rearmed = event_curve(test, lead_window=lead, rearm="refractory", **rules)
+            hull = upper_hull(np.r_[curve.false_alarms_per_minute,
+                                    rearmed.false_alarms_per_minute],
+                              np.r_[curve.recall, rearmed.recall])
             policy = AlarmPolicy(target_rate=p["policy_rate"], lead_window=lead,
                                  **rules).fit(val)
             deployed = policy.score(test)
             detail = {**curve_detail(curve), "stream_seconds": round(stream_seconds, 2),
+                      "hull": {_rate_key(r): float(np.interp(r, *hull)) for r in rates},
                       "policy": {"target_rate": p["policy_rate"],
                                  "recall": float(deployed.detection_rate),
                                  "false_alarms_per_minute":
@@ -1105,10 +1113,12 @@ class Online(Experiment):
         scenarios = list(dict.fromkeys(frame.data))
         models = [m for m in dict.fromkeys(frame.model) if m != "ceiling"]
         random = {_rate_key(r): float(random_alarm_recall(r, lead)) for r in rates}
+        random_at = float(random_alarm_recall(p["policy_rate"], lead))
         head = " | ".join(f"recall @ {r:g} FA/min" for r in rates)
+        at = _rate_key(p["policy_rate"])
         lines = [f"| data | model | {head} | area ≤ {_RATE_GRID[-1]:g} FA/min | "
-                 f"policy @ {p['policy_rate']:g}: recall, FA/min |", "|---" * (len(rates) + 4)
-                 + "|"]
+                 f"both rules (hull) @ {at} | "
+                 f"policy @ {at}: recall, FA/min |", "|---" * (len(rates) + 5) + "|"]
         for d in scenarios:
             g = frame[frame.data == d]
             for m in ["ceiling", *models]:
@@ -1116,15 +1126,20 @@ class Online(Experiment):
                 if r.empty:
                     continue
                 name = "**event-level ceiling**" if m == "ceiling" else _model_label(m)
-                pol = ""
+                pol, key = "", "recall" if m == "ceiling" else "hull"
+                # the ceiling is its own hull; rows written before the models' hull was
+                # recorded (or a policy rate off the table's rates) leave the cell empty
+                found = detail[r.index].map(lambda x, k=key: x.get(k, {}).get(at))
+                hull = msd(found.astype(float)) if found.notna().all() else ""
                 if m != "ceiling":
                     pd_ = detail[r.index].map(lambda x: x["policy"])
                     pol = (f"{msd(pd_.map(lambda x: x['recall']))}, "
                            f"{msd(pd_.map(lambda x: x['false_alarms_per_minute']))}")
                 lines.append(f"| {d} | {name} | " + " | ".join(
-                    msd(r[f"r{_rate_key(x)}"]) for x in rates) + f" | {msd(r.area)} | {pol} |")
+                    msd(r[f"r{_rate_key(x)}"]) for x in rates)
+                    + f" | {msd(r.area)} | {hull} | {pol} |")
             lines.append(f"| {d} | random alarms | " + " | ".join(
-                f"{random[_rate_key(x)]:.3f}" for x in rates) + " | | |")
+                f"{random[_rate_key(x)]:.3f}" for x in rates) + f" | | {random_at:.3f} | |")
         fig = self._figure(frame, detail, scenarios, models, rates, lead, ctx.out)
         n_onsets = frame[frame.model == "ceiling"].groupby("data", sort=False).n_test_pos
         counts = "; ".join(f"{d}: {n.mean():.0f}" for d, n in n_onsets)
@@ -1141,7 +1156,11 @@ class Online(Experiment):
             "the held-out recordings; a movement counts as anticipated when an alarm "
             f"precedes its onset by {lead[0]:g}-{lead[1]:g} s. Alarms: the trace above a "
             f"threshold, then {p['refractory']:g} s without alarm after an alarm and "
-            f"{p['movement_refractory']:g} s after a movement. *Recall @ r FA/min*: the "
+            f"{p['movement_refractory']:g} s after a movement. *Both rules (hull)*: the "
+            "same, or a run above the threshold alarming again once the refractory period "
+            "is over, whichever is better: the upper concave hull of both rules' operating "
+            "points, as the ceiling is a hull over alarm plans (so the two are read on "
+            "equal terms). *Recall @ r FA/min*: the "
             "best recall over thresholds with at most r false alarms per minute of "
             "non-moving time (`skcam.metrics.event_curve`, `recall_at`: the held-out "
             "operating curve, read as a ROC curve); *area*: the normalised area under its "
