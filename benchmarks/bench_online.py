@@ -1,28 +1,41 @@
 """Online camera-timing signal: the event-level table and the per-tick costs, in one run.
 
-Run: ``nice -n 10 python benchmarks/bench_online.py --quick`` (about 10 minutes on the
-shared 2-core machine) or without ``--quick`` (more epochs and members).
+Run: ``nice -n 10 python benchmarks/bench_online.py --quick`` (about 5 minutes on the
+shared 2-core machine) or without ``--quick`` (more epochs and members). ``--seeds 0 1
+... 9`` repeats the event-level part on new data sets (new surgeons each) and pools
+them; ``--models`` picks the learned models (e.g. ``--models dwell-hgb features-hgb``:
+about 30 s per seed and coupling).
 
 Part 1, event level (simulator v2, the default data set: 7 surgeons x 2 tasks x 10 min;
-4 surgeons train, 1 validates, 2 are held out), for ``coupling=1`` and the negative
-control ``coupling=0``: the fraction of camera movements anticipated with a lead time in
-[0.25, 1.0] s at 0.5, 1 and 2 false alarms per minute of non-moving time, all models on
-the same ticks (every 5 samples) and the same alarm rules (refractory 2 s after an
-alarm, 1 s after a movement):
+4 surgeons train, 1 validates, 2 are held out, per data seed), for ``coupling=1`` and
+the negative control ``coupling=0``: the fraction of camera movements anticipated with
+a lead time in [0.25, 1.0] s at 0.5, 1 and 2 false alarms per minute of non-moving
+time, all models on the same ticks (every 5 samples from the 2-s history on) and the
+same alarm rules (refractory 2 s after an alarm, 1 s after a movement), pooled over
+every seed's held-out recordings (one curve per model, one ceiling over the same
+recordings), then per seed:
 
 * the event-level ceiling: ``skcam.metrics.event_ceiling`` (the alarm plan that maximises
   expected recall minus cost x false alarms given the simulator's true decision intensity,
   reaction delays and movement history, over every alarm policy; the hull of its points):
   the share of movements predictable at all at each false-alarm rate;
-* two traces from the ground truth, for reference: ``oracle_trace`` of the true per-sample
-  onset probability (the old "ceiling" row: not one under these rules) and the true
-  decision intensity at the current sample ("intensity now": a causal model that knew the
-  simulator's cues exactly);
+* three traces from the ground truth, for reference: ``oracle_trace`` of the true
+  per-sample onset probability (not a ceiling under these rules); the true decision
+  intensity at the current sample ("intensity now": a causal model that knew the
+  simulator's cues, the surgeon's parameters and rates exactly); the same without the
+  part driven by the hidden start of a sub-task (``Reframe``, which no window shows:
+  "visible cues now", from ``metadata["intensity_by_mechanism"]``); and a logistic
+  regression on the simulator's own drives of the visible mechanisms (recentre, edge:
+  the surgeon's true thresholds and dwell times, integrated from the last movement, at
+  lags 0-0.8 s) fitted on the training surgeons' ticks ("drives, rates pooled": the
+  rates learnt across surgeons instead of each recording's calibrated ones): the reach
+  of a model that had found the cues' exact form;
 * the reactive working-point rule (``TrackingRule``: instruments' midpoint leaves the
   view centre), streamed;
-* the window ensemble (``BalancedEnsembleClassifier`` of small LSTMs, 2 s histories) and
-  the package's best window model (``make_camera_pipeline("features-hgb")``: window
-  statistics + geometry, 5 x gradient boosting), both with the policy;
+* the window ensemble (``BalancedEnsembleClassifier`` of small LSTMs, 2 s histories),
+  ``make_camera_pipeline("features-hgb")`` (window statistics + geometry, 5 x gradient
+  boosting) and the package's ``"best"``, ``"dwell-hgb"`` (dwell summaries, chosen on
+  window-level comparisons before this benchmark existed), streamed with the policy;
 * the streaming-native net (``StreamingLSTMClassifier``, trained on continuous
   sequences), streamed by ``StreamingPredictor`` in recurrent mode (one step per sample);
 * random alarms at the same rate (``random_alarm_recall``).
@@ -31,10 +44,12 @@ Columns "@r" (and "re-arm@1": the same rules, but a run above the threshold alar
 again every second; "hull@1": the upper concave hull of both rules' points, as the
 ceiling's, so the comparison with the ceiling is on equal terms) read the held-out
 operating curve (the best threshold on held-out data, as one reads a ROC curve);
-"policy@1" is deployable: an ``AlarmPolicy`` fitted on the
-validation surgeon to 1 false alarm/min, applied to the held-out ones (recall and the
-false-alarm rate it actually gets). Calibration: the mean streamed probability before
-and after ``BaseRateCalibrator`` against the held-out base rate.
+"policy@1" is deployable: an ``AlarmPolicy`` fitted on each seed's
+validation surgeon to 1 false alarm/min, with either rule, applied to the held-out ones
+(recall and the false-alarm rate it actually gets, pooled). Calibration: the mean
+streamed probability before and after ``BaseRateCalibrator`` against the held-out base
+rate. With several seeds, the targets' ratios are also given per seed (mean and
+standard error: each seed is an independent replication, new surgeons and new fits).
 
 Part 2, per-tick cost on one core (torch and ONNX Runtime, one sample per call, 50 Hz):
 the streaming-native net at the default size and the paper's size (1100/300), against
@@ -48,9 +63,11 @@ import time
 
 import numpy as np
 import torch
+from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
 
-from skcam import make_camera_pipeline
+from skcam import camera_model_names, make_camera_pipeline
 from skcam.baselines import TrackingRule
 from skcam.datasets import simulate_recordings
 from skcam.ensemble import BalancedEnsembleClassifier
@@ -59,6 +76,7 @@ from skcam.metrics import (
     event_ceiling,
     event_curve,
     oracle_trace,
+    pool_event_scores,
     random_alarm_recall,
     recall_at,
     upper_hull,
@@ -96,112 +114,230 @@ def on_ticks(trace, n_history):
     return dict(time=trace.time[keep], proba=trace.proba[keep], movements=trace.movements)
 
 
-def fit_models(train, args):
-    t0 = time.perf_counter()
-    labeller = HorizonLabeller(horizon=0.5, history=2.0, negatives_per_positive=20,
-                               movements="metadata", random_state=0)
-    X, y, _ = labeller.fit_resample(train)
+def fit_window_ensemble(train, args):
+    X, y = labelled(train, history=2.0)
     member = LSTMClassifier(hidden_sizes=(32,), lr=1e-2, max_epochs=args.epochs,
                             early_stopping=False, n_threads=1, random_state=0)
-    ensemble = make_pipeline(KinematicFilter(mode="causal"), Windower(duration=1.0), ZScore(),
-                             BalancedEnsembleClassifier(member, n_estimators=args.members,
-                                                        random_state=0)).fit(X, y)
-    t_ens = time.perf_counter() - t0
-    rule = make_pipeline(KinematicFilter(mode="causal"), Windower(duration=1.0),
-                         TrackingRule()).fit(X, y)
-    t0 = time.perf_counter()
+    return make_pipeline(KinematicFilter(mode="causal"), Windower(duration=1.0), ZScore(),
+                         BalancedEnsembleClassifier(member, n_estimators=args.members,
+                                                    random_state=0)).fit(X, y)
+
+
+def fit_streaming_net(train, args):
     Xs, ys, _ = make_step_sequences(train, horizon=1.0, length=500, burn_in=100, stride=300,
                                     movements=movements_of(train))
     net = StreamingLSTMClassifier(hidden_sizes=(64,), max_epochs=args.net_epochs,
                                   batch_size=16, lr=3e-3, n_threads=1, random_state=0)
-    net.fit(Xs, ys)
-    t_net = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    best = make_camera_pipeline("features-hgb", fs=FS, duration=1.0, random_state=0).fit(X, y)
-    t_best = time.perf_counter() - t0
-    print(f"  fitted: window ensemble ({args.members} x LSTM 32, {args.epochs} epochs, "
-          f"{len(y)} windows) {t_ens:.0f} s; streaming net (LSTM 64, {args.net_epochs} "
-          f"epochs, {len(Xs)} sequences of 600 steps) {t_net:.0f} s; features-hgb "
-          f"{t_best:.0f} s")
-    return ensemble, rule, net, best
+    return net.fit(Xs, ys)
+
+
+def fit_factory(name):
+    def fit(train, args):
+        X, y = labelled(train, history=2.0)
+        return make_camera_pipeline(name, fs=FS, random_state=0).fit(X, y)
+    return fit
+
+
+def fit_rule(train, args):
+    X, y = labelled(train, history=2.0)
+    return make_pipeline(KinematicFilter(mode="causal"), Windower(duration=1.0),
+                         TrackingRule()).fit(X, y)
+
+
+def labelled(train, *, history):
+    labeller = HorizonLabeller(horizon=0.5, history=history, negatives_per_positive=20,
+                               movements="metadata", random_state=0)
+    X, y, _ = labeller.fit_resample(train)
+    return X, y
+
+
+#: the learned online models (``--models``): the window models see 2-s histories (the
+#: factory's window durations: 1 s, and 2 s for the dwell models) and are trained on the
+#: labeller's windows 0.5 s before each onset (the middle of the lead window)
+LEARNED = {
+    "streaming net": fit_streaming_net,
+    "window ensemble": fit_window_ensemble,
+    "features-hgb": fit_factory("features-hgb"),
+    "dwell-hgb": fit_factory("dwell-hgb"),
+}
+#: the package's "best" model, fixed by window-level comparisons before this benchmark
+#: (so the target is read for it, not for the maximum over the models shown here)
+BEST = "dwell-hgb"
+assert repr(BEST) in camera_model_names()["best"], camera_model_names()["best"]
+N_HISTORY = 100  # every window model sees 2-s histories: its first tick is sample 100
+
+
+#: the mechanisms whose drives a window can show (Reframe's hidden sub-task start and the
+#: unprompted re-views cannot be seen); the lags (samples) of the drive reference
+VISIBLE, DRIVE_LAGS = ("recentre", "edge"), (0, 10, 20, 40)
+
+
+def drive_features(rec):
+    """``log(1e-3 + drive)`` of the visible mechanisms at the lags, at every tick.
+
+    The simulator's own drives (each mechanism's intensity over its calibrated rate:
+    the surgeon's true thresholds and dwell times, integrated from the last movement).
+    """
+    parts, rates = rec.metadata["intensity_by_mechanism"], rec.metadata["mechanism_rates"]
+    drives = np.column_stack([parts[m] / rates[m] if rates.get(m, 0) > 0 else
+                              np.zeros(rec.n_samples) for m in VISIBLE])
+    last = ticks_of(rec) - 1
+    return np.log(1e-3 + np.column_stack([drives[np.maximum(last - lag, 0)]
+                                          for lag in DRIVE_LAGS]))
+
+
+def ticks_of(rec):
+    return np.arange(N_HISTORY, rec.n_samples + 1, HOP)
+
+
+def lead_targets(rec):
+    """Per tick: 1 when a movement begins 0.25-1 s ahead; False in ``keep`` where the
+    camera moves or the next onset is nearer than 0.25 s (no alarm can anticipate it)."""
+    moves = movements_of([rec])[rec.name]
+    anchors = ticks_of(rec)
+    k = np.searchsorted(moves[:, 0], anchors, side="left")
+    nxt = np.where(k < len(moves), moves[np.minimum(k, len(moves) - 1), 0], np.inf)
+    lead = (nxt - anchors) / rec.fs
+    moving = np.zeros(rec.n_samples + 1, dtype=bool)
+    for onset, end in moves:
+        moving[onset:end + 1] = True
+    keep = ~moving[anchors] & (lead >= LEAD[0])
+    return (lead <= LEAD[1]).astype(int), keep
+
+
+def fit_drive_reference(train):
+    """Logistic regression on the visible drives: the rates learnt across surgeons."""
+    X, y = [], []
+    for rec in train:
+        target, keep = lead_targets(rec)
+        X.append(drive_features(rec)[keep])
+        y.append(target[keep])
+    return make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000)).fit(
+        np.concatenate(X), np.concatenate(y))
+
+
+def fit_models(train, names, args):
+    models, seconds = {"reactive rule": fit_rule(train, args),
+                       "drives, rates pooled": fit_drive_reference(train)}, {}
+    for name in names:
+        t0 = time.perf_counter()
+        models[name] = LEARNED[name](train, args)
+        seconds[name] = time.perf_counter() - t0
+    print("  fitted: " + "; ".join(f"{n} {t:.0f} s" for n, t in seconds.items()))
+    return models
 
 
 def traces_for(models, recs):
-    ensemble, rule, net, best = models
+    """Held-out traces of every model and reference, on the ticks N_HISTORY + HOP k."""
     moves = movements_of(recs)
-    ens_stream = StreamingPredictor(ensemble, hop=HOP, n_threads=1)
-    n_history = ens_stream.n_history_
-    # recurrent mode: one step per sample, anchors HOP, 2 HOP, ...: keep the window
-    # models' ticks (n_history is a multiple of HOP)
-    net_stream = StreamingPredictor(net, hop=HOP, fs=FS)
-    assert net_stream.mode_ == "recurrent" and n_history % HOP == 0
-    out = {
-        "window ensemble": recording_traces(ens_stream, recs, movements=moves),
-        "features-hgb": recording_traces(StreamingPredictor(best, hop=HOP), recs,
-                                         movements=moves),
-        "reactive rule": recording_traces(StreamingPredictor(rule, hop=HOP), recs,
-                                          movements=moves),
-        "streaming net": [on_ticks(tr, n_history)
-                          for tr in recording_traces(net_stream, recs, movements=moves)],
-    }
-    oracle, now = [], []
-    for rec, tr in zip(recs, out["window ensemble"], strict=True):
+    out = {}
+    for name, model in models.items():
+        if name == "drives, rates pooled":  # a reference on the simulator's drives
+            out[name] = [dict(time=ticks_of(rec) / rec.fs,
+                              proba=model.predict_proba(drive_features(rec))[:, 1],
+                              movements=moves[rec.name] / rec.fs) for rec in recs]
+            continue
+        stream = StreamingPredictor(model, hop=HOP, fs=FS, n_threads=1)
+        traces = recording_traces(stream, recs, movements=moves)
+        if stream.mode_ == "recurrent":
+            # one step per sample, anchors HOP, 2 HOP, ...: keep the window models' ticks
+            traces = [on_ticks(tr, N_HISTORY) for tr in traces]
+        else:
+            assert stream.n_history_ == N_HISTORY, (name, stream.n_history_)
+        out[name] = traces
+    oracle, now, cues = [], [], []
+    for rec in recs:
+        seconds = moves[rec.name] / rec.fs
         o = oracle_trace(rec.metadata["onset_probability"], rec.fs, lead_window=LEAD,
-                         start=n_history, hop=HOP)
-        assert np.array_equal(o.anchor_index, tr.anchor_index)
-        oracle.append(dict(time=o.time, proba=o.proba, movements=tr.movements))
-        lam = rec.metadata["decision_intensity"][o.anchor_index - 1]  # the last sample seen
+                         start=N_HISTORY, hop=HOP)
+        oracle.append(dict(time=o.time, proba=o.proba, movements=seconds))
+        last = o.anchor_index - 1  # the last sample seen
+        lam = rec.metadata["decision_intensity"][last]
+        # hidden from any window: the moment a sub-task began (Reframe's drive)
+        hidden = rec.metadata["intensity_by_mechanism"].get("reframe", np.zeros(1))[last]
         # as a probability: a decision within the lead window's width at that rate
-        now.append(dict(time=o.time, proba=-np.expm1(-lam * (LEAD[1] - LEAD[0])),
-                        movements=tr.movements))
-    out["onset-prob trace"], out["intensity now"] = oracle, now
-    truths = [dict(rec.metadata, fs=rec.fs) for rec in recs]
-    return out, ens_stream.compiled_.backend, dict(truths=truths, start=n_history)
+        width = LEAD[1] - LEAD[0]
+        now.append(dict(time=o.time, proba=-np.expm1(-lam * width), movements=seconds))
+        cues.append(dict(time=o.time, proba=-np.expm1(-np.maximum(lam - hidden, 0) * width),
+                         movements=seconds))
+    out["onset-prob trace"], out["intensity now"], out["visible cues now"] = oracle, now, cues
+    return out
+
+
+REFERENCES = ("onset-prob trace", "intensity now", "visible cues now", "drives, rates pooled")
+
+
+def hull_at(traces, rate):
+    """Recall at ``rate`` on the upper concave hull of both alarm rules' operating points."""
+    curve = event_curve(traces, lead_window=LEAD, **RULES)
+    rearmed = event_curve(traces, lead_window=LEAD, **REARM)
+    hx, hy = upper_hull(np.r_[curve.false_alarms_per_minute, rearmed.false_alarms_per_minute],
+                        np.r_[curve.recall, rearmed.recall])
+    return curve, rearmed, float(np.interp(rate, hx, hy))
 
 
 def event_table(coupling, args):
-    recordings = simulate_recordings(coupling=coupling, random_state=0, **args.sim)
-    train, validation, held_out = online_split(recordings)
-    print(f"\ncoupling={coupling:g}: {len(train)} training, {len(validation)} validation, "
-          f"{len(held_out)} held-out recordings "
-          f"({sum(len(movements_of([r])[r.name]) for r in held_out)} held-out movements)")
-    models = fit_models(train, args)
-    val, backend, _ = traces_for(models, validation)
-    test, _, truth = traces_for(models, held_out)
-    print(f"  window ensemble runtime: {backend}")
+    """Every seed's held-out surgeons, pooled: one curve per model over all of them."""
+    test, truths, deployed, calib = {}, [], {}, {}
+    per_seed = []
+    for seed in args.seeds:
+        recordings = simulate_recordings(coupling=coupling, random_state=seed, **args.sim)
+        train, validation, held_out = online_split(recordings)
+        n_moves = sum(len(movements_of([r])[r.name]) for r in held_out)
+        print(f"\ncoupling={coupling:g}, data seed {seed}: {len(train)} training, "
+              f"{len(validation)} validation, {len(held_out)} held-out recordings "
+              f"({n_moves} held-out movements)")
+        models = fit_models(train, args.models, args)
+        val, tst = traces_for(models, validation), traces_for(models, held_out)
+        seed_truths = [dict(rec.metadata, fs=rec.fs) for rec in held_out]
+        truths += seed_truths
+        row = {"ceiling": recall_at(event_ceiling(seed_truths, lead_window=LEAD,
+                                                  start=N_HISTORY, hop=HOP), 1.0)}
+        for name, traces in tst.items():
+            test.setdefault(name, []).extend(traces)
+            row[name] = hull_at(traces, 1.0)[2]
+            # deployable: a policy fitted on this seed's validation surgeon, per alarm rule
+            for rule, rules in (("fixed", RULES), ("re-arm", REARM)):
+                policy = AlarmPolicy(target_rate=1.0, lead_window=LEAD, **rules)
+                deployed.setdefault((name, rule), []).append(
+                    policy.fit(val[name]).score(traces))
+            if name not in REFERENCES:
+                p_test, y_test = trace_targets(traces, horizon=1.0)
+                cal = BaseRateCalibrator().fit_traces(val[name], horizon=1.0)
+                parts = calib.setdefault(name, [[], [], []])
+                parts[0].append(p_test)
+                parts[1].append(cal.transform(np.clip(p_test, 0, 1)))
+                parts[2].append(y_test)
+        per_seed.append(row)
+        print("  hull@1 on this seed: " + ", ".join(f"{n} {v:.1%}" for n, v in row.items()))
+
+    n_onsets = sum(len(t["true_onsets"]) for t in truths)
+    print(f"\ncoupling={coupling:g}, pooled over data seeds {list(args.seeds)}: "
+          f"{len(truths)} held-out recordings, {n_onsets} movements")
     header = "  ".join(f"@{r:g}/min" for r in RATES)
-    print(f"  {'model':16s} {header}  area<=2  re-arm@1  hull@1  policy@1: recall  FA/min  "
-          f"mean p (raw -> calibrated) vs base rate")
-    ceiling = event_ceiling(truth["truths"], lead_window=LEAD, start=truth["start"], hop=HOP)
+    print(f"  {'model':20s} {header}  area<=2  re-arm@1  hull@1  policy@1 (fixed | re-arm): "
+          f"recall @ FA/min  mean p (raw -> calibrated) vs base rate")
+    ceiling = event_ceiling(truths, lead_window=LEAD, start=N_HISTORY, hop=HOP)
     cells = "  ".join(f"{recall_at(ceiling, r):7.1%}" for r in RATES)
-    print(f"  {'ceiling':16s} {cells}  {ceiling.area:7.3f}  {'':8s}  "
-          f"{recall_at(ceiling, 1.0):6.1%}  (best plan given the true intensity; "
-          f"{ceiling.n_onsets} movements)")
-    results = {"ceiling": recall_at(ceiling, 1.0)}
-    for name in ("onset-prob trace", "intensity now", "streaming net", "window ensemble",
-                 "features-hgb", "reactive rule"):
-        curve = event_curve(test[name], lead_window=LEAD, **RULES)
+    print(f"  {'ceiling':20s} {cells}  {ceiling.area:7.3f}  {'':8s}  "
+          f"{recall_at(ceiling, 1.0):6.1%}  (best plan given the true intensity)")
+    results = {"ceiling": recall_at(ceiling, 1.0), "per_seed": per_seed}
+    for name in (*REFERENCES, "reactive rule", *args.models):
+        curve, rearmed, hull = hull_at(test[name], 1.0)
         cells = "  ".join(f"{recall_at(curve, r):7.1%}" for r in RATES)
-        rearmed = event_curve(test[name], lead_window=LEAD, **REARM)
-        rearm = recall_at(rearmed, 1.0)
-        hx, hy = upper_hull(np.r_[curve.false_alarms_per_minute, rearmed.false_alarms_per_minute],
-                            np.r_[curve.recall, rearmed.recall])
-        hull = float(np.interp(1.0, hx, hy))
-        policy = AlarmPolicy(target_rate=1.0, lead_window=LEAD, **RULES).fit(val[name])
-        deployed = policy.score(test[name])
-        calib = ""
-        if name not in ("onset-prob trace", "intensity now"):
-            p_test, y_test = trace_targets(test[name], horizon=1.0)
-            cal = BaseRateCalibrator().fit_traces(val[name], horizon=1.0)
-            calib = (f"{p_test.mean():.3f} -> {cal.transform(np.clip(p_test, 0, 1)).mean():.3f}"
-                     f" vs {y_test.mean():.3f}")
-        print(f"  {name:16s} {cells}  {curve.area:7.3f}  {rearm:8.1%}  {hull:6.1%}  "
-              f"{deployed.detection_rate:14.1%}  "
-              f"{deployed.false_alarms_per_minute:6.2f}  {calib}")
+        policy = "  ".join(
+            f"{s.detection_rate:5.1%} @ {s.false_alarms_per_minute:4.2f}"
+            for s in (pool_event_scores(deployed[(name, rule)]) for rule in ("fixed", "re-arm")))
+        line = ""
+        if name in calib:
+            p, c, y = (np.concatenate(v) for v in calib[name])
+            line = f"{p.mean():.3f} -> {c.mean():.3f} vs {y.mean():.3f}"
+        print(f"  {name:20s} {cells}  {curve.area:7.3f}  {recall_at(rearmed, 1.0):8.1%}  "
+              f"{hull:6.1%}  {policy}  {line}")
         results[name] = recall_at(curve, 1.0)
         results[name + " hull"] = hull
     cells = "  ".join(f"{random_alarm_recall(r, LEAD):7.1%}" for r in RATES)
-    print(f"  {'random alarms':16s} {cells}")
+    print(f"  {'random alarms':20s} {cells}")
     return results
 
 
@@ -280,11 +416,40 @@ def tick_costs(args):
     return costs
 
 
+def targets(results, models):
+    """The issue's targets at 1 false alarm/min, pooled, with the spread over data seeds."""
+    ceiling = results["ceiling"]
+    for suffix, what in (("", "fixed rules"), (" hull", "hull of both rules")):
+        rule = results["reactive rule" + suffix]
+        for name in models:
+            best = results[name + suffix]
+            label = f"{name}, the package's best" if name == BEST else name
+            print(f"Targets at 1 false alarm/min (coupling 1, {what}): {label} "
+                  f"{best:.1%} = {best / ceiling if ceiling else float('nan'):.0%} of "
+                  f"the ceiling ({ceiling:.1%}; target >= 80 %), "
+                  f"{best / rule if rule else float('inf'):.1f}x the reactive rule "
+                  f"({rule:.1%}; target >= 2x)")
+    rows = results["per_seed"]
+    if len(rows) > 1:
+        for name in (*REFERENCES[1:], "reactive rule", *models):
+            ratio = np.array([r[name] / r["ceiling"] for r in rows])
+            se = ratio.std(ddof=1) / np.sqrt(ratio.size)
+            print(f"  {name:20s} hull@1 / ceiling per data seed: "
+                  f"{' '.join(f'{v:.0%}' for v in ratio)}; mean {ratio.mean():.0%} "
+                  f"+- {se:.0%} (standard error over {ratio.size} seeds)")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer epochs and members")
     parser.add_argument("--skip-events", action="store_true", help="only the per-tick costs")
     parser.add_argument("--skip-costs", action="store_true", help="only the event-level table")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0],
+                        help="data seeds (new surgeons each), pooled in the event table")
+    parser.add_argument("--models", nargs="+", choices=list(LEARNED), default=list(LEARNED),
+                        help="the learned online models")
+    parser.add_argument("--no-control", action="store_true",
+                        help="skip the coupling-0 negative control")
     args = parser.parse_args()
     args.sim = {}
     args.epochs, args.members, args.net_epochs = (8, 5, 6) if args.quick else (15, 15, 15)
@@ -293,18 +458,9 @@ def main():
     start = time.perf_counter()
     costs = {} if args.skip_costs else tick_costs(args)
     if not args.skip_events:
-        results = event_table(1.0, args)
-        event_table(0.0, args)
-        learned = ("streaming net", "window ensemble", "features-hgb")
-        ceiling = results["ceiling"]
-        for suffix, what in (("", "fixed rules"), (" hull", "hull of both rules")):
-            name = max(learned, key=lambda n, s=suffix: results[n + s])
-            best, rule = results[name + suffix], results["reactive rule" + suffix]
-            print(f"\nTargets at 1 false alarm/min (coupling 1, {what}): best online model "
-                  f"({name}) {best:.1%} = {best / ceiling if ceiling else float('nan'):.0%} of "
-                  f"the ceiling ({ceiling:.1%}; target >= 80 %), "
-                  f"{best / rule if rule else float('inf'):.1f}x the reactive rule "
-                  f"({rule:.1%}; target >= 2x)")
+        targets(event_table(1.0, args), args.models)
+        if not args.no_control:
+            event_table(0.0, args)
     if costs:
         paper = min(c for (label, _), c in costs.items() if label == "paper")
         default = min(c for (label, _), c in costs.items() if label == "default")
