@@ -38,7 +38,11 @@ recordings), then per seed:
   window-level comparisons before this benchmark existed), streamed with the policy;
 * the streaming-native net (``StreamingLSTMClassifier``, trained on continuous
   sequences), streamed by ``StreamingPredictor`` in recurrent mode (one step per sample);
-* random alarms at the same rate (``random_alarm_recall``).
+* random alarms at the same rate (``random_alarm_recall``), and random alarms whose rate
+  in each recording is proportional to its movement rate, at the same pooled rate
+  ("rate-matched": what knowing each recording's task and surgeon, and nothing of the
+  timing, gets — the reference for the coupling-0 control, where the published movement
+  rates still differ between tasks and expertise levels).
 
 Columns "@r" (and "re-arm@1": the same rules, but a run above the threshold alarms
 again every second; "hull@1": the upper concave hull of both rules' points, as the
@@ -75,6 +79,7 @@ from skcam.labelling import HorizonLabeller
 from skcam.metrics import (
     event_ceiling,
     event_curve,
+    movement_mask,
     oracle_trace,
     pool_event_scores,
     random_alarm_recall,
@@ -276,6 +281,18 @@ def hull_at(traces, rate):
     return curve, rearmed, float(np.interp(rate, hx, hy))
 
 
+def rate_matched_random(traces, rate):
+    """Recall of random alarms placed at a rate proportional to each recording's movement
+    rate, at ``rate`` false alarms per minute pooled: what knowing each recording's
+    movement rate (its task and surgeon) and nothing about the timing gets."""
+    n = np.array([len(t["movements"]) for t in traces], dtype=float)
+    minutes = np.array([np.sum(~movement_mask(t["time"], t["movements"])) * HOP / FS / 60
+                        for t in traces])
+    density = n / minutes
+    alarms = density * rate * minutes.sum() / (density * minutes).sum()
+    return float(np.sum(n * -np.expm1(-alarms * (LEAD[1] - LEAD[0]) / 60)) / n.sum())
+
+
 def event_table(coupling, args):
     """Every seed's held-out surgeons, pooled: one curve per model over all of them."""
     test, truths, deployed, calib = {}, [], {}, {}
@@ -338,6 +355,9 @@ def event_table(coupling, args):
         results[name + " hull"] = hull
     cells = "  ".join(f"{random_alarm_recall(r, LEAD):7.1%}" for r in RATES)
     print(f"  {'random alarms':20s} {cells}")
+    cells = "  ".join(f"{rate_matched_random(test['reactive rule'], r):7.1%}" for r in RATES)
+    print(f"  {'random, rate-matched':20s} {cells}  (alarm rate per recording proportional to "
+          "its movement rate)")
     return results
 
 
