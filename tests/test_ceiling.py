@@ -13,6 +13,7 @@ from skcam.metrics import (
     default_thresholds,
     event_ceiling,
     event_curve,
+    hull_recall,
     oracle_trace,
     random_alarm_recall,
     recall_at,
@@ -64,6 +65,31 @@ def test_upper_hull_is_concave_through_the_origin_and_non_decreasing():
     assert np.all(np.diff(slopes) <= 1e-12)  # concave
     # every point lies on or below the hull
     assert np.all(y <= np.interp(x, hx, hy) + 1e-12)
+
+
+def test_hull_recall_dominates_each_curve_and_mixes_them():
+    rng = np.random.default_rng(1)
+    curves = [{"false_alarms_per_minute": np.sort(rng.random(30) * 4),
+               "recall": np.sort(rng.random(30))} for _ in range(2)]
+    for rate in (0.0, 0.3, 1.0, 2.5, 10.0):
+        both = hull_recall(curves, rate)
+        # the hull holds every point: never below either curve's best point at that rate
+        assert both >= max(recall_at(c, rate) for c in curves) - 1e-12
+        assert both >= hull_recall(curves[:1], rate) - 1e-12
+        # and it is the hull of all points: the interpolation of upper_hull's vertices
+        hx, hy = upper_hull(np.r_[curves[0]["false_alarms_per_minute"],
+                                  curves[1]["false_alarms_per_minute"]],
+                            np.r_[curves[0]["recall"], curves[1]["recall"]])
+        assert both == pytest.approx(np.interp(rate, hx, hy))
+    assert hull_recall(curves, 0.0) == 0.0  # through the origin: no alarm, no recall
+    with pytest.raises(ValueError, match="at least one"):
+        hull_recall([], 1.0)
+    with pytest.raises(ValueError, match="non-negative"):
+        hull_recall(curves, -1.0)
+    with pytest.raises(ValueError, match="false_alarms_per_minute"):
+        hull_recall([{"recall": [0.1]}], 1.0)
+    with pytest.raises(ValueError, match="same length"):
+        hull_recall([{"false_alarms_per_minute": [1.0, 2.0], "recall": [0.1]}], 1.0)
 
 
 def test_validation_names_the_problem():

@@ -101,6 +101,35 @@ def test_online_report_has_the_table_with_ceiling_and_random_rows_and_a_figure(s
     assert any(t.startswith("movements anticipated") for t in texts)
 
 
+def test_online_report_of_rows_written_before_the_hull_column_leaves_it_empty(study, tmp_path):
+    import pandas as pd
+
+    from skcam.study import write_report
+
+    out, _, _ = study
+    runs = pd.read_csv(out / "runs.csv")
+
+    def strip(text):
+        detail = json.loads(text)
+        detail.pop("hull", None)
+        return json.dumps(detail)
+
+    runs["detail"] = runs["detail"].map(strip)  # as a study folder of the last release
+    runs.to_csv(tmp_path / "runs.csv", index=False)
+    for name in ("study.json",):
+        if (out / name).exists():
+            (tmp_path / name).write_text((out / name).read_text())
+    report = write_report(tmp_path, TINY, experiments=["online"]).read_text()
+    row = next(line for line in report.splitlines()
+               if line.startswith("| coupling 1 | tracking rule |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[-2] == ""  # the hull: not recorded then
+    assert re.fullmatch(r"\d\.\d{3}(, \d\.\d{3})?( ± \d\.\d{3})?.*", cells[-1])  # policy kept
+    ceiling = next(line for line in report.splitlines()
+                   if line.startswith("| coupling 1 | **event-level ceiling** |"))
+    assert ceiling.split("|")[-3].strip() != ""  # the ceiling's own recall still shown
+
+
 def test_online_refuses_recordings_of_fewer_than_four_surgeons():
     recs = simulate_recordings(n_experts=1, n_novices=2, duration=60.0, random_state=0)
     with pytest.raises(ValueError, match="at least 4 surgeons"):

@@ -4,7 +4,7 @@ Class 1 is "Before Camera Movement" (a camera movement begins ``horizon`` second
 after the window's end), class 0 is "Not Before Camera Movement".
 """
 
-from ._ceiling import ceiling_alarms, ceiling_trace, event_ceiling, upper_hull
+from ._ceiling import ceiling_alarms, ceiling_trace, event_ceiling, hull_recall, upper_hull
 from ._events import (
     check_traces,
     default_thresholds,
@@ -47,6 +47,7 @@ __all__ = [
     "event_curve",
     "event_scores",
     "format_confusion_table",
+    "hull_recall",
     "movement_mask",
     "onset_targets",
     "oracle_trace",

@@ -174,6 +174,65 @@ def upper_hull(rate, recall):
     return hx[: top + 1], hy[: top + 1]
 
 
+def hull_recall(curves, rate):
+    """Recall at a false-alarm rate on the upper concave hull of several operating curves.
+
+    Alternating between the alarm rules behind the curves (say one alarm per
+    supra-threshold run, and re-arming) reaches any chord between their points, so the
+    hull of all their points is what the rules achieve together: the terms
+    :func:`event_ceiling` (a hull over alarm plans) is read on.
+
+    Parameters
+    ----------
+    curves : sequence of Bunch or dict
+        :func:`~skcam.metrics.event_curve` results (``false_alarms_per_minute`` and
+        ``recall`` of each point).
+    rate : float
+        False alarms per minute of non-moving time, >= 0.
+
+    Returns
+    -------
+    recall : float
+        The hull's recall at ``rate`` (its last recall beyond its last point).
+
+    See Also
+    --------
+    upper_hull : The hull of a set of points.
+    recall_at : One curve's best recall at a rate, without mixing.
+
+    Examples
+    --------
+    Two rules, one better at low, one at high rates: mixing them is better than either
+    between their points.
+
+    >>> from skcam.metrics import hull_recall
+    >>> one_per_run = {"false_alarms_per_minute": [0.5, 3.0], "recall": [0.2, 0.3]}
+    >>> re_arming = {"false_alarms_per_minute": [2.0], "recall": [0.4]}
+    >>> round(hull_recall([one_per_run, re_arming], 1.0), 3)      # on the chord
+    0.267
+    >>> round(hull_recall([one_per_run], 1.0), 3)   # time-sharing two of its thresholds
+    0.22
+    """
+    curves = list(curves)
+    if not curves:
+        raise ValueError("hull_recall needs at least one operating curve.")
+    if not (isinstance(rate, Real) and np.isfinite(rate) and rate >= 0):
+        raise ValueError(f"rate must be a non-negative number of false alarms per minute; "
+                         f"got {rate!r}.")
+    try:
+        rates = [np.asarray(c["false_alarms_per_minute"], dtype=np.float64).ravel()
+                 for c in curves]
+        recalls = [np.asarray(c["recall"], dtype=np.float64).ravel() for c in curves]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError("Each curve needs 'false_alarms_per_minute' and 'recall' arrays "
+                         f"(skcam.metrics.event_curve's result): {exc}") from exc
+    if any(a.shape != b.shape for a, b in zip(rates, recalls, strict=True)):
+        raise ValueError("Each curve's 'false_alarms_per_minute' and 'recall' must have "
+                         "the same length.")
+    hx, hy = upper_hull(np.concatenate(rates), np.concatenate(recalls))
+    return float(np.interp(float(rate), hx, hy))
+
+
 def _segment_log_survival(lam, m, fs, pmf, extra):
     """Per segment (a movement's end e to the next onset o): e, o and log G.
 

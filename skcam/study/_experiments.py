@@ -1031,7 +1031,7 @@ class Online(Experiment):
 
     def run(self, cell, data, config):  # the runner limits each cell to one thread
         from ..labelling import HorizonLabeller
-        from ..metrics import event_ceiling, event_curve, recall_at, upper_hull
+        from ..metrics import event_ceiling, event_curve, hull_recall, recall_at
         from ..online import AlarmPolicy, StreamingPredictor, recording_traces
 
         p = self.params(config)
@@ -1072,14 +1072,11 @@ class Online(Experiment):
             # refractory period is over; the upper hull of both rules' points is read on
             # the ceiling's terms (it is a hull over alarm plans)
             rearmed = event_curve(test, lead_window=lead, rearm="refractory", **rules)
-            hull = upper_hull(np.r_[curve.false_alarms_per_minute,
-                                    rearmed.false_alarms_per_minute],
-                              np.r_[curve.recall, rearmed.recall])
             policy = AlarmPolicy(target_rate=p["policy_rate"], lead_window=lead,
                                  **rules).fit(val)
             deployed = policy.score(test)
             detail = {**curve_detail(curve), "stream_seconds": round(stream_seconds, 2),
-                      "hull": {_rate_key(r): float(np.interp(r, *hull)) for r in rates},
+                      "hull": {_rate_key(r): hull_recall([curve, rearmed], r) for r in rates},
                       "policy": {"target_rate": p["policy_rate"],
                                  "recall": float(deployed.detection_rate),
                                  "false_alarms_per_minute":
