@@ -24,12 +24,15 @@ recordings), then per seed:
   intensity at the current sample ("intensity now": a causal model that knew the
   simulator's cues, the surgeon's parameters and rates exactly); the same without the
   part driven by the hidden start of a sub-task (``Reframe``, which no window shows:
-  "visible cues now", from ``metadata["intensity_by_mechanism"]``); and a logistic
-  regression on the simulator's own drives of the visible mechanisms (recentre, edge:
-  the surgeon's true thresholds and dwell times, integrated from the last movement, at
-  lags 0-0.8 s) fitted on the training surgeons' ticks ("drives, rates pooled": the
-  rates learnt across surgeons instead of each recording's calibrated ones): the reach
-  of a model that had found the cues' exact form;
+  "visible cues now", from ``metadata["intensity_by_mechanism"]``); and three steps
+  from that towards what a model must learn, on the simulator's own drives of the visible
+  mechanisms (recentre, edge: the surgeon's true thresholds and dwell times, integrated
+  from the last movement): the same sum with each mechanism's rate the median of the
+  training recordings' ("cues, median rates": only the rates pooled); a logistic
+  regression on the lagged log drives times each recording's true rates, fitted on the
+  training surgeons' ticks with the event-aligned target ("drives, true rates LR": only
+  the form changed); and the same on the drives alone ("drives, LR": the rates learnt
+  across surgeons — the reach of a model that had found the cues' exact form);
 * the reactive working-point rule (``TrackingRule``: instruments' midpoint leaves the
   view centre), streamed;
 * the window ensemble (``BalancedEnsembleClassifier`` of small LSTMs, 2 s histories),
@@ -79,12 +82,13 @@ from skcam.labelling import HorizonLabeller
 from skcam.metrics import (
     event_ceiling,
     event_curve,
+    hull_recall,
     movement_mask,
+    onset_targets,
     oracle_trace,
     pool_event_scores,
     random_alarm_recall,
     recall_at,
-    upper_hull,
 )
 from skcam.nn import LSTMClassifier, LSTMNetwork, StreamingLSTMClassifier, make_step_sequences
 from skcam.online import (
@@ -173,57 +177,94 @@ N_HISTORY = 100  # every window model sees 2-s histories: its first tick is samp
 
 
 #: the mechanisms whose drives a window can show (Reframe's hidden sub-task start and the
-#: unprompted re-views cannot be seen); the lags (samples) of the drive reference
+#: unprompted re-views cannot be seen); the lags (samples) of the logistic references
 VISIBLE, DRIVE_LAGS = ("recentre", "edge"), (0, 10, 20, 40)
-
-
-def drive_features(rec):
-    """``log(1e-3 + drive)`` of the visible mechanisms at the lags, at every tick.
-
-    The simulator's own drives (each mechanism's intensity over its calibrated rate:
-    the surgeon's true thresholds and dwell times, integrated from the last movement).
-    """
-    parts, rates = rec.metadata["intensity_by_mechanism"], rec.metadata["mechanism_rates"]
-    drives = np.column_stack([parts[m] / rates[m] if rates.get(m, 0) > 0 else
-                              np.zeros(rec.n_samples) for m in VISIBLE])
-    last = ticks_of(rec) - 1
-    return np.log(1e-3 + np.column_stack([drives[np.maximum(last - lag, 0)]
-                                          for lag in DRIVE_LAGS]))
+WIDTH = LEAD[1] - LEAD[0]
 
 
 def ticks_of(rec):
     return np.arange(N_HISTORY, rec.n_samples + 1, HOP)
 
 
-def lead_targets(rec):
-    """Per tick: 1 when a movement begins 0.25-1 s ahead; False in ``keep`` where the
-    camera moves or the next onset is nearer than 0.25 s (no alarm can anticipate it)."""
-    moves = movements_of([rec])[rec.name]
-    anchors = ticks_of(rec)
-    k = np.searchsorted(moves[:, 0], anchors, side="left")
-    nxt = np.where(k < len(moves), moves[np.minimum(k, len(moves) - 1), 0], np.inf)
-    lead = (nxt - anchors) / rec.fs
-    moving = np.zeros(rec.n_samples + 1, dtype=bool)
-    for onset, end in moves:
-        moving[onset:end + 1] = True
-    keep = ~moving[anchors] & (lead >= LEAD[0])
-    return (lead <= LEAD[1]).astype(int), keep
+def visible_drives(rec):
+    """The simulator's own drives of the visible mechanisms, ``(n_samples, 2)``.
+
+    Each mechanism's part of the intensity over its calibrated rate: the surgeon's true
+    thresholds and dwell times, integrated from the last movement.
+    """
+    parts, rates = rec.metadata["intensity_by_mechanism"], rec.metadata["mechanism_rates"]
+    return np.column_stack([parts[m] / rates[m] if rates.get(m, 0) > 0 else
+                            np.zeros(rec.n_samples) for m in VISIBLE])
 
 
-def fit_drive_reference(train):
-    """Logistic regression on the visible drives: the rates learnt across surgeons."""
-    X, y = [], []
-    for rec in train:
-        target, keep = lead_targets(rec)
-        X.append(drive_features(rec)[keep])
-        y.append(target[keep])
-    return make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000)).fit(
-        np.concatenate(X), np.concatenate(y))
+def lagged_log(values, rec):
+    """``log(1e-3 + values)`` at the lags before each tick's last sample."""
+    last = ticks_of(rec) - 1
+    return np.log(1e-3 + np.column_stack([values[np.maximum(last - lag, 0)]
+                                          for lag in DRIVE_LAGS]))
+
+
+def rates_of(rec):
+    return np.array([rec.metadata["mechanism_rates"].get(m, 0.0) for m in VISIBLE])
+
+
+class DriveReference:
+    """A reference on the simulator's visible drives (not a model: it reads the truth).
+
+    ``form="additive"``: ``sum_m r_m phi_m`` as the simulator adds them, with the rates
+    ``r_m`` the median of the training recordings' (rates pooled across surgeons);
+    ``form="logistic"``: a logistic regression on the lagged log drives, fitted on the
+    training surgeons' ticks with the event-aligned target (a movement begins 0.25-1 s
+    ahead), on ``phi_m`` (rates learnt across surgeons) or on ``r_m phi_m`` with each
+    recording's true rates (``true_rates=True``: the logistic form's own cost).
+    """
+
+    def __init__(self, form, true_rates=False):
+        self.form, self.true_rates = form, true_rates
+
+    def features(self, rec):
+        drives = visible_drives(rec) * (rates_of(rec) if self.true_rates else 1.0)
+        return lagged_log(drives, rec)
+
+    def fit(self, train):
+        if self.form == "additive":
+            self.rates_ = np.median([rates_of(rec) for rec in train], axis=0)
+            return self
+        X, y = [], []
+        for rec in train:
+            t = ticks_of(rec) / rec.fs
+            moves = movements_of([rec])[rec.name] / rec.fs
+            target, valid = onset_targets(t, moves, horizon=LEAD[1])
+            # an onset nearer than the lead window's start cannot be anticipated
+            late, _ = onset_targets(t, moves, horizon=LEAD[0] - 1e-6)
+            keep = valid & (late == 0)
+            X.append(self.features(rec)[keep])
+            y.append(target[keep])
+        self.model_ = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000)).fit(
+            np.concatenate(X), np.concatenate(y))
+        return self
+
+    def trace(self, rec, movements):
+        if self.form == "additive":
+            lam = visible_drives(rec)[ticks_of(rec) - 1] @ self.rates_
+            proba = -np.expm1(-lam * WIDTH)
+        else:
+            proba = self.model_.predict_proba(self.features(rec))[:, 1]
+        return dict(time=ticks_of(rec) / rec.fs, proba=proba, movements=movements)
+
+
+#: name -> (form, true_rates): from the additive truth towards what a model must learn
+DRIVE_REFERENCES = {
+    "cues, median rates": ("additive", False),
+    "drives, true rates LR": ("logistic", True),
+    "drives, LR": ("logistic", False),
+}
 
 
 def fit_models(train, names, args):
-    models, seconds = {"reactive rule": fit_rule(train, args),
-                       "drives, rates pooled": fit_drive_reference(train)}, {}
+    models, seconds = {"reactive rule": fit_rule(train, args)}, {}
+    for name, (form, true_rates) in DRIVE_REFERENCES.items():
+        models[name] = DriveReference(form, true_rates).fit(train)
     for name in names:
         t0 = time.perf_counter()
         models[name] = LEARNED[name](train, args)
@@ -237,10 +278,8 @@ def traces_for(models, recs):
     moves = movements_of(recs)
     out = {}
     for name, model in models.items():
-        if name == "drives, rates pooled":  # a reference on the simulator's drives
-            out[name] = [dict(time=ticks_of(rec) / rec.fs,
-                              proba=model.predict_proba(drive_features(rec))[:, 1],
-                              movements=moves[rec.name] / rec.fs) for rec in recs]
+        if isinstance(model, DriveReference):
+            out[name] = [model.trace(rec, moves[rec.name] / rec.fs) for rec in recs]
             continue
         stream = StreamingPredictor(model, hop=HOP, fs=FS, n_threads=1)
         traces = recording_traces(stream, recs, movements=moves)
@@ -259,38 +298,46 @@ def traces_for(models, recs):
         last = o.anchor_index - 1  # the last sample seen
         lam = rec.metadata["decision_intensity"][last]
         # hidden from any window: the moment a sub-task began (Reframe's drive)
-        hidden = rec.metadata["intensity_by_mechanism"].get("reframe", np.zeros(1))[last]
+        reframe = rec.metadata["intensity_by_mechanism"].get("reframe")
+        hidden = 0.0 if reframe is None else reframe[last]
         # as a probability: a decision within the lead window's width at that rate
-        width = LEAD[1] - LEAD[0]
-        now.append(dict(time=o.time, proba=-np.expm1(-lam * width), movements=seconds))
-        cues.append(dict(time=o.time, proba=-np.expm1(-np.maximum(lam - hidden, 0) * width),
+        now.append(dict(time=o.time, proba=-np.expm1(-lam * WIDTH), movements=seconds))
+        cues.append(dict(time=o.time, proba=-np.expm1(-np.maximum(lam - hidden, 0) * WIDTH),
                          movements=seconds))
     out["onset-prob trace"], out["intensity now"], out["visible cues now"] = oracle, now, cues
+    for name, traces in out.items():  # every row on the ceiling's ticks
+        assert all(np.allclose(t["time"], o["time"]) for t, o in zip(traces, oracle,
+                                                                    strict=True)), name
     return out
 
 
-REFERENCES = ("onset-prob trace", "intensity now", "visible cues now", "drives, rates pooled")
+REFERENCES = ("onset-prob trace", "intensity now", "visible cues now", *DRIVE_REFERENCES)
 
 
 def hull_at(traces, rate):
-    """Recall at ``rate`` on the upper concave hull of both alarm rules' operating points."""
+    """Both alarm rules' curves and the recall at ``rate`` on the hull of their points."""
     curve = event_curve(traces, lead_window=LEAD, **RULES)
     rearmed = event_curve(traces, lead_window=LEAD, **REARM)
-    hx, hy = upper_hull(np.r_[curve.false_alarms_per_minute, rearmed.false_alarms_per_minute],
-                        np.r_[curve.recall, rearmed.recall])
-    return curve, rearmed, float(np.interp(rate, hx, hy))
+    return curve, rearmed, hull_recall([curve, rearmed], rate)
 
 
 def rate_matched_random(traces, rate):
-    """Recall of random alarms placed at a rate proportional to each recording's movement
-    rate, at ``rate`` false alarms per minute pooled: what knowing each recording's
-    movement rate (its task and surgeon) and nothing about the timing gets."""
-    n = np.array([len(t["movements"]) for t in traces], dtype=float)
-    minutes = np.array([np.sum(~movement_mask(t["time"], t["movements"])) * HOP / FS / 60
-                        for t in traces])
+    """Random alarms whose rate in each recording is proportional to its movement rate.
+
+    At ``rate`` false alarms per minute pooled. It reads each held-out recording's true
+    movement count (as the ceiling does): what knowing how often the camera moves in a
+    recording (its task, its surgeon), and nothing of the timing, gets — a reference, not
+    the best such allocation (which would put every alarm in the busiest recording).
+    """
+    n, minutes = [], []
+    for t in traces:  # the onsets and non-moving minutes event_scores counts
+        onsets = np.asarray(t["movements"])[:, 0]
+        n.append(np.sum((onsets >= t["time"][0]) & (onsets <= t["time"][-1])))
+        minutes.append(np.sum(~movement_mask(t["time"], t["movements"])) * HOP / FS / 60)
+    n, minutes = np.array(n, dtype=float), np.array(minutes)
     density = n / minutes
     alarms = density * rate * minutes.sum() / (density * minutes).sum()
-    return float(np.sum(n * -np.expm1(-alarms * (LEAD[1] - LEAD[0]) / 60)) / n.sum())
+    return float(np.sum(n * random_alarm_recall(alarms, LEAD)) / n.sum())
 
 
 def event_table(coupling, args):
