@@ -43,9 +43,9 @@ recordings), then per seed:
   sequences), streamed by ``StreamingPredictor`` in recurrent mode (one step per sample);
 * random alarms at the same rate (``random_alarm_recall``), and random alarms whose rate
   in each recording is proportional to its movement rate, at the same pooled rate
-  ("rate-matched": what knowing each recording's task and surgeon, and nothing of the
-  timing, gets — the reference for the coupling-0 control, where the published movement
-  rates still differ between tasks and expertise levels).
+  (``rate_matched_alarm_recall``: what knowing each recording's task and surgeon, and
+  nothing of the timing, gets — the reference for the coupling-0 control, where the
+  published movement rates still differ between tasks and expertise levels).
 
 Columns "@r" (and "re-arm@1": the same rules, but a run above the threshold alarms
 again every second; "hull@1": the upper concave hull of both rules' points, as the
@@ -83,11 +83,11 @@ from skcam.metrics import (
     event_ceiling,
     event_curve,
     hull_recall,
-    movement_mask,
     onset_targets,
     oracle_trace,
     pool_event_scores,
     random_alarm_recall,
+    rate_matched_alarm_recall,
     recall_at,
 )
 from skcam.nn import LSTMClassifier, LSTMNetwork, StreamingLSTMClassifier, make_step_sequences
@@ -321,25 +321,6 @@ def hull_at(traces, rate):
     return curve, rearmed, hull_recall([curve, rearmed], rate)
 
 
-def rate_matched_random(traces, rate):
-    """Random alarms whose rate in each recording is proportional to its movement rate.
-
-    At ``rate`` false alarms per minute pooled. It reads each held-out recording's true
-    movement count (as the ceiling does): what knowing how often the camera moves in a
-    recording (its task, its surgeon), and nothing of the timing, gets — a reference, not
-    the best such allocation (which would put every alarm in the busiest recording).
-    """
-    n, minutes = [], []
-    for t in traces:  # the onsets and non-moving minutes event_scores counts
-        onsets = np.asarray(t["movements"])[:, 0]
-        n.append(np.sum((onsets >= t["time"][0]) & (onsets <= t["time"][-1])))
-        minutes.append(np.sum(~movement_mask(t["time"], t["movements"])) * HOP / FS / 60)
-    n, minutes = np.array(n, dtype=float), np.array(minutes)
-    density = n / minutes
-    alarms = density * rate * minutes.sum() / (density * minutes).sum()
-    return float(np.sum(n * random_alarm_recall(alarms, LEAD)) / n.sum())
-
-
 def event_table(coupling, args):
     """Every seed's held-out surgeons, pooled: one curve per model over all of them."""
     test, truths, deployed, calib = {}, [], {}, {}
@@ -402,7 +383,8 @@ def event_table(coupling, args):
         results[name + " hull"] = hull
     cells = "  ".join(f"{random_alarm_recall(r, LEAD):7.1%}" for r in RATES)
     print(f"  {'random alarms':20s} {cells}")
-    cells = "  ".join(f"{rate_matched_random(test['reactive rule'], r):7.1%}" for r in RATES)
+    cells = "  ".join(f"{rate_matched_alarm_recall(test['reactive rule'], r, LEAD):7.1%}"
+                      for r in RATES)
     print(f"  {'random, rate-matched':20s} {cells}  (alarm rate per recording proportional to "
           "its movement rate)")
     return results

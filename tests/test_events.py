@@ -173,6 +173,7 @@ from skcam.metrics import (  # noqa: E402
     oracle_trace,
     plot_event_curve,
     random_alarm_recall,
+    rate_matched_alarm_recall,
     recall_at,
 )
 
@@ -256,6 +257,38 @@ def test_random_alarms_get_the_random_reference_recall():
     expected = random_alarm_recall(2.0 * (onsets[-1] + 5) / 60 / s.non_moving_minutes)
     sd = np.sqrt(expected * (1 - expected) / s.n_onsets)
     assert abs(s.detection_rate - expected) < 4 * sd
+
+
+def test_rate_matched_alarms_follow_each_recordings_movement_rate():
+    t = np.arange(0.0, 1200.0, 0.1)
+    zeros = np.zeros_like(t)
+    every = {gap: np.array([[o, o + 1.0] for o in np.arange(20.0, 1190.0, gap)])
+             for gap in (15.0, 60.0)}
+    # equal movement rates: the same rate everywhere, the closed form of the random reference
+    same = [(t, zeros, every[15.0]), (t, zeros, every[15.0])]
+    assert rate_matched_alarm_recall(same, 2.0) == pytest.approx(random_alarm_recall(2.0))
+    # unequal: Poisson alarms at the allocated rates anticipate what it says, within 4
+    # binomial sd (n onsets over 30 repeats), and more than the same rate everywhere
+    traces = [(t, zeros, every[15.0]), (t, zeros, every[60.0])]
+    scores = [event_scores([], m, span=(t[0], t[-1]), lead_window=(0.25, 1.0))
+              for _, _, m in traces]
+    n = np.array([c.n_onsets for c in scores])
+    minutes = np.array([c.non_moving_minutes for c in scores])
+    alarms_per_min = (n / minutes) * 2.0 * minutes.sum() / n.sum()  # sum a T = 2 sum T
+    rng = np.random.default_rng(0)
+    hits = total = 0
+    for _ in range(30):
+        for (tt, _, m), a in zip(traces, alarms_per_min, strict=True):
+            k = rng.poisson(a * tt[-1] / 60)
+            s = event_scores(np.sort(rng.uniform(0, tt[-1], k)), m, span=(tt[0], tt[-1]),
+                             lead_window=(0.25, 1.0))
+            hits, total = hits + s.n_detected, total + s.n_onsets
+    expected = rate_matched_alarm_recall(traces, 2.0)
+    assert abs(hits / total - expected) < 4 * np.sqrt(expected * (1 - expected) / total)
+    assert expected > random_alarm_recall(2.0) * 1.2  # densities 4:1
+    assert np.isnan(rate_matched_alarm_recall([(t, zeros, np.empty((0, 2)))], 1.0))
+    with pytest.raises(ValueError, match="non-negative"):
+        rate_matched_alarm_recall(traces, -1.0)
 
 
 def test_oracle_trace_is_the_window_probability_and_tops_the_curve():

@@ -89,6 +89,14 @@ def test_online_report_has_the_table_with_ceiling_and_random_rows_and_a_figure(s
     assert f"| coupling 1 | random alarms | {random} |" in report
     assert re.search(r"\| coupling 1 \| tracking rule \| \d\.\d{3} \|", report)
     assert "| both rules (hull) @ 1 |" in report
+    # the coupling-0 reference: random alarms at each recording's own movement rate,
+    # never below the same pooled rate everywhere (equal only when the rates are equal)
+    for data in ("coupling 1", "coupling 0 (negative control)"):
+        row = next(line for line in report.splitlines()
+                   if line.startswith(f"| {data} | random alarms, rate-matched |"))
+        cells = [float(c.split()[0]) for c in row.strip("|").split("|")[2:5]]
+        assert all(c >= random_alarm_recall(r) - 5e-4 for c, r in zip(
+            cells, (0.5, 1.0, 2.0), strict=True)), (data, cells)
     # the random row's hull cell is the random recall at the policy's rate
     assert f"| coupling 1 | random alarms | {random} | | {random_alarm_recall(1.0):.3f} | |" \
         in report
@@ -112,6 +120,7 @@ def test_online_report_of_rows_written_before_the_hull_column_leaves_it_empty(st
     def strip(text):
         detail = json.loads(text)
         detail.pop("hull", None)
+        detail.pop("rate_matched_random", None)
         return json.dumps(detail)
 
     runs["detail"] = runs["detail"].map(strip)  # as a study folder of the last release
@@ -128,6 +137,7 @@ def test_online_report_of_rows_written_before_the_hull_column_leaves_it_empty(st
     ceiling = next(line for line in report.splitlines()
                    if line.startswith("| coupling 1 | **event-level ceiling** |"))
     assert ceiling.split("|")[-3].strip() != ""  # the ceiling's own recall still shown
+    assert "random alarms, rate-matched" not in report  # not recorded then: no row
 
 
 def test_online_refuses_recordings_of_fewer_than_four_surgeons():

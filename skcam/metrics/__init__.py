@@ -18,6 +18,7 @@ from ._events import (
     plot_probability_trace,
     pool_event_scores,
     random_alarm_recall,
+    rate_matched_alarm_recall,
     recall_at,
     trace_event_scores,
 )
@@ -55,6 +56,7 @@ __all__ = [
     "plot_probability_trace",
     "pool_event_scores",
     "random_alarm_recall",
+    "rate_matched_alarm_recall",
     "recall_at",
     "tnr_scorer",
     "tpr_scorer",

@@ -730,6 +730,69 @@ def random_alarm_recall(rate, lead_window=(0.25, 1.0)):
     return 1.0 - np.exp(-np.asarray(rate, dtype=np.float64) * (hi - lo) / 60.0)
 
 
+def rate_matched_alarm_recall(traces, rate, lead_window=(0.25, 1.0)):
+    """Recall of random alarms placed in each recording at a rate proportional to its own
+    movement rate, at ``rate`` false alarms per minute pooled.
+
+    What knowing how often the camera moves in each recording (its task, its surgeon),
+    and nothing of the timing, gets: the reference for a negative control whose
+    recordings still differ in movement rate (simulated coupling 0 keeps the published
+    per-task, per-expertise rates). Recording ``i`` with ``n_i`` scored onsets in
+    ``T_i`` non-moving minutes gets alarms at ``a_i`` per minute, proportional to
+    ``n_i / T_i`` with ``sum a_i T_i = rate * sum T_i``; its expected recall is
+    ``sum n_i (1 - exp(-a_i (L_max - L_min) / 60)) / sum n_i``. It reads the traces'
+    true movement counts. (Not the best timing-free allocation, which would put every
+    alarm in the busiest recording.)
+
+    Parameters
+    ----------
+    traces : iterable
+        ``(times, proba, movements)`` per recording, or Bunches with those fields
+        (:func:`check_traces`); onsets and non-moving minutes are counted as
+        :func:`event_scores` counts them over each trace's span.
+    rate : float
+        Pooled false alarms per minute of non-moving time, >= 0.
+    lead_window : tuple of 2 float, default=(0.25, 1.0)
+
+    Returns
+    -------
+    recall : float
+        NaN when the traces hold no scored onset.
+
+    See Also
+    --------
+    random_alarm_recall : The same rate in every recording.
+
+    Examples
+    --------
+    Two recordings of 10 minutes, one with a movement a minute, one with four: the
+    busier one gets about 1.6 alarms a minute and the other 0.4, so more movements are
+    anticipated than with 1 alarm a minute in each.
+
+    >>> import numpy as np
+    >>> from skcam.metrics import random_alarm_recall, rate_matched_alarm_recall
+    >>> t = np.arange(0.0, 600.0, 0.1)
+    >>> calm = np.array([[o, o + 1.0] for o in np.arange(30.0, 590.0, 60.0)])
+    >>> busy = np.array([[o, o + 1.0] for o in np.arange(30.0, 590.0, 15.0)])
+    >>> traces = [(t, np.zeros_like(t), calm), (t, np.zeros_like(t), busy)]
+    >>> bool(rate_matched_alarm_recall(traces, 1.0) > random_alarm_recall(1.0))
+    True
+    """
+    traces = check_traces(traces)
+    if not (isinstance(rate, Real) and np.isfinite(rate) and rate >= 0):
+        raise ValueError(f"rate must be a non-negative number of false alarms per minute; "
+                         f"got {rate!r}.")
+    counts = [event_scores([], m, span=(t[0], t[-1]), lead_window=lead_window)
+              for t, _, m in traces]
+    n = np.array([c.n_onsets for c in counts], dtype=np.float64)
+    minutes = np.array([c.non_moving_minutes for c in counts], dtype=np.float64)
+    if n.sum() == 0:
+        return float("nan")
+    density = np.divide(n, minutes, out=np.zeros_like(n), where=minutes > 0)
+    alarms = density * float(rate) * minutes.sum() / np.sum(density * minutes)
+    return float(np.sum(n * random_alarm_recall(alarms, lead_window)) / n.sum())
+
+
 def oracle_trace(onset_probability, fs, *, lead_window=(0.25, 1.0), start=0, hop=1):
     """The event-level ceiling's trace from the true per-sample onset probability.
 

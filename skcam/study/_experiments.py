@@ -1031,7 +1031,13 @@ class Online(Experiment):
 
     def run(self, cell, data, config):  # the runner limits each cell to one thread
         from ..labelling import HorizonLabeller
-        from ..metrics import event_ceiling, event_curve, hull_recall, recall_at
+        from ..metrics import (
+            event_ceiling,
+            event_curve,
+            hull_recall,
+            rate_matched_alarm_recall,
+            recall_at,
+        )
         from ..online import AlarmPolicy, StreamingPredictor, recording_traces
 
         p = self.params(config)
@@ -1052,7 +1058,7 @@ class Online(Experiment):
 
         common = {**cell, "voting": "", "n_members": "", "accuracy": float("nan"),
                   "n_test_pos": None, "horizon": p["horizon"], "onsets": "exact"}
-        rows, starts = [], set()
+        rows, starts, ticks = [], set(), None
         for model in p["models"]:
             t0 = time.perf_counter()
             pipe = pipeline(model, config, cell["seed"], duration=config.duration,
@@ -1067,6 +1073,7 @@ class Online(Experiment):
             test = recording_traces(stream, held_out, movements=moves)
             val = recording_traces(stream, validation, movements=moves)
             stream_seconds = time.perf_counter() - t0
+            ticks = test  # every model on the same ticks (checked below)
             curve = event_curve(test, lead_window=lead, **rules)
             # the same rules, but a run above the threshold alarms again once the
             # refractory period is over; the upper hull of both rules' points is read on
@@ -1091,10 +1098,14 @@ class Online(Experiment):
         t0 = time.perf_counter()
         ceiling = event_ceiling([dict(r.metadata, fs=r.fs) for r in held_out],
                                 lead_window=lead, start=starts.pop(), hop=p["hop"])
+        # random alarms placed at each held-out recording's own movement rate: the
+        # reference for coupling 0, where tasks and expertise keep different rates
+        matched = {_rate_key(r): rate_matched_alarm_recall(ticks, r, lead) for r in rates}
         rows.append({**common, "model": "ceiling", "duration": "",
                      "n_test_pos": int(ceiling.n_onsets),
                      "fit_seconds": round(time.perf_counter() - t0, 2),
-                     "detail": json.dumps(curve_detail(ceiling))})
+                     "detail": json.dumps({**curve_detail(ceiling),
+                                           "rate_matched_random": matched})})
         return rows
 
     def report(self, frame, ctx):
@@ -1137,6 +1148,13 @@ class Online(Experiment):
                     + f" | {msd(r.area)} | {hull} | {pol} |")
             lines.append(f"| {d} | random alarms | " + " | ".join(
                 f"{random[_rate_key(x)]:.3f}" for x in rates) + f" | | {random_at:.3f} | |")
+            # rows written before this reference was recorded have none
+            ceil = detail[g[g.model == "ceiling"].index]
+            if len(ceil) and ceil.map(lambda v: "rate_matched_random" in v).all():
+                matched = {k: msd(ceil.map(lambda v, k=k: v["rate_matched_random"][k]))
+                           for k in map(_rate_key, rates)}
+                lines.append(f"| {d} | random alarms, rate-matched | " + " | ".join(
+                    matched[_rate_key(x)] for x in rates) + f" | | {matched.get(at, '')} | |")
         fig = self._figure(frame, detail, scenarios, models, rates, lead, ctx.out)
         n_onsets = frame[frame.model == "ceiling"].groupby("data", sort=False).n_test_pos
         counts = "; ".join(f"{d}: {n.mean():.0f}" for d, n in n_onsets)
@@ -1169,9 +1187,14 @@ class Online(Experiment):
             "delays and movement history: the share of movements predictable at all "
             "(models read at their best held-out threshold can exceed it by noise). "
             "*Random alarms*: Poisson alarms at the same rate "
-            f"(`random_alarm_recall`). Mean ± sd over {len(seeds)} seed(s); {how}. "
+            "(`random_alarm_recall`); *rate-matched*: the same pooled rate spread over the "
+            "held-out recordings in proportion to each one's movement rate "
+            "(`rate_matched_alarm_recall`: what knowing a recording's task and surgeon, "
+            "and nothing of the timing, gets). "
+            f"Mean ± sd over {len(seeds)} seed(s); {how}. "
             f"Held-out movements per seed: {counts}. Coupling 0 is the negative control: "
-            "no model should beat random alarms there.", f"![event level]({fig})",
+            "no model should beat rate-matched random alarms there.",
+            f"![event level]({fig})",
             "\n".join(lines)])]
 
     @staticmethod
