@@ -23,7 +23,14 @@ from skorch.utils import noop
 from ..utils import MAX_SEED, check_finite_in_dtype, torch_threads, validate_sequences
 from ._module import LSTMNetwork
 from ._precision import PRECISIONS, AutocastMixin, resolve_device
-from ._state import split_state, state_classes, state_history, state_int, state_weights
+from ._state import (
+    export_state,
+    split_state,
+    state_classes,
+    state_history,
+    state_int,
+    state_weights,
+)
 
 __all__ = ["LSTMClassifier", "PAPER_PARAMS"]
 
@@ -80,22 +87,6 @@ def _stratified_split_feasible(y, fraction):
     n_valid = math.ceil(fraction * len(y))
     n_classes = len(counts)
     return counts.min() >= 2 and n_valid >= n_classes and len(y) - n_valid >= n_classes
-
-
-def _json_plain(value):
-    """JSON-able copy of nested lists/dicts of numbers and strings (non-finite -> None)."""
-    if isinstance(value, dict):
-        return {str(k): _json_plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_plain(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (Integral, np.integer)):
-        return int(value)
-    if isinstance(value, (Real, np.floating)):
-        value = float(value)
-        return value if math.isfinite(value) else None
-    return value if value is None or isinstance(value, str) else str(value)
 
 
 class LSTMClassifier(ClassifierMixin, BaseEstimator):
@@ -369,29 +360,16 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         True
         """
         check_is_fitted(self)
-        params = self.get_params(deep=False)
         if self.callbacks:
             raise ValueError("Cannot export the fitted state of an LSTMClassifier with "
                              "callbacks (skorch objects are not plain data); set callbacks=None.")
-        if not (params["random_state"] is None or isinstance(params["random_state"], Integral)):
-            raise ValueError(f"Cannot export random_state={params['random_state']!r}: only an "
+        if not (self.random_state is None or isinstance(self.random_state, Integral)):
+            raise ValueError(f"Cannot export random_state={self.random_state!r}: only an "
                              "int or None is plain data.")
-        params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in params.items()}
-        params["hidden_sizes"] = [int(h) for h in params["hidden_sizes"]]
-        if params["random_state"] is not None:
-            params["random_state"] = int(params["random_state"])
         classes = np.asarray(self.classes_)
         if classes.dtype.kind not in "biufUO":
             raise ValueError(f"Cannot export classes_ of dtype {classes.dtype}.")
-        attributes = {
-            "classes_": _json_plain(classes.tolist()),
-            "n_features_in_": int(self.n_features_in_),
-            "n_channels_in_": int(self.n_channels_in_),
-            "n_iter_": int(self.n_iter_),
-            "history": _json_plain(list(self.net_.history)),
-        }
-        arrays = {k: v.detach().cpu().numpy().copy() for k, v in self.module_.state_dict().items()}
-        return {"params": params, "attributes": attributes, "arrays": arrays}
+        return export_state(self)
 
     @classmethod
     def from_fitted_state(cls, state):

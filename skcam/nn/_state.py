@@ -1,14 +1,59 @@
-"""Checks of a network's fitted state (plain data), shared by the package's torch estimators.
+"""A network's fitted state as plain data: its export, and the checks of its import, shared
+by the package's torch estimators.
 
 A fitted state is hostile input (it may come from a file): every check here runs on the
 plain data before a tensor is allocated, and the expected array shapes come from a
 network built on torch's ``meta`` device, which allocates nothing.
 """
 
-from numbers import Integral
+import math
+from numbers import Integral, Real
 
 import numpy as np
 import torch
+
+
+def json_plain(value):
+    """JSON-able copy of nested lists/dicts of numbers and strings (non-finite -> None)."""
+    if isinstance(value, dict):
+        return {str(k): json_plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_plain(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (Integral, np.integer)):
+        return int(value)
+    if isinstance(value, (Real, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    return value if value is None or isinstance(value, str) else str(value)
+
+
+def export_state(estimator, **attributes):
+    """``{"params", "attributes", "arrays"}`` of a fitted network estimator.
+
+    ``params``: ``get_params()`` with tuples as lists and ``random_state`` as an int
+    (the caller has refused one that is not plain data); ``attributes``: ``classes_``,
+    ``n_features_in_``, ``n_channels_in_``, ``n_iter_``, then the estimator's own
+    ``attributes``, then the training ``history``; ``arrays``: the module's
+    ``state_dict`` as numpy arrays.
+    """
+    params = {k: (list(v) if isinstance(v, tuple) else v)
+              for k, v in estimator.get_params(deep=False).items()}
+    params["hidden_sizes"] = [int(h) for h in params["hidden_sizes"]]
+    if params["random_state"] is not None:
+        params["random_state"] = int(params["random_state"])
+    attributes = {
+        "classes_": json_plain(np.asarray(estimator.classes_).tolist()),
+        "n_features_in_": int(estimator.n_features_in_),
+        "n_channels_in_": int(estimator.n_channels_in_),
+        "n_iter_": int(estimator.n_iter_),
+        **attributes,
+        "history": json_plain(list(estimator.net_.history)),
+    }
+    arrays = {k: v.detach().cpu().numpy().copy()
+              for k, v in estimator.module_.state_dict().items()}
+    return {"params": params, "attributes": attributes, "arrays": arrays}
 
 
 def split_state(cls, state):

@@ -28,9 +28,15 @@ from torch import nn
 from ..labelling import detect_camera_movements
 from ..metrics import onset_targets
 from ..utils import MAX_SEED, check_finite_in_dtype, torch_threads, validate_sequences
-from ._classifier import _json_plain
 from ._precision import PRECISIONS, AutocastMixin, resolve_device
-from ._state import split_state, state_classes, state_history, state_int, state_weights
+from ._state import (
+    export_state,
+    split_state,
+    state_classes,
+    state_history,
+    state_int,
+    state_weights,
+)
 
 __all__ = ["RecurrentStream", "StreamingLSTMClassifier", "StreamingLSTMNetwork",
            "make_step_sequences"]
@@ -659,26 +665,12 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         True
         """
         check_is_fitted(self)
-        params = self.get_params(deep=False)
-        rs = params["random_state"]
+        rs = self.random_state
         if not (rs is None or (isinstance(rs, Integral) and not isinstance(rs, bool))):
             raise ValueError(f"Cannot export random_state={rs!r}: only an int or None is "
                              "plain data.")
-        params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in params.items()}
-        params["hidden_sizes"] = [int(h) for h in self.hidden_sizes]
-        params["random_state"] = None if rs is None else int(rs)
-        attributes = {
-            "classes_": _json_plain(np.asarray(self.classes_).tolist()),
-            "n_features_in_": int(self.n_features_in_),
-            "n_channels_in_": int(self.n_channels_in_),
-            "n_iter_": int(self.n_iter_),
-            "pos_weight_": float(self.pos_weight_),
-            "sequence_targets_": bool(self.sequence_targets_),
-            "history": _json_plain(list(self.net_.history)),
-        }
-        arrays = {k: v.detach().cpu().numpy().copy()
-                  for k, v in self.module_.state_dict().items()}
-        return {"params": params, "attributes": attributes, "arrays": arrays}
+        return export_state(self, pos_weight_=float(self.pos_weight_),
+                            sequence_targets_=bool(self.sequence_targets_))
 
     @classmethod
     def from_fitted_state(cls, state):
