@@ -49,3 +49,19 @@ def chance_sd(y):
     """
     y = np.asarray(y)
     return np.sqrt(0.25 / y.sum() + 0.25 / (y == 0).sum()) / 2
+
+
+# sklearn's checks feed 2-D (n, T) input, one channel; the geometry transformers need the
+# positions of two arms, so their checks run on a pipeline that builds 8 raw channels
+# (psm1/psm2 x, y, z, gripper) from each 2-D row.
+def eight_raw_channels(X):
+    return np.stack([X, X ** 2, X + 1, X * 0, -X, X, X - 1, X * 0], axis=-1)
+
+
+#: sklearn checks that fail because of that wrapping Pipeline, not the transformer in it
+PIPELINE_ARTEFACTS = {
+    "check_estimators_overwrite_params": "a Pipeline fits its steps in place",
+    "check_dont_overwrite_parameters": "a Pipeline fits its steps in place",
+    "check_transformer_preserve_dtypes": "Pipeline.set_output needs every step's "
+        "set_output; skcam's 3-D transformers have none (no DataFrame of 3-D data)",
+}

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import PIPELINE_ARTEFACTS, eight_raw_channels
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import FunctionTransformer
 from sklearn.utils.estimator_checks import parametrize_with_checks
@@ -114,22 +115,10 @@ def test_missing_position_channels_raise():
         DwellFeatures(channel_names=[f"c{i}" for i in range(8)]).fit(_window())
 
 
-# sklearn's checks feed 2-D (n, T) input, one channel; DwellFeatures needs the positions of
-# two arms, so the checks run on a pipeline that builds 8 raw channels from each 2-D row.
-def _eight_channels(X):
-    return np.stack([X, X ** 2, X + 1, X * 0, -X, X, X - 1, X * 0], axis=-1)
-
-
 @parametrize_with_checks(
-    [make_pipeline(FunctionTransformer(_eight_channels, validate=True),
+    [make_pipeline(FunctionTransformer(eight_raw_channels, validate=True),
                    DwellFeatures(channel_names="raw"))],
-    expected_failed_checks=lambda e: {
-        # artefacts of the wrapping Pipeline, not of DwellFeatures:
-        "check_estimators_overwrite_params": "a Pipeline fits its steps in place",
-        "check_dont_overwrite_parameters": "a Pipeline fits its steps in place",
-        "check_transformer_preserve_dtypes": "Pipeline.set_output needs every step's "
-            "set_output; skcam's 3-D transformers have none (no DataFrame of 3-D data)",
-    },
+    expected_failed_checks=lambda e: PIPELINE_ARTEFACTS,
 )
 def test_sklearn_compatible(estimator, check):
     check(estimator)

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import PIPELINE_ARTEFACTS, eight_raw_channels
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import FunctionTransformer
 from sklearn.utils.estimator_checks import parametrize_with_checks
@@ -126,23 +127,11 @@ def test_missing_position_channels_raise():
         CameraGeometry(channel_names="raw", working_arms=("psm1",)).fit(np.zeros((2, 5, 8)))
 
 
-# sklearn's checks feed 2-D (n, T) input, one channel; CameraGeometry needs the positions of
-# two arms, so the checks run on a pipeline that builds 8 raw channels from each 2-D row.
-def _eight_channels(X):
-    return np.stack([X, X ** 2, X + 1, X * 0, -X, X, X - 1, X * 0], axis=-1)
-
-
 @parametrize_with_checks(
-    [make_pipeline(FunctionTransformer(_eight_channels, validate=True),
+    [make_pipeline(FunctionTransformer(eight_raw_channels, validate=True),
                    CameraGeometry(output=output, channel_names="raw"))
      for output in ("summary", "channels")],
-    expected_failed_checks=lambda e: {
-        # artefacts of the wrapping Pipeline, not of CameraGeometry:
-        "check_estimators_overwrite_params": "a Pipeline fits its steps in place",
-        "check_dont_overwrite_parameters": "a Pipeline fits its steps in place",
-        "check_transformer_preserve_dtypes": "Pipeline.set_output needs every step's "
-            "set_output; skcam's 3-D transformers have none (no DataFrame of 3-D data)",
-    },
+    expected_failed_checks=lambda e: PIPELINE_ARTEFACTS,
 )
 def test_sklearn_compatible(estimator, check):
     check(estimator)
