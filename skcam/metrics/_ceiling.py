@@ -49,7 +49,7 @@ import numpy as np
 from scipy.special import logsumexp
 from sklearn.utils import Bunch
 
-from ._events import _check_lead_window, event_scores, pool_event_scores
+from ._events import _check_lead_window, _check_nonneg, event_scores, pool_event_scores
 
 __all__ = ["ceiling_alarms", "ceiling_trace", "event_ceiling", "upper_hull"]
 
@@ -216,9 +216,7 @@ def hull_recall(curves, rate):
     curves = list(curves)
     if not curves:
         raise ValueError("hull_recall needs at least one operating curve.")
-    if not (isinstance(rate, Real) and np.isfinite(rate) and rate >= 0):
-        raise ValueError(f"rate must be a non-negative number of false alarms per minute; "
-                         f"got {rate!r}.")
+    rate = _check_nonneg("rate", rate, unit="false alarms per minute")
     try:
         rates = [np.asarray(c["false_alarms_per_minute"], dtype=np.float64).ravel()
                  for c in curves]
@@ -230,7 +228,7 @@ def hull_recall(curves, rate):
         raise ValueError("Each curve's 'false_alarms_per_minute' and 'recall' must have "
                          "the same length.")
     hx, hy = upper_hull(np.concatenate(rates), np.concatenate(recalls))
-    return float(np.interp(float(rate), hx, hy))
+    return float(np.interp(rate, hx, hy))
 
 
 def _segment_log_survival(lam, m, fs, pmf, extra):

@@ -49,9 +49,9 @@ def _check_movements(movements):
     return movements
 
 
-def _check_nonneg(name, value):
+def _check_nonneg(name, value, unit="seconds"):
     if not isinstance(value, Real) or not np.isfinite(value) or value < 0:
-        raise ValueError(f"{name} must be a non-negative number of seconds; got {value!r}.")
+        raise ValueError(f"{name} must be a non-negative number of {unit}; got {value!r}.")
     return float(value)
 
 
@@ -779,9 +779,7 @@ def rate_matched_alarm_recall(traces, rate, lead_window=(0.25, 1.0)):
     True
     """
     traces = check_traces(traces)
-    if not (isinstance(rate, Real) and np.isfinite(rate) and rate >= 0):
-        raise ValueError(f"rate must be a non-negative number of false alarms per minute; "
-                         f"got {rate!r}.")
+    rate = _check_nonneg("rate", rate, unit="false alarms per minute")
     counts = [event_scores([], m, span=(t[0], t[-1]), lead_window=lead_window)
               for t, _, m in traces]
     n = np.array([c.n_onsets for c in counts], dtype=np.float64)
@@ -789,7 +787,7 @@ def rate_matched_alarm_recall(traces, rate, lead_window=(0.25, 1.0)):
     if n.sum() == 0:
         return float("nan")
     density = np.divide(n, minutes, out=np.zeros_like(n), where=minutes > 0)
-    alarms = density * float(rate) * minutes.sum() / np.sum(density * minutes)
+    alarms = density * rate * minutes.sum() / np.sum(density * minutes)
     return float(np.sum(n * random_alarm_recall(alarms, lead_window)) / n.sum())
 
 
