@@ -123,16 +123,15 @@ def on_ticks(trace, n_history):
     return dict(time=trace.time[keep], proba=trace.proba[keep], movements=trace.movements)
 
 
-def fit_window_ensemble(train, args):
-    X, y = labelled(train, history=2.0)
+def fit_window_ensemble(train, windows, args):
     member = LSTMClassifier(hidden_sizes=(32,), lr=1e-2, max_epochs=args.epochs,
                             early_stopping=False, n_threads=1, random_state=0)
     return make_pipeline(KinematicFilter(mode="causal"), Windower(duration=1.0), ZScore(),
                          BalancedEnsembleClassifier(member, n_estimators=args.members,
-                                                    random_state=0)).fit(X, y)
+                                                    random_state=0)).fit(*windows)
 
 
-def fit_streaming_net(train, args):
+def fit_streaming_net(train, windows, args):  # trained on sequences, not the windows
     Xs, ys, _ = make_step_sequences(train, horizon=1.0, length=500, burn_in=100, stride=300,
                                     movements=movements_of(train))
     net = StreamingLSTMClassifier(hidden_sizes=(64,), max_epochs=args.net_epochs,
@@ -141,20 +140,19 @@ def fit_streaming_net(train, args):
 
 
 def fit_factory(name):
-    def fit(train, args):
-        X, y = labelled(train, history=2.0)
-        return make_camera_pipeline(name, fs=FS, random_state=0).fit(X, y)
+    def fit(train, windows, args):
+        return make_camera_pipeline(name, fs=FS, random_state=0).fit(*windows)
     return fit
 
 
-def fit_rule(train, args):
-    X, y = labelled(train, history=2.0)
+def fit_rule(train, windows, args):
     return make_pipeline(KinematicFilter(mode="causal"), Windower(duration=1.0),
-                         TrackingRule()).fit(X, y)
+                         TrackingRule()).fit(*windows)
 
 
-def labelled(train, *, history):
-    labeller = HorizonLabeller(horizon=0.5, history=history, negatives_per_positive=20,
+def labelled(train):
+    """``(X, y)``: the training surgeons' windows, one labelling for every window model."""
+    labeller = HorizonLabeller(horizon=0.5, history=N_HISTORY / FS, negatives_per_positive=20,
                                movements="metadata", random_state=0)
     X, y, _ = labeller.fit_resample(train)
     return X, y
@@ -262,12 +260,13 @@ DRIVE_REFERENCES = {
 
 
 def fit_models(train, names, args):
-    models, seconds = {"reactive rule": fit_rule(train, args)}, {}
+    windows = labelled(train)
+    models, seconds = {"reactive rule": fit_rule(train, windows, args)}, {}
     for name, (form, true_rates) in DRIVE_REFERENCES.items():
         models[name] = DriveReference(form, true_rates).fit(train)
     for name in names:
         t0 = time.perf_counter()
-        models[name] = LEARNED[name](train, args)
+        models[name] = LEARNED[name](train, windows, args)
         seconds[name] = time.perf_counter() - t0
     print("  fitted: " + "; ".join(f"{n} {t:.0f} s" for n, t in seconds.items()))
     return models
