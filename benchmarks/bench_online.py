@@ -206,6 +206,28 @@ def rates_of(rec):
     return np.array([rec.metadata["mechanism_rates"].get(m, 0.0) for m in VISIBLE])
 
 
+def lead_targets(rec):
+    """Per tick: times, the event-aligned target (a movement begins 0.25-1 s ahead), the
+    ticks that may carry it (not while the camera moves, not when the next onset is too
+    near to anticipate) and the movements in seconds."""
+    t = ticks_of(rec) / rec.fs
+    moves = movements_of([rec])[rec.name] / rec.fs
+    target, valid = onset_targets(t, moves, horizon=LEAD[1])
+    late, _ = onset_targets(t, moves, horizon=LEAD[0] - 1e-6)
+    return t, target, valid & (late == 0), moves
+
+
+def fit_tick_logistic(train, features):
+    """Logistic regression on ``features(rec)`` at the training recordings' ticks."""
+    X, y = [], []
+    for rec in train:
+        _, target, keep, _ = lead_targets(rec)
+        X.append(features(rec)[keep])
+        y.append(target[keep])
+    return make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000)).fit(
+        np.concatenate(X), np.concatenate(y))
+
+
 class DriveReference:
     """A reference on the simulator's visible drives (not a model: it reads the truth).
 
@@ -228,18 +250,7 @@ class DriveReference:
         if self.form == "additive":
             self.rates_ = np.median([rates_of(rec) for rec in train], axis=0)
             return self
-        X, y = [], []
-        for rec in train:
-            t = ticks_of(rec) / rec.fs
-            moves = movements_of([rec])[rec.name] / rec.fs
-            target, valid = onset_targets(t, moves, horizon=LEAD[1])
-            # an onset nearer than the lead window's start cannot be anticipated
-            late, _ = onset_targets(t, moves, horizon=LEAD[0] - 1e-6)
-            keep = valid & (late == 0)
-            X.append(self.features(rec)[keep])
-            y.append(target[keep])
-        self.model_ = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000)).fit(
-            np.concatenate(X), np.concatenate(y))
+        self.model_ = fit_tick_logistic(train, self.features)
         return self
 
     def trace(self, rec, movements):

@@ -39,11 +39,9 @@ import bench_online as B
 import numpy as np
 from scipy.special import logit
 from sklearn.linear_model import LogisticRegression
-from sklearn.pipeline import make_pipeline
-from sklearn.preprocessing import StandardScaler
 
 from skcam.datasets import simulate_recordings
-from skcam.metrics import event_ceiling, onset_targets, recall_at
+from skcam.metrics import event_ceiling, recall_at
 from skcam.study import online_split
 
 WARM_TICKS = 120  # 12 s of ticks before the running rank alarms
@@ -60,29 +58,10 @@ def running_rank(proba):
     return out
 
 
-def tick_targets(rec):
-    """Tick times, the event-aligned target and the ticks that may carry it."""
-    t = B.ticks_of(rec) / rec.fs
-    moves = B.movements_of([rec])[rec.name] / rec.fs
-    y, valid = onset_targets(t, moves, horizon=B.LEAD[1])
-    late, _ = onset_targets(t, moves, horizon=B.LEAD[0] - 1e-6)
-    return t, y, valid & (late == 0), moves
-
-
 def running_mean_features(rec):
     drives = B.visible_drives(rec)
     mean = np.cumsum(drives, axis=0) / np.arange(1, drives.shape[0] + 1)[:, None]
     return B.lagged_log(drives / np.maximum(mean, 1e-6), rec)
-
-
-def fit_logistic(recs, features):
-    X, y = [], []
-    for rec in recs:
-        _, target, keep, _ = tick_targets(rec)
-        X.append(features(rec)[keep])
-        y.append(target[keep])
-    return make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000)).fit(
-        np.concatenate(X), np.concatenate(y))
 
 
 def online_refit(model, X, t, y, keep):
@@ -116,10 +95,10 @@ def main():
                                           hop=B.HOP), 1.0)
         true_rates = B.DriveReference("logistic", true_rates=True).fit(train)
         pooled = B.DriveReference("logistic").fit(train)
-        normalised = fit_logistic(train, running_mean_features)
+        normalised = B.fit_tick_logistic(train, running_mean_features)
         traces = {n: [] for n in names}
         for rec in held_out:
-            t, y, keep, moves = tick_targets(rec)
+            t, y, keep, moves = B.lead_targets(rec)
             X = pooled.features(rec)
             p = pooled.model_.predict_proba(X)[:, 1]
             for name, proba in (
