@@ -226,9 +226,11 @@ def build_parser():
                      default="sequential",
                      help="train each ensemble's members one after another or as one "
                           "batched network (meant for GPUs; default sequential)")
-    gpu.add_argument("--precision", choices=("float32", "bfloat16", "float16"),
+    gpu.add_argument("--precision", choices=("float32", "bfloat16", "float16", "auto"),
                      default="float32",
-                     help="LSTM compute precision (default float32; float16 needs CUDA)")
+                     help="LSTM compute precision (default float32; float16 needs CUDA, "
+                          "bfloat16 a GPU or a CPU with native bfloat16; auto: the best "
+                          "the device has)")
     gpu.add_argument("--no-calibration", action="store_true",
                      help="with --dry-run, cost the cells at the fixed development-CPU "
                           "rate instead of timing the networks on the device first")
@@ -268,8 +270,12 @@ def _check_study_args(args):
     if args.device == "cuda" and not _cuda_available():
         raise ValueError("--device cuda: torch finds no CUDA device here "
                          "(torch.cuda.is_available() is False); use --device auto or cpu.")
-    if args.precision == "float16" and (args.device == "cpu" or not _cuda_available()):
-        raise ValueError("--precision float16 needs a CUDA device; use bfloat16 on the CPU.")
+    from .nn import resolve_device, resolve_precision
+
+    try:  # the rule every LSTM applies at fit, on this machine's device
+        resolve_precision(args.precision, resolve_device(args.device))
+    except ValueError as exc:
+        raise ValueError(f"--precision {args.precision}: {exc}") from None
     if not 0 < args.calibration_seconds <= 3600:
         raise ValueError(f"--calibration-seconds must be in (0, 3600]; got "
                          f"{args.calibration_seconds}.")

@@ -54,8 +54,18 @@ def chance_sd(y):
 # sklearn's checks feed 2-D (n, T) input, one channel; the geometry transformers need the
 # positions of two arms, so their checks run on a pipeline that builds 8 raw channels
 # (psm1/psm2 x, y, z, gripper) from each 2-D row.
-def eight_raw_channels(X):
-    return np.stack([X, X ** 2, X + 1, X * 0, -X, X, X - 1, X * 0], axis=-1)
+class _EightRawChannels:
+    """A callable with a stable repr: a function's repr holds its address, which differs
+    between pytest-xdist workers and so would give the checks different test ids."""
+
+    def __call__(self, X):
+        return np.stack([X, X ** 2, X + 1, X * 0, -X, X, X - 1, X * 0], axis=-1)
+
+    def __repr__(self):
+        return "eight_raw_channels"
+
+
+eight_raw_channels = _EightRawChannels()
 
 
 #: sklearn checks that fail because of that wrapping Pipeline, not the transformer in it
@@ -65,3 +75,23 @@ PIPELINE_ARTEFACTS = {
     "check_transformer_preserve_dtypes": "Pipeline.set_output needs every step's "
         "set_output; skcam's 3-D transformers have none (no DataFrame of 3-D data)",
 }
+
+
+@pytest.fixture(params=[False, True], ids=["cpu-without-bf16", "cpu-with-bf16"])
+def cpu_bfloat16(request, monkeypatch):
+    """Both answers of the CPU's native-bfloat16 check, whatever this CPU has.
+
+    The decision (refuse, accept, what "auto" picks) is tested on both branches on any
+    machine; only a test that really trains in bfloat16 needs the real capability.
+    """
+    import skcam.nn._precision as precision
+
+    monkeypatch.setattr(precision, "_cpu_has_native_bfloat16", lambda: request.param)
+    return request.param
+
+
+def cpu_has_native_bfloat16():
+    """This CPU's real answer (oneDNN's bfloat16 check), for tests that train in it."""
+    import skcam.nn._precision as precision
+
+    return precision._cpu_has_native_bfloat16()

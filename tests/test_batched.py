@@ -14,6 +14,7 @@ import copy
 import numpy as np
 import pytest
 import torch
+from conftest import cpu_has_native_bfloat16
 from sklearn.base import clone
 from sklearn.tree import DecisionTreeClassifier
 from sklearn.utils.estimator_checks import parametrize_with_checks
@@ -404,11 +405,20 @@ def test_device_auto_trains_on_the_cpu_here():
 
 def test_bfloat16_autocast_changes_results_slightly_on_cpu():
     # bfloat16 keeps 8 mantissa bits (relative error 2**-9 per product): probabilities of
-    # these small nets move by ~1e-3 (measured 0.8e-3 to 1.3e-3), never by 0.05
+    # these small nets move by ~1e-3 (measured 0.8e-3 to 1.3e-3), never by 0.05.
+    # A CPU without native bfloat16 has no bfloat16 LSTM in oneDNN: both paths refuse it
+    # (the decision itself is tested on both branches in test_precision.py).
     X, y = _windows(n=60, n_pos=20)
     params = dict(hidden_sizes=(8, 4), n_batchnorm=1, max_epochs=2, random_state=0)
+    if not cpu_has_native_bfloat16():
+        with pytest.raises(ValueError, match="this CPU lacks native bfloat16"):
+            LSTMClassifier(**params, precision="bfloat16").fit(X, y)
+        with pytest.raises(ValueError, match="this CPU lacks native bfloat16"):
+            fit_batched([LSTMClassifier(**params, precision="bfloat16")], [X], [y])
+        return
     full = LSTMClassifier(**params).fit(X, y)
     half = LSTMClassifier(**params, precision="bfloat16").fit(X, y)
+    assert half.net_.precision == "bfloat16"  # really under bfloat16 autocast
     diff = np.abs(full.predict_proba(X) - half.predict_proba(X)).max()
     assert 0 < diff < 0.05
     batched = fit_batched([LSTMClassifier(**params, precision="bfloat16")], [X], [y])[0]
@@ -417,7 +427,7 @@ def test_bfloat16_autocast_changes_results_slightly_on_cpu():
 
 def test_float16_on_cpu_is_refused():
     X, y = _windows(n=40, n_pos=10)
-    with pytest.raises(ValueError, match="float16.*CUDA"):
+    with pytest.raises(ValueError, match="float16' needs a CUDA device"):
         LSTMClassifier(precision="float16", device="cpu").fit(X, y)
     with pytest.raises(ValueError, match="precision"):
         LSTMClassifier(precision="half").fit(X, y)

@@ -7,6 +7,7 @@ in after the merge.
 import numpy as np
 import pytest
 import torch
+from conftest import cpu_has_native_bfloat16
 
 from skcam.nn import StreamingLSTMClassifier, make_step_sequences
 
@@ -34,6 +35,10 @@ def test_device_auto_without_cuda_trains_exactly_as_the_cpu(sequences, monkeypat
 
 def test_bfloat16_trains_under_autocast_and_predicts_in_float32(sequences):
     X, y = sequences
+    if not cpu_has_native_bfloat16():  # oneDNN has no bfloat16 LSTM on this CPU
+        with pytest.raises(ValueError, match="this CPU lacks native bfloat16"):
+            StreamingLSTMClassifier(**TINY, precision="bfloat16").fit(X, y)
+        return
     ref = StreamingLSTMClassifier(**TINY).fit(X, y)
     bf16 = StreamingLSTMClassifier(**TINY, precision="bfloat16").fit(X, y)
     p_ref, p = ref.predict_sequence_proba(X[:4]), bf16.predict_sequence_proba(X[:4])

@@ -166,8 +166,8 @@ def test_calibrate_refuses_a_bad_budget():
 @pytest.mark.parametrize("field, value, match", [
     ("device", "tpu", "device must be 'auto', 'cpu', 'cuda' or 'cuda:N'"),
     ("member_training", "parallel", "member_training must be 'sequential' or 'batched'"),
-    ("precision", "float64", "precision must be 'float32', 'bfloat16' or 'float16'"),
-    ("precision", "float16", "precision='float16' needs CUDA"),
+    ("precision", "float64", "precision must be one of"),
+    ("precision", "float16", "precision='float16' needs a CUDA device"),
 ])
 def test_study_config_refuses_bad_device_options(field, value, match):
     with pytest.raises(ValueError, match=match):
@@ -197,8 +197,11 @@ def test_device_options_reach_every_lstm_the_study_builds():
 
 
 def test_cli_flags_become_the_studys_options(monkeypatch):
+    import skcam.nn._precision as precision
     from skcam.cli import main
 
+    # as on a CPU with native bfloat16 (without it, test_precision.py: refused)
+    monkeypatch.setattr(precision, "_cpu_has_native_bfloat16", lambda: True)
     seen = {}
     monkeypatch.setattr("skcam.study.run_study", lambda *a, **k: seen.update(k))
     assert main(["study", "--device", "auto", "--member-training", "batched",
@@ -211,7 +214,8 @@ def test_cli_flags_become_the_studys_options(monkeypatch):
 @pytest.mark.skipif(CUDA, reason="checks the error without CUDA")
 @pytest.mark.parametrize("argv, match", [
     (["--device", "cuda"], "--device cuda: torch finds no CUDA device"),
-    (["--device", "auto", "--precision", "float16"], "--precision float16 needs a CUDA"),
+    (["--device", "auto", "--precision", "float16"],
+     "--precision float16: precision='float16' needs a CUDA"),
     (["--dry-run", "--calibration-seconds", "0"], "--calibration-seconds must be in"),
 ])
 def test_cli_refuses_device_options_before_any_work(argv, match, capsys, monkeypatch):

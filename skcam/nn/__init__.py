@@ -4,7 +4,7 @@ streaming-native net."""
 from ._batched import fit_batched
 from ._classifier import PAPER_PARAMS, LSTMClassifier
 from ._module import LSTMNetwork, batchnorm_slots
-from ._precision import resolve_device
+from ._precision import PRECISION_OPTIONS, native_precisions, resolve_device, resolve_precision
 from ._stacked import StackedLSTMNetwork
 from ._streaming import (
     RecurrentStream,
@@ -15,6 +15,7 @@ from ._streaming import (
 
 __all__ = [
     "PAPER_PARAMS",
+    "PRECISION_OPTIONS",
     "LSTMClassifier",
     "LSTMNetwork",
     "RecurrentStream",
@@ -24,5 +25,7 @@ __all__ = [
     "batchnorm_slots",
     "fit_batched",
     "make_step_sequences",
+    "native_precisions",
     "resolve_device",
+    "resolve_precision",
 ]

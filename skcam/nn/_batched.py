@@ -11,7 +11,7 @@ from torch.nn import functional as F
 
 from ..utils import torch_threads
 from ._classifier import LSTMClassifier
-from ._precision import autocast, resolve_device
+from ._precision import autocast, resolve_device, resolve_precision
 from ._stacked import StackedLSTMNetwork
 
 __all__ = ["fit_batched"]
@@ -228,7 +228,8 @@ def fit_batched(classifiers, Xs, ys, X_valid=None, y_valid=None):
                 gen.set_state(torch.get_rng_state())
             nets.append(net)
             dropout_gens.append(gen)
-        histories = _train(classifiers, nets, preps, dropout_gens, device)
+        histories = _train(classifiers, nets, preps, dropout_gens, device,
+                           resolve_precision(clf0.precision, device))
     for clf, net, history in zip(classifiers, nets, histories, strict=True):
         net.history_ = History(history)
         clf.net_ = net
@@ -236,7 +237,7 @@ def fit_batched(classifiers, Xs, ys, X_valid=None, y_valid=None):
     return classifiers
 
 
-def _train(classifiers, nets, preps, dropout_gens, device):
+def _train(classifiers, nets, preps, dropout_gens, device, precision):
     """The epoch loop of all members at once; loads each member's final weights into its net."""
     clf0 = classifiers[0]
     k = len(classifiers)
@@ -261,7 +262,7 @@ def _train(classifiers, nets, preps, dropout_gens, device):
     model.generators = list(dropout_gens)
     optimizer = torch.optim.Adam(model.parameters(), lr=clf0.lr)
     scaler = torch.amp.GradScaler(
-        torch.device(device).type, enabled=clf0.precision == "float16"
+        torch.device(device).type, enabled=precision == "float16"
     )
     active = list(range(k))  # member id of each stacked position
     histories = [[] for _ in range(k)]
@@ -284,7 +285,7 @@ def _train(classifiers, nets, preps, dropout_gens, device):
         for lo in range(0, n_train, bs):
             idx = order[:, lo:lo + bs]
             xb, yb = x_train[rows, idx], y_train[rows, idx]
-            with autocast(device, clf0.precision):
+            with autocast(device, precision):
                 logits = model(xb).float()
             loss = F.cross_entropy(
                 logits.reshape(-1, n_classes), yb.reshape(-1), reduction="none"
@@ -307,7 +308,7 @@ def _train(classifiers, nets, preps, dropout_gens, device):
         if has_valid:
             model.eval()
             valid_losses, correct = [], []
-            with torch.no_grad(), autocast(device, clf0.precision):
+            with torch.no_grad(), autocast(device, precision):
                 for lo in range(0, n_valid, bs):
                     xb, yb = x_valid[:, lo:lo + bs], y_valid[:, lo:lo + bs]
                     logits = model(xb).float()

@@ -22,7 +22,7 @@ from skorch.utils import noop
 
 from ..utils import MAX_SEED, check_finite_in_dtype, torch_threads, validate_sequences
 from ._module import LSTMNetwork
-from ._precision import PRECISIONS, AutocastMixin, resolve_device
+from ._precision import PRECISION_OPTIONS, AutocastMixin, resolve_device, resolve_precision
 from ._state import (
     export_state,
     split_state,
@@ -162,14 +162,20 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         torch device (``"cpu"``, ``"cuda"``, ``"cuda:1"``, ...); ``"auto"`` means
         CUDA when available, else the CPU. On CUDA, batches are loaded from pinned
         memory. See :ref:`gpu`.
-    precision : {"float32", "bfloat16", "float16"}, default="float32"
+    precision : {"float32", "bfloat16", "float16", "auto"}, default="float32"
         Precision of the forward passes (training, validation and prediction).
         "bfloat16" and "float16" run them under ``torch.autocast`` (matrix
         products in that dtype, weights and optimizer in float32); "float16" also
         scales the loss (``torch.amp.GradScaler``) and needs CUDA. Results change
         slightly (member probabilities by ~1e-3 to 6e-3 in the benchmark). Meant for
-        GPUs: on the development CPU (with AMX bfloat16 units) bfloat16 measured
-        0.8-1.3x the float32 speed, within the shared machine's noise.
+        GPUs: on a CPU with AMX bfloat16 units bfloat16 measured 0.8-1.3x the
+        float32 speed, within the shared machine's noise. ``fit`` refuses a
+        precision the device lacks natively (:func:`skcam.nn.native_precisions`: a
+        CPU without AVX-512/AMX bfloat16 has no bfloat16 LSTM) with a
+        ``ValueError``; "auto" is bfloat16 on a CUDA GPU that has it natively,
+        else float32 (:func:`skcam.nn.resolve_precision`). A network restored by
+        :meth:`from_fitted_state` on a device without its precision predicts in
+        float32, with a warning.
     verbose : int, default=0
         skorch's per-epoch log when > 0.
     callbacks : list of skorch callbacks or (name, callback) tuples, default=None
@@ -246,7 +252,7 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         "random_state": ["random_state"],
         "n_threads": [Interval(Integral, 1, None, closed="left"), None],
         "device": [str],
-        "precision": [StrOptions(set(PRECISIONS))],
+        "precision": [StrOptions(set(PRECISION_OPTIONS))],
         "verbose": ["verbose"],
         "callbacks": [list, None],
     }
@@ -431,7 +437,8 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
 
         # fork_rng: initialize() draws random weights; leave the caller's torch RNG alone.
         with torch.random.fork_rng(devices=[]):
-            net = clf._build_net(n_channels, len(classes), train_split=None, shuffle_seed=0)
+            net = clf._build_net(n_channels, len(classes), train_split=None, shuffle_seed=0,
+                                 for_inference=True)
             net.initialize()
         net.module_.load_state_dict(weights, strict=True)
         net.history = History(history)
@@ -473,7 +480,8 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
             )
         return np.array([float(self.class_weight.get(c, 1.0)) for c in self.classes_.tolist()])
 
-    def _build_net(self, n_channels, n_classes, train_split, shuffle_seed, weights=None):
+    def _build_net(self, n_channels, n_classes, train_split, shuffle_seed, weights=None,
+                   for_inference=False):
         callbacks = [copy.deepcopy(cb) for cb in (self.callbacks or [])]
         if self.lr_decay != 1.0:
             callbacks.append(("lr_scheduler", LRScheduler(
@@ -488,15 +496,11 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
             )))
         generator = torch.Generator().manual_seed(shuffle_seed)
         device = resolve_device(self.device)
-        if self.precision == "float16" and not device.startswith("cuda"):
-            raise ValueError(
-                f"precision='float16' needs a CUDA device (oneDNN's CPU LSTM has no float16 "
-                f"kernel); got device={self.device!r}. Use precision='bfloat16' on the CPU."
-            )
-        extra = {} if self.precision == "float32" else {"precision": self.precision}
+        precision = resolve_precision(self.precision, device, for_inference=for_inference)
+        extra = {} if precision == "float32" else {"precision": precision}
         if device.startswith("cuda"):  # page-locked batches: asynchronous host-to-device copies
             extra.update(iterator_train__pin_memory=True, iterator_valid__pin_memory=True)
-        net_class = _PenalisedNet if self.precision == "float32" else _MixedPrecisionNet
+        net_class = _PenalisedNet if precision == "float32" else _MixedPrecisionNet
         return net_class(
             module=LSTMNetwork,
             module__n_channels=n_channels,

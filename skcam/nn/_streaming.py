@@ -28,7 +28,7 @@ from torch import nn
 from ..labelling import detect_camera_movements
 from ..metrics import onset_targets
 from ..utils import MAX_SEED, check_finite_in_dtype, torch_threads, validate_sequences
-from ._precision import PRECISIONS, AutocastMixin, resolve_device
+from ._precision import PRECISION_OPTIONS, AutocastMixin, resolve_device, resolve_precision
 from ._state import (
     export_state,
     split_state,
@@ -388,9 +388,13 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         ...); ``"auto"``: CUDA when available. The fitted module stays there; the
         stream and the predictions copy each call's samples to it and the
         probabilities back. See :ref:`gpu`.
-    precision : {"float32", "bfloat16", "float16"}, default="float32"
+    precision : {"float32", "bfloat16", "float16", "auto"}, default="float32"
         Training's forward passes under ``torch.autocast`` in that dtype (weights and
-        optimizer in float32); "float16" scales the loss and needs CUDA. Predictions
+        optimizer in float32); "float16" scales the loss and needs CUDA. ``fit``
+        refuses a precision the device lacks natively with a ``ValueError`` (a CPU
+        without AVX-512/AMX bfloat16 has no bfloat16 LSTM; see
+        :func:`skcam.nn.native_precisions`); "auto" is bfloat16 on a CUDA GPU that
+        has it natively, else float32 (:func:`skcam.nn.resolve_precision`). Predictions
         run in float32, so that the live stream (one cell step at a time) equals the
         sequence (``nn.LSTM``) to float rounding; under bfloat16 autocast the two
         differed by ~1e-3.
@@ -451,7 +455,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         "random_state": ["random_state"],
         "n_threads": [Interval(Integral, 1, None, closed="left"), None],
         "device": [str],
-        "precision": [StrOptions(set(PRECISIONS))],
+        "precision": [StrOptions(set(PRECISION_OPTIONS))],
         "verbose": ["verbose"],
     }
 
@@ -599,18 +603,17 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
             int(s) for s in check_random_state(self.random_state).randint(MAX_SEED, size=2))
         device = resolve_device(self.device)
         cuda = device.startswith("cuda")
-        if self.precision == "float16" and not cuda:
-            raise ValueError(f"precision='float16' needs a CUDA device; got device="
-                             f"{self.device!r}. Use precision='bfloat16' on the CPU.")
-        if self.tbptt is not None and self.precision != "float32":
+        if self.tbptt is not None and self.precision not in ("float32", "auto"):
             # the chunked training step does its own backward, outside autocast and the
             # float16 loss scaler
             raise ValueError(f"tbptt={self.tbptt!r} trains in float32 only; got precision="
                              f"{self.precision!r}. Use tbptt=None for mixed precision.")
-        extra = {} if self.precision == "float32" else {"precision": self.precision}
+        precision = "float32" if self.tbptt is not None else resolve_precision(
+            self.precision, device)
+        extra = {} if precision == "float32" else {"precision": precision}
         if cuda:  # page-locked batches: asynchronous host-to-device copies
             extra.update(iterator_train__pin_memory=True, iterator_valid__pin_memory=True)
-        net_class = _SequenceNet if self.precision == "float32" else _MixedPrecisionSequenceNet
+        net_class = _SequenceNet if precision == "float32" else _MixedPrecisionSequenceNet
         with torch_threads(self.n_threads), torch.random.fork_rng(devices=None if cuda else []):
             torch.manual_seed(torch_seed)
             self.net_ = self._build_net(

@@ -3,7 +3,7 @@
 import re
 from dataclasses import dataclass, field, replace
 
-from ..nn import PAPER_PARAMS
+from ..nn import PAPER_PARAMS, PRECISION_OPTIONS, resolve_precision
 
 #: The nine architectures the paper compared for ensemble size and segment duration:
 #: two LSTM layers of 100, 300 or 500 units, dropout 0.2, one batch norm between them.
@@ -95,8 +95,12 @@ class StudyConfig:
         (``BalancedEnsembleClassifier(member_training=...)``): ``"batched"`` trains
         them as one stacked network (meant for GPUs). Single-member fits (the
         search's) always train sequentially: one member has nothing to batch with.
-    precision : {"float32", "bfloat16", "float16"}, default="float32"
-        ``LSTMClassifier(precision=...)`` of every LSTM; ``"float16"`` needs CUDA.
+    precision : {"float32", "bfloat16", "float16", "auto"}, default="float32"
+        ``LSTMClassifier(precision=...)`` of every LSTM, under the same rule
+        (:func:`skcam.nn.resolve_precision`): a precision the device lacks natively
+        is refused (``"float16"`` needs CUDA; ``"bfloat16"`` on the CPU needs native
+        bfloat16), here for ``device="cpu"`` and, for ``"auto"`` or CUDA, where
+        each cell runs.
 
     Examples
     --------
@@ -145,12 +149,11 @@ class StudyConfig:
         if self.member_training not in ("sequential", "batched"):
             raise ValueError(f"member_training must be 'sequential' or 'batched'; got "
                              f"{self.member_training!r}.")
-        if self.precision not in ("float32", "bfloat16", "float16"):
-            raise ValueError(f"precision must be 'float32', 'bfloat16' or 'float16'; got "
+        if self.precision not in PRECISION_OPTIONS:
+            raise ValueError(f"precision must be one of {list(PRECISION_OPTIONS)}; got "
                              f"{self.precision!r}.")
-        if self.precision == "float16" and device == "cpu":
-            raise ValueError("precision='float16' needs CUDA (device='cuda' or 'auto'); use "
-                             "'bfloat16' on the CPU.")
+        if device == "cpu":  # elsewhere the device is known only where each cell runs
+            resolve_precision(self.precision, "cpu")
 
     def replace(self, **changes):
         """A copy with some fields changed.
