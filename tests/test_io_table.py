@@ -164,6 +164,16 @@ def test_timestamps_going_backwards_are_an_error(tmp_path):
         read_table(tmp_path / "b.csv")
 
 
+def test_rows_out_of_time_order_are_reported_as_such_not_as_a_time_unit(tmp_path):
+    # shuffled rows make the positive steps long (median ~ the recording's length / 3):
+    # the rate check read that as a unit ("the times look like ms") before
+    frame = _frame(_recording(n=200)).sample(frac=1.0, random_state=0)
+    frame.to_csv(tmp_path / "shuffled.csv", index=False)
+    with pytest.raises(ValueError, match="timestamps go backwards at row") as exc:
+        read_table(tmp_path / "shuffled.csv")
+    assert "look like" not in str(exc.value) and "shuffled.csv" in str(exc.value)
+
+
 def test_nonuniform_timestamps_are_resampled_onto_a_uniform_grid(tmp_path):
     rng = np.random.default_rng(1)
     n = 400

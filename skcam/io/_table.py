@@ -106,6 +106,10 @@ def _datetime_seconds(series):
 def _check_time_unit(time, time_unit, source):
     """Refuse a time column whose rate, in the given unit, is implausible; name the unit."""
     steps = np.diff(time[np.isfinite(time)])
+    if (steps < 0).any():
+        # out of time order: no unit makes sense of the steps; the sample checks name the
+        # row where the column goes backwards
+        return
     steps = steps[steps > 0]
     if steps.size == 0:
         return
