@@ -408,10 +408,18 @@ def test_predict_with_other_shape_raises():
     X, y = _imbalanced_windows()
     ens = BalancedEnsembleClassifier(LSTMClassifier(**TINY_LSTM), n_estimators=2,
                                      random_state=0).fit(X, y)
-    with pytest.raises(ValueError, match="features"):
+    # for 3-D windows axis 1 is time steps: the message says the window length changed
+    with pytest.raises(ValueError, match=f"windows of 5 time steps were given, {X.shape[1]} "
+                                         "were seen in fit"):
         ens.predict(X[:, :5])
     with pytest.raises(ValueError, match="channels"):
         ens.predict(X[:, :, :2])
+    # on 2-D tables axis 1 really is features: sklearn's message alone
+    flat = BalancedEnsembleClassifier(DecisionTreeClassifier(), n_estimators=2,
+                                      random_state=0).fit(X[:, :, 0], y)
+    with pytest.raises(ValueError, match="features") as exc:
+        flat.predict(X[:, :5, 0])
+    assert "time steps" not in str(exc.value)
 
 
 # --- the shared balanced validation set ----------------------------------------------------

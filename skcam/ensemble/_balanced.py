@@ -14,7 +14,7 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..nn import LSTMClassifier, fit_batched
-from ..utils import MAX_SEED, check_layout
+from ..utils import MAX_SEED, check_layout, check_window_length
 
 __all__ = ["BalancedEnsembleClassifier"]
 
@@ -445,6 +445,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         check_is_fitted(self)
         allow_nan = get_tags(self._get_estimator()).input_tags.allow_nan
         check_layout(self, X, reset=False)
+        if hasattr(self, "n_channels_in_"):  # fitted on 3-D windows: axis 1 is time steps
+            check_window_length(self, X, min_ndim=3)
         X = validate_data(self, X, reset=False, allow_nd=True, ensure_all_finite=not allow_nan)
         probas = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
             delayed(_member_proba)(m, X, self.classes_) for m in self.estimators_

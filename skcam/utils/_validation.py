@@ -167,6 +167,55 @@ def from_aeon(X):
     return np.ascontiguousarray(X.transpose(0, 2, 1))
 
 
+def check_window_length(estimator, X, *, min_ndim=2):
+    """Refuse windows of another length than ``fit`` saw, saying so in time steps.
+
+    For skcam's windows ``(n, n_timesteps, n_channels)`` scikit-learn's
+    ``n_features_in_`` counts time steps, so its "X has 10 features, but ... is
+    expecting 20 features" is about the window length. This raises that message
+    (scikit-learn's estimator checks match its wording) followed by what it means.
+
+    Parameters
+    ----------
+    estimator : fitted estimator
+        Has ``n_features_in_`` (nothing is checked when it has none).
+    X : array-like
+        The windows given to ``predict``/``transform``.
+    min_ndim : int, default=2
+        Check only input of at least this many dimensions (3: an estimator that
+        also takes 2-D feature tables, where axis 1 really is features).
+
+    Raises
+    ------
+    ValueError
+        When ``X.shape[1]`` differs from ``n_features_in_``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn.base import BaseEstimator
+    >>> from skcam.utils import check_window_length
+    >>> est = BaseEstimator()
+    >>> est.n_features_in_ = 20
+    >>> check_window_length(est, np.zeros((4, 20, 3)))
+    >>> check_window_length(est, np.zeros((4, 10, 3)))
+    Traceback (most recent call last):
+    ...
+    ValueError: X has 10 features, but BaseEstimator is expecting 20 features as input: ...
+    """
+    fitted_steps = getattr(estimator, "n_features_in_", None)
+    shape = np.shape(X) if hasattr(X, "shape") or isinstance(X, (list, tuple)) else ()
+    if fitted_steps is not None and len(shape) >= min_ndim and shape[1] != fitted_steps:
+        # sklearn's wording first (its estimator checks match it), then what it means here
+        raise ValueError(
+            f"X has {shape[1]} features, but {type(estimator).__name__} is expecting "
+            f"{fitted_steps} features as input: for skcam's windows these are time steps. "
+            f"The window length changed: windows of {shape[1]} time steps were given, "
+            f"{fitted_steps} were seen in fit (check the history duration, the Windower and "
+            "the sampling rate)."
+        )
+
+
 def validate_sequences(estimator, X, y="no_validation", *, reset, dtype=(np.float64, np.float32),
                        min_timesteps=1, **check_params):
     """Validate ``X`` (and optionally ``y``) as a 3-D array of sequences.
@@ -208,17 +257,8 @@ def validate_sequences(estimator, X, y="no_validation", *, reset, dtype=(np.floa
     (10, 1)
     """
     check_layout(estimator, X, reset=reset)
-    fitted_steps = getattr(estimator, "n_features_in_", None)
-    shape = np.shape(X) if hasattr(X, "shape") or isinstance(X, (list, tuple)) else ()
-    if not reset and fitted_steps is not None and len(shape) >= 2 and shape[1] != fitted_steps:
-        # sklearn's wording first (its estimator checks match it), then what it means here
-        raise ValueError(
-            f"X has {shape[1]} features, but {type(estimator).__name__} is expecting "
-            f"{fitted_steps} features as input: for skcam's windows these are time steps. "
-            f"The window length changed: windows of {shape[1]} time steps were given, "
-            f"{fitted_steps} were seen in fit (check the history duration, the Windower and "
-            "the sampling rate)."
-        )
+    if not reset:
+        check_window_length(estimator, X)
     out = validate_data(estimator, X, y, reset=reset, allow_nd=True, dtype=dtype,
                         ensure_all_finite=True, **check_params)
     if reset and not hasattr(X, "shape"):
