@@ -260,11 +260,36 @@ def test_member_training_is_validated():
         _ensemble("together", CONFIGS["lstm8"]).fit(X, y)
 
 
-def test_batched_needs_lstm_members():
+def test_batched_needs_members_whose_class_fits_clones_together():
     X, y = _windows(n=40, n_pos=10)
     ens = BalancedEnsembleClassifier(DecisionTreeClassifier(), member_training="batched")
-    with pytest.raises(ValueError, match="needs LSTMClassifier members"):
+    with pytest.raises(ValueError, match="DecisionTreeClassifier has none"):
         ens.fit(X.reshape(len(X), -1), y)
+
+
+class _TreesTogether(DecisionTreeClassifier):
+    """Any estimator class may offer the batched-members protocol."""
+
+    calls = []
+
+    @classmethod
+    def fit_batched(cls, members, Xs, ys):
+        cls.calls.append(len(members))
+        return [m.fit(X_, y_) for m, X_, y_ in zip(members, Xs, ys, strict=True)]
+
+
+def test_batched_members_go_through_the_member_class_protocol():
+    X, y = _windows(n=60, n_pos=15)
+    flat = X.reshape(len(X), -1)
+    _TreesTogether.calls.clear()
+    together = BalancedEnsembleClassifier(_TreesTogether(random_state=0), n_estimators=3,
+                                          member_training="batched",
+                                          random_state=0).fit(flat, y)
+    assert _TreesTogether.calls == [3]  # one call for all members
+    alone = BalancedEnsembleClassifier(_TreesTogether(random_state=0), n_estimators=3,
+                                       random_state=0).fit(flat, y)
+    assert _TreesTogether.calls == [3]  # sequential members never call it
+    np.testing.assert_array_equal(together.predict_proba(flat), alone.predict_proba(flat))
 
 
 def test_fit_batched_rejects_members_that_differ():

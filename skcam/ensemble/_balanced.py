@@ -13,7 +13,7 @@ from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ..nn import LSTMClassifier, fit_batched
+from ..nn import LSTMClassifier  # the default member only (estimator=None)
 from ..utils import MAX_SEED, check_layout, check_window_length
 
 __all__ = ["BalancedEnsembleClassifier"]
@@ -126,10 +126,12 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
     member_training : {"sequential", "batched"}, default="sequential"
         "sequential": each member is fitted on its own (``n_jobs`` of them in
         parallel). "batched": all members are trained together as one batched
-        network (:func:`skcam.nn.fit_batched`), which equals sequential training
-        to float rounding; it needs :class:`~skcam.nn.LSTMClassifier` members and
-        ignores ``n_jobs``. It is for GPUs (``LSTMClassifier(device="auto")``); on
-        the CPU it measured slower than sequential members. See :ref:`gpu`.
+        network through the member class's ``fit_batched(members, Xs, ys,
+        **fit_params)`` class method (:meth:`skcam.nn.LSTMClassifier.fit_batched`,
+        which equals sequential training to float rounding); it needs members whose
+        class offers that method and ignores ``n_jobs``. It is for GPUs
+        (``LSTMClassifier(device="auto")``); on the CPU it measured slower than
+        sequential members. See :ref:`gpu`.
 
     Attributes
     ----------
@@ -410,15 +412,19 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
             for seed in member_seeds
         ]
         if self.member_training == "batched":
-            if type(estimator) is not LSTMClassifier:
+            # the protocol: the member's class fits several clones at once
+            fit_together = getattr(type(estimator), "fit_batched", None)
+            if not callable(fit_together):
                 raise ValueError(
-                    f"member_training='batched' needs LSTMClassifier members; got "
-                    f"{type(estimator).__name__}. Use member_training='sequential'."
+                    f"member_training='batched' needs members whose class fits several "
+                    f"clones at once (a class method fit_batched(members, Xs, ys, **fit_params),"
+                    f" as skcam.nn.LSTMClassifier has); {type(estimator).__name__} has none. "
+                    "Use member_training='sequential'."
                 )
             idx = self.estimators_samples_
-            self.estimators_ = fit_batched(
+            self.estimators_ = list(fit_together(
                 members, [X[i] for i in idx], [y[i] for i in idx], **fit_params
-            )
+            ))
             return self
         self.estimators_ = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
             delayed(_fit_member)(member, X[idx], y[idx], fit_params)

@@ -321,6 +321,45 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         """
         return cls(**{**PAPER_PARAMS, **overrides})
 
+    @classmethod
+    def fit_batched(cls, members, Xs, ys, X_valid=None, y_valid=None):
+        """Fit several clones at once, as one batched network: the batched-members protocol.
+
+        :class:`~skcam.ensemble.BalancedEnsembleClassifier` with
+        ``member_training="batched"`` trains its members through this class method of
+        its member's class; any estimator class may offer one with this signature.
+        Here it is :func:`skcam.nn.fit_batched`: equal to fitting each member on its
+        own data, to float rounding.
+
+        Parameters
+        ----------
+        members : list of LSTMClassifier
+            Unfitted clones, identical but for ``random_state``; fitted in place.
+        Xs, ys : list of array-like
+            Each member's training windows and labels.
+        X_valid, y_valid : array-like, default=None
+            One fixed validation set for early stopping, shared by all members.
+
+        Returns
+        -------
+        members : list of LSTMClassifier
+            The same objects, fitted.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> rng = np.random.default_rng(0)
+        >>> Xs = [rng.normal(size=(40, 8, 2)) for _ in range(2)]
+        >>> ys = [(X[:, -1, 0] > 0).astype(int) for X in Xs]
+        >>> members = [LSTMClassifier(hidden_sizes=(4,), max_epochs=2, random_state=s)
+        ...            for s in range(2)]
+        >>> [m.n_iter_ for m in LSTMClassifier.fit_batched(members, Xs, ys)]
+        [2, 2]
+        """
+        from ._batched import fit_batched  # _batched builds on this module
+
+        return fit_batched(members, Xs, ys, X_valid=X_valid, y_valid=y_valid)
+
     @property
     def module_(self):
         """The fitted :class:`~skcam.nn.LSTMNetwork` (a :class:`torch.nn.Module`).
