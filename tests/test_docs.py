@@ -14,7 +14,10 @@ import ast
 import doctest
 import importlib
 import inspect
+import json
+import math
 import os
+import re
 import runpy
 import sys
 import warnings
@@ -128,16 +131,105 @@ def test_public_constant_has_a_documentation_comment(module_name, name):
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
+#: ``# doctest: +TRAINED`` marks output that comes out of training: its numbers are
+#: checked within TRAINED_TOLERANCE, the rest of the text exactly.
+TRAINED = doctest.register_optionflag("TRAINED")
+SPREAD = ROOT / "benchmarks" / "results" / "doc_figure_spread.json"
+
+
+def trained_tolerance():
+    """Tolerances of the quickstart page's trained figures, from their measured spread.
+
+    Another CPU's kernels round the LSTM's sums in another order and train another
+    model; benchmarks/doc_figure_spread.py measures how far the page's figures move
+    over training seeds (an upper bound: a reseed changes every random draw, a CPU
+    only the rounding; seed 0 printed 0.70 / 0.58 / 0.81 on an AVX-512 CPU and
+    0.655 / 0.541 / 0.770 on an AVX2 one, within one seed sd). Two such draws differ
+    with sd sqrt(2) * sd, so 3 sqrt(2) sd (rounded up) leaves a false failure at 0.3 %.
+
+    Returns
+    -------
+    tolerance : dict
+        ``"accuracy"``, ``"TPR"``, ``"TNR"``: each figure's own; ``"rate"``: the
+        largest of them (a number with no name before it); ``"count"``: for the
+        confusion-matrix cells, from the largest cell sd.
+    """
+    summary = json.loads(SPREAD.read_text())["summary"]
+    k = 3 * 2 ** 0.5
+    tolerance = {key: math.ceil(k * summary[key]["sd"] * 100) / 100
+                 for key in ("accuracy", "TPR", "TNR")}
+    tolerance["rate"] = max(tolerance.values())
+    tolerance["count"] = math.ceil(k * max(summary["cells"]["sd"]))
+    return tolerance
+
+
+_NUMBER = re.compile(r"-?\d+(?:\.\d+)?")
+_NAMED = re.compile(r"(\w+) (-?\d+(?:\.\d+)?)")
+
+
+class TrainedFigureChecker(doctest.OutputChecker):
+    """Exact text, except that under +TRAINED each number may move by its tolerance.
+
+    A number right after the name of a figure (``accuracy 0.70``) gets that figure's
+    tolerance, other decimals the largest, integers the count tolerance.
+    """
+
+    def check_output(self, want, got, optionflags):
+        if super().check_output(want, got, optionflags):
+            return True
+        if not optionflags & TRAINED:
+            return False
+        want_text, got_text = " ".join(want.split()), " ".join(got.split())
+        if _NUMBER.sub("#", want_text) != _NUMBER.sub("#", got_text):
+            return False
+        tolerance = trained_tolerance()
+        names = {m.start(2): m.group(1) for m in _NAMED.finditer(want_text)}
+        wanted = list(_NUMBER.finditer(want_text))
+        for w, g in zip(wanted, _NUMBER.findall(got_text), strict=True):
+            if "." not in w.group():
+                tol = tolerance["count"]
+            else:
+                tol = tolerance.get(names.get(w.start()), tolerance["rate"])
+            if abs(float(w.group()) - float(g)) > tol:
+                return False
+        return True
+
 
 def _run_page(page):
-    result = doctest.testfile(str(DOCS / page), module_relative=False, optionflags=FLAGS,
-                              verbose=False, report=True)
+    path = DOCS / page
+    test = doctest.DocTestParser().get_doctest(path.read_text(), {}, page, str(path), 0)
+    runner = doctest.DocTestRunner(checker=TrainedFigureChecker(), optionflags=FLAGS,
+                                   verbose=False)
+    result = runner.run(test)
     assert result.attempted > 0, f"{page} has no doctest"
     assert result.failed == 0, f"{page}: {result.failed} of {result.attempted} examples failed"
 
 
 def test_quickstart_page_prints_the_results_it_shows():
     _run_page("quickstart.rst")
+    # the page states the tolerances its trained figures are checked with
+    tol = trained_tolerance()
+    text = " ".join((DOCS / "quickstart.rst").read_text().split())
+    for key in ("accuracy", "TPR", "TNR"):
+        assert f"{key} ±{tol[key]:.2f}" in text, key
+    assert f"±{tol['count']} windows" in text
+
+
+def test_trained_figure_checker_allows_the_tolerance_and_nothing_else():
+    tol = trained_tolerance()
+    check = TrainedFigureChecker().check_output
+    want = "accuracy 0.70  TPR 0.58\ncells 60 14\n"
+    near = f"accuracy {0.70 - tol['accuracy']:.2f}  TPR 0.58\ncells {60 + tol['count']} 14\n"
+    assert check(want, near, FLAGS | TRAINED)
+    assert not check(want, near, FLAGS)  # only where marked
+    too_far = f"accuracy {0.70 - tol['accuracy'] - 0.01:.2f}  TPR 0.58\ncells 60 14\n"
+    assert not check(want, too_far, FLAGS | TRAINED)
+    assert not check(want, f"accuracy 0.70  TPR 0.58\ncells {61 + tol['count']} 14\n",
+                     FLAGS | TRAINED)
+    assert not check(want, "accuracy 0.70  FPR 0.58\ncells 60 14\n", FLAGS | TRAINED)
+    assert not check(want, "accuracy 0.70  TPR 0.58\ncells 60 14 1\n", FLAGS | TRAINED)
+    # each figure its own tolerance: accuracy's is the tightest
+    assert tol["accuracy"] <= tol["rate"]
 
 
 def test_own_recordings_page_runs():
