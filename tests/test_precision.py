@@ -5,6 +5,11 @@ run on any CPU; the tests that really train in bfloat16 are in test_batched.py a
 test_streaming_device.py and take the branch this CPU has.
 """
 
+import os
+import platform
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import torch
@@ -140,3 +145,30 @@ def test_the_study_command_refuses_bfloat16_in_one_line_before_any_work(
     err = capsys.readouterr().err
     assert err.startswith("skcam: error: --precision bfloat16: precision='bfloat16' is not")
     assert "lacks native bfloat16" in err and err.count("\n") == 1 and not seen
+
+
+#: The cap CI runs the precision, device and doc tests under (.ci/run): what an AVX2-only
+#: CPU without native bfloat16 computes, on any x86 host.
+AVX2_CAP = {"ONEDNN_MAX_CPU_ISA": "AVX2", "ATEN_CPU_CAPABILITY": "avx2",
+            "MKL_ENABLE_INSTRUCTIONS": "AVX2"}
+
+
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="x86 ISA cap")
+def test_the_ci_cap_makes_any_x86_host_an_avx2_cpu_without_bfloat16():
+    """torch 2.13 honours the cap: ATen's kernels, oneDNN's ISA and its bfloat16 check."""
+    probe = (
+        "import torch\n"
+        "lstm = torch.nn.LSTM(4, 8, batch_first=True)\n"
+        "with torch.no_grad(), torch.backends.mkldnn.verbose(torch.backends.mkldnn.VERBOSE_ON):\n"
+        "    lstm(torch.randn(2, 5, 4))\n"
+        "print('capability', torch.backends.cpu.get_cpu_capability())\n"
+        # skcam.nn.native_precisions' CPU check (importing skcam would triple the time)
+        "print('bf16', torch.ops.mkldnn._is_mkldnn_bf16_supported())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         env={**os.environ, **AVX2_CAP}, timeout=120, check=True).stdout
+    assert "capability AVX2" in out
+    assert "bf16 False" in out
+    isa = [line for line in out.splitlines() if ",isa:" in line]
+    # oneDNN reports the ISA it dispatches to: AVX2 at most (e.g. "Intel AVX2")
+    assert isa and isa[0].rstrip().endswith(("AVX2", "SSE4.1", "AVX")), isa
