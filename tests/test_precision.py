@@ -172,3 +172,17 @@ def test_the_ci_cap_makes_any_x86_host_an_avx2_cpu_without_bfloat16():
     isa = [line for line in out.splitlines() if ",isa:" in line]
     # oneDNN reports the ISA it dispatches to: AVX2 at most (e.g. "Intel AVX2")
     assert isa and isa[0].rstrip().endswith(("AVX2", "SSE4.1", "AVX")), isa
+
+
+def test_the_dry_run_calibration_follows_the_same_rule(cpu_bfloat16):
+    from skcam.study import calibrate
+
+    tiny = PRESETS["quick"].replace(device="auto")
+    t = calibrate(tiny.replace(precision="auto"), budget=0.5, n_points=1,
+                  train=lambda *a: None, timer=iter(range(10**6)).__next__)
+    assert t.precision == ("bfloat16" if CUDA else "float32")  # "auto" resolved
+    if cpu_bfloat16 or CUDA:
+        return
+    with pytest.raises(ValueError, match="lacks native bfloat16"):
+        calibrate(tiny.replace(precision="bfloat16"), budget=0.5, n_points=1,
+                  train=lambda *a: pytest.fail("timed"))

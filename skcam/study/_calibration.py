@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from ..nn import LSTMClassifier, fit_batched, resolve_device
+from ..nn import LSTMClassifier, fit_batched, resolve_device, resolve_precision
 from ._experiments import _FLOPS_PER_SECOND, N_CHANNELS, forward_flops, lstm_params
 
 # Calibration windows x members at most (memory: 8192 windows of 4 s are 0.3 GB).
@@ -274,9 +274,12 @@ def calibrate(config, *, budget=5.0, n_points=3, timer=time.perf_counter, train=
     if not (isinstance(n_points, int) and n_points >= 1):
         raise ValueError(f"n_points must be a positive int; got {n_points!r}.")
     device = resolve_device(config.device)
+    # the rule every LSTM applies at fit: refused here, before any timing, where the
+    # device lacks the precision; "auto" resolved to what the cells will run
+    precision = resolve_precision(config.precision, device)
     train = _train if train is None else train
     start = timer()
-    options = {"device": device, "precision": config.precision}
+    options = {"device": device, "precision": precision}
     modes = ["sequential"] + (["batched"] if config.member_training == "batched"
                               and config.n_estimators > 1 else [])
     nets, main = _networks(config)
@@ -296,6 +299,6 @@ def calibrate(config, *, budget=5.0, n_points=3, timer=time.perf_counter, train=
         points[mode] = tuple(sorted(_measure(train, timer, p, n_steps, k, mode, share)
                                     for p in chosen))
     return Throughput(device=device, device_name=_device_name(device),
-                      member_training=config.member_training, precision=config.precision,
+                      member_training=config.member_training, precision=precision,
                       points=points, n_members=config.n_estimators if "batched" in points
                       else 1, seconds=timer() - start)
