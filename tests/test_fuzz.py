@@ -161,7 +161,7 @@ def model_file(tmp_path_factory):
     model = make_pipeline(Windower(duration=0.5), ZScore()).fit(X)
     folder = tmp_path_factory.mktemp("model")
     return (model, X, save_model(model, folder / "m.skcam"),
-            save_model(model, folder / "signed.skcam", key="secret"))
+            save_model(model, folder / "signed.skcam", key="secret-key-16bytes+"))
 
 
 def _identical_or_value_error(path, model, X, key=None):
@@ -186,7 +186,7 @@ def test_byte_flips_and_truncations_of_model_files(tmp_path, model_file, data):
         raw = raw[:data.draw(st.integers(0, len(raw) - 1))]
     hostile = tmp_path / "flip.skcam"
     hostile.write_bytes(bytes(raw))
-    _identical_or_value_error(hostile, model, X, key="secret" if source == signed else None)
+    _identical_or_value_error(hostile, model, X, key="secret-key-16bytes+" if source == signed else None)
 
 
 @FUZZ
@@ -200,14 +200,14 @@ def test_member_swaps_are_detected(tmp_path, model_file, data):
     swapped[a], swapped[b] = inner[b], inner[a]
     if data.draw(st.booleans()):  # recomputed digests, forged without the key
         hostile = forge(signed, tmp_path / "swap.skcam", inner=lambda _: swapped,
-                        key="attacker")
+                        key="attacker-key-16bytes+")
     else:  # digests left as they were
         outer = read_outer(signed)
         outer["model.skops"] = zip_bytes(swapped)
         hostile = tmp_path / "swap.skcam"
         hostile.write_bytes(zip_bytes(outer, compression=zipfile.ZIP_STORED))
     changed = a != b and inner[a] != inner[b]
-    ok = _identical_or_value_error(hostile, model, X, key="secret")
+    ok = _identical_or_value_error(hostile, model, X, key="secret-key-16bytes+")
     assert not (ok and changed), "a modified signed file was loaded"
 
 

@@ -240,30 +240,35 @@ def test_tampered_files_are_detected(small_model, tmp_path):
 def test_hmac_signature_detects_re_signed_files(small_model, tmp_path, windows):
     X, _ = windows
     model, _ = small_model
-    path = save_model(model, tmp_path / "signed.skcam", key="secret")
-    np.testing.assert_array_equal(load_model(path, key="secret").transform(X), model.transform(X))
+    path = save_model(model, tmp_path / "signed.skcam", key="secret-key-16bytes+")
+    np.testing.assert_array_equal(load_model(path, key="secret-key-16bytes+").transform(X), model.transform(X))
     with pytest.raises(ValueError, match="does not match this key"):
-        load_model(path, key="other")
+        load_model(path, key="other-key-16bytes+")
     with pytest.warns(UserWarning, match="is signed; pass its key"):
         load_model(path)
 
     def edit(tree):  # a different window duration, every digest recomputed
         for node in find(tree, lambda d: "duration" in d.get("content", {})):
             node["content"]["duration"]["content"] = "0.5"
+            node["content"]["n_timesteps_out_"]["content"] = "25"  # consistent with it
 
-    forged = forge(path, tmp_path / "forged.skcam", schema=edit, key="attacker")
+    def summary(manifest):  # and the manifest's summary, so that the two agree
+        manifest["model"]["params"]["steps"][0][1]["params"]["duration"] = 0.5
+
+    forged = forge(path, tmp_path / "forged.skcam", schema=edit, manifest=summary,
+                   key="attacker-key-16bytes+")
     with pytest.raises(ValueError, match="does not match this key"):
-        load_model(forged, key="secret")
+        load_model(forged, key="secret-key-16bytes+")
     with pytest.warns(UserWarning, match="is signed"):  # the edit itself works
         assert load_model(forged).steps[0][1].duration == 0.5
     unsigned = save_model(model, tmp_path / "unsigned.skcam")
     with pytest.raises(ValueError, match="not signed"):
-        load_model(unsigned, key="secret")
+        load_model(unsigned, key="secret-key-16bytes+")
 
 
 def test_hmac_is_verified_before_the_manifest_is_parsed(small_model, tmp_path):
     _, path = small_model
-    signed = save_model(small_model[0], tmp_path / "s.skcam", key="secret")
+    signed = save_model(small_model[0], tmp_path / "s.skcam", key="secret-key-16bytes+")
     outer = read_outer(signed)
     deep = b"[" * 100_000 + b"]" * 100_000  # parsing it would raise RecursionError
     bad = {**outer, "manifest.json": deep}
@@ -271,11 +276,11 @@ def test_hmac_is_verified_before_the_manifest_is_parsed(small_model, tmp_path):
     bad["signature.json"] = sign(deep)  # digest right, HMAC absent/wrong
     (tmp_path / "deep.skcam").write_bytes(zip_bytes(bad))
     with pytest.raises(ValueError, match="not signed, but a key was given"):
-        load_model(tmp_path / "deep.skcam", key="secret")
-    bad["signature.json"] = sign(deep, key="attacker")
+        load_model(tmp_path / "deep.skcam", key="secret-key-16bytes+")
+    bad["signature.json"] = sign(deep, key="attacker-key-16bytes+")
     (tmp_path / "deep2.skcam").write_bytes(zip_bytes(bad))
     with pytest.raises(ValueError, match="does not match this key"):
-        load_model(tmp_path / "deep2.skcam", key="secret")
+        load_model(tmp_path / "deep2.skcam", key="secret-key-16bytes+")
     with pytest.warns(UserWarning, match="is signed"), pytest.raises(
             ValueError, match=r"manifest.json nests 100000 levels deep"):
         load_model(tmp_path / "deep2.skcam")  # reading without the key: the depth limit
@@ -367,7 +372,7 @@ def _peak_mib(fn):
 
 
 @pytest.mark.parametrize("declared", ["honest", "lying"])
-@pytest.mark.parametrize("key", [None, "secret"])
+@pytest.mark.parametrize("key", [None, "secret-key-16bytes+"])
 def test_a_1mb_decompression_bomb_is_refused_in_bounded_memory(small_model, tmp_path, bomb,
                                                                declared, key):
     _, path = small_model
@@ -521,10 +526,33 @@ def test_state_shadowing_a_method_is_refused_at_load(small_model, tmp_path):
         load_model(forge(path, tmp_path / "shadow.skcam", schema=shadow))
 
 
+def _array_entry(schema, cls, attribute):
+    """The .npy entry holding ``cls``'s ``attribute`` in a parsed schema."""
+    node = find(schema, lambda d: d.get("__class__") == cls)[0]
+    return node["content"]["content"][attribute]["file"]
+
+
+def _with_array(path, dst, cls, attribute, array):
+    """``path`` with ``cls.attribute`` replaced by ``array`` (same entry), digests recomputed."""
+    def replace(entries):
+        name = _array_entry(json.loads(entries["schema.json"]), cls, attribute)
+        buffer = io.BytesIO()
+        np.save(buffer, array, allow_pickle=False)
+        entries[name] = buffer.getvalue()
+        return entries
+
+    return forge(path, dst, inner=replace)
+
+
 @pytest.mark.parametrize("scale", [0.0, np.inf, np.nan])
 def test_zero_or_non_finite_scales_are_refused_at_load(windows, tmp_path, scale):
     X, y = windows
     zscore = ZScore().fit(X)
-    zscore.scale_ = np.full_like(zscore.scale_, scale)
-    with pytest.raises(ValueError, match="scale_ must be finite and positive|non-finite"):
-        load_model(save_model(zscore, tmp_path / "z.skcam"))  # before: inf at predict
+    path = save_model(zscore, tmp_path / "z.skcam")
+    bad = np.full_like(zscore.scale_, scale)
+    hostile = _with_array(path, tmp_path / "bad.skcam", "ZScore", "scale_", bad)
+    with pytest.raises(ValueError, match=r"ZScore.scale_ must be (finite|positive) everywhere"):
+        load_model(hostile)  # before: inf at predict
+    zscore.scale_ = bad
+    with pytest.raises(ValueError, match=r"Cannot save this ZScore: ZScore.scale_ must be"):
+        save_model(zscore, tmp_path / "never.skcam")  # nor is such a file written

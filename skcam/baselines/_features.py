@@ -7,7 +7,7 @@ from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
-from ..utils import validate_sequences
+from ..utils import SEQUENCE_INPUT, validate_sequences
 
 #: Statistics :class:`WindowFeatures` computes per channel, in output order.
 STATISTICS = ("mean", "std", "range", "last", "slope", "mean_abs", "tail_mean_abs")
@@ -73,6 +73,7 @@ class WindowFeatures(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
     """
 
     _parameter_constraints = {"tail": [Interval(Real, 0.0, 1.0, closed="right")]}
+    _fitted_attributes = SEQUENCE_INPUT
 
     def __init__(self, tail=0.25):
         self.tail = tail

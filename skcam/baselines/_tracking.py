@@ -9,7 +9,13 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted
 
 from ..preprocessing import CameraGeometry
-from ..utils import validate_sequences
+from ..utils import SEQUENCE_INPUT, Fitted, validate_sequences
+
+
+def _channel_indices(channels, state):
+    if channels.size and channels.max() < state.get("n_channels_in_", 0):
+        return None
+    return "indices of input channels (below n_channels_in_)"
 
 
 class TrackingRule(ClassifierMixin, BaseEstimator):
@@ -86,6 +92,15 @@ class TrackingRule(ClassifierMixin, BaseEstimator):
         "channel_names": [StrOptions({"raw", "filtered"}), list, tuple, np.ndarray],
         "working_arms": [tuple, list],
         "position_channels": [list, None],
+    }
+
+    _fitted_attributes = {
+        **SEQUENCE_INPUT,
+        "classes_": Fitted("labels", shape=(2,)),
+        "position_channels_": Fitted("array", dtype="iu", shape=(None, None), minimum=0,
+                                     check=_channel_indices),
+        "threshold_": Fitted("float"),
+        "scale_": Fitted("float", positive=True),
     }
 
     def __init__(self, channel_names="filtered", working_arms=("psm1", "psm2"),

@@ -14,7 +14,7 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..nn import LSTMClassifier, fit_batched
-from ..utils import MAX_SEED, check_layout
+from ..utils import FEATURE_NAMES_IN, MAX_SEED, Fitted, check_layout
 
 __all__ = ["BalancedEnsembleClassifier"]
 
@@ -67,6 +67,16 @@ def _member_proba(estimator, X, classes):
         return np.asarray(estimator.predict_proba(X), dtype=np.float64)
     votes = np.searchsorted(classes, estimator.predict(X))
     return (votes[:, np.newaxis] == np.arange(len(classes))).astype(np.float64)
+
+
+def _one_per_class(counts, state):
+    return None if len(counts) == len(state.get("classes_", ())) else "one count per class"
+
+
+def _one_per_sample_set(members, state):
+    if members and len(members) == len(state.get("estimators_samples_", ())):
+        return None
+    return "a non-empty list with one member per entry of estimators_samples_"
 
 
 class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
@@ -225,6 +235,19 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         "validation": [StrOptions({"shared", "member"})],
         "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
         "member_training": [StrOptions({"sequential", "batched"})],
+    }
+
+    _fitted_attributes = {
+        "n_features_in_": Fitted("int", minimum=1),
+        "n_channels_in_": Fitted("int", minimum=1, optional=True),  # 3-D input only
+        "feature_names_in_": FEATURE_NAMES_IN,
+        "classes_": Fitted("labels"),
+        "class_counts_": Fitted("array", dtype="iu", shape=(None,), minimum=0,
+                                check=_one_per_class),
+        "minority_class_": Fitted("label"),
+        "validation_samples_": Fitted("array", dtype="iu", shape=(None,), minimum=0),
+        "estimators_samples_": Fitted("index_arrays"),
+        "estimators_": Fitted("estimators", check=_one_per_sample_set),
     }
 
     def __init__(

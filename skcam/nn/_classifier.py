@@ -20,15 +20,20 @@ from skorch.dataset import Dataset, ValidSplit
 from skorch.helper import predefined_split
 from skorch.utils import noop
 
-from ..utils import MAX_SEED, check_finite_in_dtype, torch_threads, validate_sequences
+from ..utils import (
+    MAX_SEED,
+    SEQUENCE_INPUT,
+    Fitted,
+    check_finite_in_dtype,
+    torch_threads,
+    validate_sequences,
+)
 from ._module import LSTMNetwork
 from ._precision import PRECISIONS, AutocastMixin, resolve_device
 from ._state import (
     export_state,
     split_state,
-    state_classes,
-    state_history,
-    state_int,
+    state_attributes,
     state_weights,
 )
 
@@ -251,6 +256,14 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         "callbacks": [list, None],
     }
 
+    #: Also what :meth:`from_fitted_state` reads (``net_`` it builds from the arrays).
+    _fitted_attributes = {
+        **SEQUENCE_INPUT,
+        "classes_": Fitted("labels"),
+        "n_iter_": Fitted("int", minimum=0),
+        "net_": Fitted("object", stored=False),
+    }
+
     def __init__(
         self,
         hidden_sizes=(32,),
@@ -418,11 +431,10 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
             sizes = clf._check_hidden_sizes()
         except (ValueError, TypeError) as exc:
             raise ValueError(f"Invalid parameters in the fitted state: {exc}") from exc
-        n_features = state_int(attributes, "n_features_in_")
-        n_channels = state_int(attributes, "n_channels_in_")
-        n_iter = state_int(attributes, "n_iter_", minimum=0, default=0)
-        classes = state_classes(attributes)
-        history = state_history(attributes)
+        attributes = state_attributes(cls, attributes)
+        n_features, n_channels = attributes["n_features_in_"], attributes["n_channels_in_"]
+        n_iter, classes, history = (attributes["n_iter_"], attributes["classes_"],
+                                    attributes["history"])
         # The shapes the parameters imply, without allocating (meta device).
         with torch.device("meta"):
             expected = LSTMNetwork(n_channels, sizes, clf.dropout, clf.n_batchnorm,

@@ -12,6 +12,8 @@ from numbers import Integral, Real
 import numpy as np
 import torch
 
+from ..utils import check_fitted_state
+
 
 def json_plain(value):
     """JSON-able copy of nested lists/dicts of numbers and strings (non-finite -> None)."""
@@ -78,36 +80,30 @@ def split_state(cls, state):
     return params, attributes, arrays
 
 
-def state_int(attributes, name, *, minimum=1, default=None):
-    """The integer attribute ``name`` (at least ``minimum``), or a ValueError naming it."""
-    value = attributes.get(name, default)
-    if not isinstance(value, Integral) or isinstance(value, bool) or value < minimum:
-        kind = "a positive int" if minimum == 1 else f"an int >= {minimum}"
-        raise ValueError(f"The fitted state's {name} must be {kind}; got {value!r}.")
-    return int(value)
+def state_attributes(cls, attributes):
+    """The fitted state's ``attributes``, checked against ``cls``'s declared fitted attributes.
 
-
-def state_classes(attributes, *, n_classes=None):
-    """The fitted state's ``classes_``: a list of distinct labels (``n_classes`` of them)."""
-    classes = attributes.get("classes_")
-    wanted = "at least 2" if n_classes is None else str(n_classes)
-    if (not isinstance(classes, list) or len(classes) < 2
-            or (n_classes is not None and len(classes) != n_classes)
-            or not all(isinstance(c, (int, float, str)) for c in classes)):
-        raise ValueError(f"The fitted state's classes_ must be a list of {wanted} labels.")
-    classes = np.asarray(classes)
-    if len(np.unique(classes)) != len(classes):
-        raise ValueError("The fitted state's classes_ must be distinct labels; it has "
-                         "repeated labels.")
-    return classes
-
-
-def state_history(attributes):
-    """The fitted state's training ``history``: a list of dicts."""
-    history = attributes.get("history", [])
+    ``classes_`` (a JSON list) must hold distinct labels and becomes an array, a missing
+    ``n_iter_`` is 0, ``history`` must be a list of dicts; every other attribute must be
+    one of ``cls._fitted_attributes`` (those it reads from a file), of its declared type.
+    The same declaration checks a model file's restored estimators in
+    :mod:`skcam.persistence`.
+    """
+    attributes = dict(attributes)
+    history = attributes.pop("history", [])
     if not isinstance(history, list) or not all(isinstance(h, dict) for h in history):
         raise ValueError("The fitted state's history must be a list of dicts.")
-    return history
+    classes = attributes.get("classes_")
+    if (not isinstance(classes, list) or len(classes) < 2
+            or not all(isinstance(c, (int, float, str)) for c in classes)):
+        raise ValueError("The fitted state's classes_ must be a list of at least 2 labels.")
+    attributes["classes_"] = np.asarray(classes)
+    attributes.setdefault("n_iter_", 0)
+    try:
+        check_fitted_state(cls, attributes)
+    except ValueError as exc:
+        raise ValueError(f"The fitted state's attributes: {exc}") from exc
+    return {**attributes, "history": history}
 
 
 def state_weights(arrays, expected):

@@ -27,14 +27,19 @@ from torch import nn
 
 from ..labelling import detect_camera_movements
 from ..metrics import onset_targets
-from ..utils import MAX_SEED, check_finite_in_dtype, torch_threads, validate_sequences
+from ..utils import (
+    MAX_SEED,
+    SEQUENCE_INPUT,
+    Fitted,
+    check_finite_in_dtype,
+    torch_threads,
+    validate_sequences,
+)
 from ._precision import PRECISIONS, AutocastMixin, resolve_device
 from ._state import (
     export_state,
     split_state,
-    state_classes,
-    state_history,
-    state_int,
+    state_attributes,
     state_weights,
 )
 
@@ -455,6 +460,16 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         "verbose": ["verbose"],
     }
 
+    #: Also what :meth:`from_fitted_state` reads (``net_`` it builds from the arrays).
+    _fitted_attributes = {
+        **SEQUENCE_INPUT,
+        "classes_": Fitted("labels", shape=(2,)),
+        "n_iter_": Fitted("int", minimum=0),
+        "pos_weight_": Fitted("float", positive=True),
+        "sequence_targets_": Fitted("bool"),
+        "net_": Fitted("object", stored=False),
+    }
+
     def __init__(self, hidden_sizes=(64,), dropout=0.0, lr=3e-3, batch_size=16, max_epochs=10,
                  class_weight="balanced", grad_clip=1.0, tbptt=None, random_state=None,
                  n_threads=None, device="cpu", precision="float32", verbose=0):
@@ -716,20 +731,12 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
             sizes = clf._sizes()
         except (ValueError, TypeError) as exc:
             raise ValueError(f"Invalid parameters in the fitted state: {exc}") from exc
-        n_features = state_int(attributes, "n_features_in_")
-        n_channels = state_int(attributes, "n_channels_in_")
-        n_iter = state_int(attributes, "n_iter_", minimum=0, default=0)
-        pos_weight = attributes.get("pos_weight_")
-        if not isinstance(pos_weight, Real) or isinstance(pos_weight, bool) or not (
-                np.isfinite(pos_weight) and pos_weight > 0):
-            raise ValueError(f"The fitted state's pos_weight_ must be a positive number; got "
-                             f"{pos_weight!r}.")
-        sequence_targets = attributes.get("sequence_targets_")
-        if not isinstance(sequence_targets, bool):
-            raise ValueError(f"The fitted state's sequence_targets_ must be a bool; got "
-                             f"{sequence_targets!r}.")
-        classes = state_classes(attributes, n_classes=2)
-        history = state_history(attributes)
+        attributes = state_attributes(cls, attributes)
+        n_features, n_channels = attributes["n_features_in_"], attributes["n_channels_in_"]
+        n_iter, classes, history = (attributes["n_iter_"], attributes["classes_"],
+                                    attributes["history"])
+        pos_weight = attributes["pos_weight_"]
+        sequence_targets = bool(attributes["sequence_targets_"])
         with torch.device("meta"):  # the shapes the parameters imply, nothing allocated
             expected = StreamingLSTMNetwork(n_channels, sizes, clf.dropout).state_dict()
         weights = state_weights(arrays, expected)

@@ -12,6 +12,7 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..metrics import check_traces, onset_targets
+from ..utils import FEATURE_NAMES_IN, Fitted
 
 __all__ = ["BaseRateCalibrator", "trace_targets"]
 
@@ -118,6 +119,16 @@ class BaseRateCalibrator(TransformerMixin, BaseEstimator):
     _parameter_constraints = {
         "method": [StrOptions({"prior", "sigmoid", "isotonic"})],
         "train_prior": [Interval(Real, 0, 1, closed="neither")],
+    }
+
+    _fitted_attributes = {
+        "n_features_in_": Fitted("int", choices=(1,)),
+        "feature_names_in_": FEATURE_NAMES_IN,
+        "base_rate_": Fitted("float", positive=True,
+                             check=lambda p, _: None if p < 1 else "below 1"),
+        "theoretical_offset_": Fitted("float"),
+        "offset_": Fitted("float"),
+        "calibrator_": Fitted("estimator", none=True),
     }
 
     def __init__(self, method="prior", *, train_prior=0.5):

@@ -15,6 +15,7 @@ from ..metrics import (
     movement_mask,
     pool_event_scores,
 )
+from ..utils import Fitted
 
 __all__ = ["AlarmPolicy"]
 
@@ -113,6 +114,16 @@ class AlarmPolicy(BaseEstimator):
         "persistence_grid": [tuple, list],
         "lead_window": [tuple, list],
         "rearm": [StrOptions({"run", "refractory"})],
+    }
+
+    _fitted_attributes = {
+        "threshold_": Fitted("float"),
+        "persistence_": Fitted("float", minimum=0.0),
+        # what the fit measured on the validation traces (NaN: nothing to measure)
+        "false_alarms_per_minute_": Fitted("float", finite=False),
+        "recall_": Fitted("float", finite=False),
+        "n_onsets_": Fitted("int", minimum=0),
+        "non_moving_minutes_": Fitted("float", finite=False),
     }
 
     def __init__(self, threshold=0.5, *, persistence=0.0, refractory=2.0,

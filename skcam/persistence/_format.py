@@ -41,6 +41,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from ..utils import import_optional
+from ._restored import check_restored
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "LIMITS", "TRUSTED_CLASSES", "load_model",
            "model_info", "save_model"]
@@ -78,9 +79,13 @@ LIMITS = {
     "max_member_bytes": 2 * 2**30,    # decompressed size of one entry
     "max_total_bytes": 4 * 2**30,     # decompressed size of all entries together
     "max_ratio": 100.0,               # decompressed / compressed, for entries > 1 MiB
+    "max_total_ratio": 100.0,         # the same for all entries together, above 1 MiB
     "max_json_bytes": 64 * 2**20,     # schema.json and manifest.json
     "max_json_depth": 200,            # nesting of [ and { in a JSON text
 }
+
+#: Shortest HMAC key ``save_model`` and ``load_model`` accept, in bytes (128 bits).
+MIN_KEY_BYTES = 16
 
 _OUTER = ("manifest.json", "model.skops", "signature.json")
 _RATIO_FLOOR = 2**20  # small members may compress arbitrarily well (zeros): no ratio check
@@ -88,12 +93,34 @@ _CHUNK = 2**20
 
 
 def _trusted_names(trusted):
-    if isinstance(trusted, str):
+    """The allowlist with the caller's ``trusted`` classes (names or classes) added.
+
+    Each entry must name a class: a function, builtin function or module would let a
+    file call it (skops calls what it is allowed to rebuild), so anything else is
+    refused here, before the file is read. The caller's modules are imported (the
+    file's never are).
+    """
+    if isinstance(trusted, (str, type)):
         trusted = [trusted]
-    extra = set(trusted or ())
-    bad = [t for t in extra if not isinstance(t, str) or t.count(".") < 1]
-    if bad:
-        raise ValueError(f"trusted must be dotted class names like 'package.Class'; got {bad}.")
+    extra = set()
+    for entry in trusted or ():
+        if isinstance(entry, type):
+            extra.add(f"{entry.__module__}.{entry.__qualname__}")
+            continue
+        if not isinstance(entry, str) or entry.count(".") < 1:
+            raise ValueError(f"trusted takes classes or dotted class names like "
+                             f"'package.Class'; got {entry!r}.")
+        module, _, name = entry.rpartition(".")
+        try:
+            obj = getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError, ValueError) as exc:
+            raise ValueError(f"trusted entry {entry!r} names no importable class: {exc}") \
+                from exc
+        if not isinstance(obj, type):
+            raise ValueError(f"trusted entry {entry!r} is a {type(obj).__name__}, not a class: "
+                             "trusted takes classes only (a file allowed a function could "
+                             "call it).")
+        extra.add(entry)
     return TRUSTED_CLASSES | extra
 
 
@@ -197,36 +224,6 @@ def _from_stand_in(allowed):
     return rebuild
 
 
-# -- checks on restored state ---------------------------------------------------------------
-def _check_restored(obj, where="model", depth=0):
-    """Refuse restored state that would fail later or hijack a method: at load, not predict."""
-    if depth > 100:
-        raise ValueError("Malformed model file: estimators nested more than 100 levels deep.")
-    if isinstance(obj, BaseEstimator):
-        cls = type(obj)
-        for name, value in vars(obj).items():
-            if name.startswith("__") or callable(getattr(cls, name, None)) or isinstance(
-                    getattr(cls, name, None), property):
-                raise ValueError(f"Malformed model file: {where} ({cls.__name__}) has an "
-                                 f"attribute {name!r}, which would shadow a method.")
-            here = f"{where}.{name}"
-            if (cls.__module__.startswith("skcam.") and name.endswith("_")
-                    and isinstance(value, (np.ndarray, float)) and np.asarray(value).dtype.kind
-                    == "f" and not np.isfinite(value).all()):
-                raise ValueError(f"Malformed model file: {here} holds non-finite values.")
-            if name == "scale_" and np.asarray(value).dtype.kind == "f" and not (
-                    np.isfinite(value).all() and (np.asarray(value) > 0).all()):
-                raise ValueError(f"Malformed model file: {here} must be finite and positive; "
-                                 "a zero or non-finite scale would give infinite features.")
-            _check_restored(value, here, depth + 1)
-    elif isinstance(obj, (list, tuple)):
-        for i, v in enumerate(obj):
-            _check_restored(v, f"{where}[{i}]", depth + 1)
-    elif isinstance(obj, dict):
-        for k, v in obj.items():
-            _check_restored(v, f"{where}[{k!r}]", depth + 1)
-
-
 # -- bounded reading ------------------------------------------------------------------------
 def _limits(limits):
     merged = dict(LIMITS)
@@ -252,8 +249,14 @@ def _check_members(archive, where, limits, *, expected=None):
                          "which one counts.")
     if expected is not None and not (set(expected[:1]) <= set(names) <= set(expected)):
         raise ValueError(f"{where} is not a skcam model file: members {sorted(names)}.")
-    total = 0
+    total = compressed = 0
     for info in infos:
+        if info.flag_bits & 0x1:
+            raise ValueError(f"{where}: entry {info.filename!r} is encrypted; model files "
+                             "never are (corrupted or hostile file).")
+        if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+            raise ValueError(f"{where}: entry {info.filename!r} uses compression method "
+                             f"{info.compress_type}; model files are stored or deflated.")
         if info.file_size > limits["max_member_bytes"]:
             raise ValueError(f"{where}: entry {info.filename!r} declares {info.file_size} bytes, "
                              f"more than the limit {limits['max_member_bytes']}.")
@@ -265,9 +268,17 @@ def _check_members(archive, where, limits, *, expected=None):
                 f"{limits['max_ratio']:.0f} (a decompression bomb?)."
             )
         total += info.file_size
+        compressed += info.compress_size
     if total > limits["max_total_bytes"]:
         raise ValueError(f"{where} declares {total} bytes in all, more than the limit "
                          f"{limits['max_total_bytes']}.")
+    if total > _RATIO_FLOOR and total > limits["max_total_ratio"] * max(compressed, 1):
+        # many entries, each small enough to escape max_ratio, inflating together
+        raise ValueError(
+            f"{where}: its {len(infos)} entries declare {total} bytes from {compressed} "
+            f"compressed, a ratio of {total / max(compressed, 1):.0f}, more than the limit "
+            f"{limits['max_total_ratio']:.0f} (a decompression bomb?)."
+        )
     return infos
 
 
@@ -315,10 +326,44 @@ def _parse_json(data, what, where, limits):
         raise ValueError(f"{where}: {what} nests {depth} levels deep, more than the limit "
                          f"{limits['max_json_depth']}.")
     try:
-        return json.loads(data)
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        return json.loads(data, object_pairs_hook=_unique_keys)
+    except _DuplicateKey as exc:
+        raise ValueError(f"{where}: {what} has the key {exc.args[0]!r} twice in one object: "
+                         "refused, as it is ambiguous which one counts.") from None
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, UnicodeDecodeError,
+        # Python's limit on the digits of an integer
         raise ValueError(f"{where}: {what} is not valid JSON (corrupted or tampered file): "
                          f"{exc}") from exc
+
+
+class _DuplicateKey(Exception):
+    pass
+
+
+def _unique_keys(pairs):
+    """``object_pairs_hook`` refusing an object with a repeated key (json keeps the last)."""
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        seen = set()
+        raise _DuplicateKey(next(k for k, _ in pairs if k in seen or seen.add(k)))
+    return out
+
+
+def _check_json_values(schema, where, limits):
+    """skops keeps scalars and plain containers as JSON text inside the schema: parse each
+    with the same checks (duplicate keys, depth, integer digits) before skops does."""
+    stack, n = [schema], 0
+    while stack:
+        node = stack.pop()
+        if isinstance(node, dict):
+            content = node.get("content")
+            if node.get("is_json") is True and isinstance(content, str):
+                n += 1
+                _parse_json(content.encode("utf-8"), "a JSON value in schema.json", where,
+                            limits)
+            stack.extend(node.values())
+        elif isinstance(node, list):
+            stack.extend(node)
 
 
 def _check_npy(archive, info, where):
@@ -331,10 +376,13 @@ def _check_npy(archive, info, where):
             if reader is None:
                 raise ValueError(f"unsupported .npy version {version}")
             shape, _, dtype = reader(stream, max_header_size=10_000)
-        except (ValueError, SyntaxError, EOFError, OSError, TypeError) as exc:
+        except Exception as exc:  # ValueError, SyntaxError, tokenize.TokenError, EOFError...
             raise ValueError(f"{where}: array {info.filename!r} has a malformed header: "
-                             f"{exc}") from exc
+                             f"{type(exc).__name__}: {exc}") from exc
         header = stream.tell()
+    if not all(isinstance(d, Integral) and d >= 0 for d in shape):
+        raise ValueError(f"{where}: array {info.filename!r} declares shape {shape}: "
+                         "dimensions must be non-negative integers.")
     if dtype.hasobject:
         raise ValueError(f"{where}: array {info.filename!r} has dtype {dtype}, which would need "
                          "pickle: refused.")
@@ -359,14 +407,19 @@ def _check_inner(data, where, limits):
                 if info.filename == "schema.json":
                     schema, _ = _read_member(archive, info, where, limits,
                                              max_bytes=limits["max_json_bytes"])
-                    _parse_json(schema, "schema.json", where, limits)
+                    _check_json_values(_parse_json(schema, "schema.json", where, limits),
+                                       where, limits)
                 elif info.filename.endswith(".npy"):
                     _read_member(archive, info, where, limits, keep=False)
                     _check_npy(archive, info, where)
                 else:
                     _read_member(archive, info, where, limits, keep=False)
-    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, OSError) as exc:
-        raise ValueError(f"{where} is corrupted: {exc}.") from exc
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, OSError,
+            RuntimeError) as exc:
+        raise ValueError(f"{where} is corrupted: {type(exc).__name__}: {exc}.") from exc
+    except MemoryError as exc:
+        raise ValueError(f"{where} needs more memory than is available to check; lower "
+                         "the limits (LIMITS) to refuse such files sooner.") from exc
 
 
 def _sha256(data):
@@ -382,10 +435,16 @@ def _key_bytes(key):
     if key is None:
         return None
     if isinstance(key, str):
-        return key.encode("utf-8")
-    if isinstance(key, (bytes, bytearray)):
-        return bytes(key)
-    raise ValueError(f"key must be str or bytes; got {type(key).__name__}.")
+        key = key.encode("utf-8")
+    elif isinstance(key, (bytes, bytearray)):
+        key = bytes(key)
+    else:
+        raise ValueError(f"key must be str or bytes; got {type(key).__name__}.")
+    if len(key) < MIN_KEY_BYTES:
+        raise ValueError(f"key has {len(key)} bytes; an HMAC key needs at least "
+                         f"{MIN_KEY_BYTES} (e.g. secrets.token_hex(16)). An empty or short "
+                         "key would let anyone who guesses it re-sign a modified file.")
+    return key
 
 
 def _versions():
@@ -421,6 +480,58 @@ def _summary(est, depth=0):
                 for v in value]
         node["params"][name] = value
     return node
+
+
+def _plain(value):
+    return value is None or isinstance(value, (bool, int, float, str))
+
+
+def _same_plain(a, b):
+    if isinstance(a, bool) or isinstance(b, bool):
+        return isinstance(a, bool) and isinstance(b, bool) and a == b
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        return a == b or (a != a and b != b)  # NaN is NaN
+    if isinstance(a, str):
+        return isinstance(b, str) and a == b
+    return a is None and b is None
+
+
+def _summary_mismatch(est, node, where="model", depth=0):
+    """Where the manifest's summary (``model_info``) differs from the model the file
+    holds: the class of every estimator, its parameter names, and its plain parameters
+    (those :func:`_summary` stores as values rather than as a repr); or None."""
+    actual = _public_name(type(est))
+    if not isinstance(node, dict) or node.get("class") != actual:
+        said = node.get("class") if isinstance(node, dict) else node
+        return f"the manifest says {where} is {said!r}, the file holds {actual!r}"
+    params, declared = est.get_params(deep=False), node.get("params")
+    if not isinstance(declared, dict) or set(declared) != set(params):
+        return f"the manifest gives {where} ({actual}) other parameters than the file"
+    for name, value in params.items():
+        here, said = f"{where}.{name}", declared[name]
+        if isinstance(value, BaseEstimator) and depth < 20:
+            found = _summary_mismatch(value, said, here, depth + 1)
+        elif (isinstance(value, (list, tuple)) and value and depth < 20 and all(
+                isinstance(v, tuple) and len(v) == 2 and isinstance(v[1], BaseEstimator)
+                for v in value)):
+            if not (isinstance(said, list) and len(said) == len(value)
+                    and all(isinstance(s, list) and len(s) == 2 for s in said)):
+                return f"the manifest lists other steps for {here} than the file"
+            found = None
+            for (step, member), (said_step, said_member) in zip(value, said, strict=True):
+                found = (f"the manifest names step {step!r} of {here} {said_step!r}"
+                         if step != said_step else
+                         _summary_mismatch(member, said_member, f"{here}[{step!r}]",
+                                           depth + 1))
+                if found:
+                    break
+        elif _plain(value) and not _same_plain(value, said):
+            found = f"the manifest says {here} is {said!r}, the file holds {value!r}"
+        else:
+            found = None
+        if found:
+            return found
+    return None
 
 
 def save_model(model, path, *, key=None, trusted=()):
@@ -480,6 +591,11 @@ def save_model(model, path, *, key=None, trusted=()):
     if not isinstance(model, BaseEstimator):
         raise ValueError(f"save_model saves estimators; got {type(model).__name__}.")
     allowed = _trusted_names(trusted)
+    key = _key_bytes(key)
+    try:  # the checks load_model will run: never write a file it would refuse
+        check_restored(model)
+    except ValueError as exc:
+        raise ValueError(f"Cannot save this {type(model).__name__}: {exc}") from exc
     plain = _map(model, _to_stand_in)
     try:
         inner = sio.dumps(plain, compression=zipfile.ZIP_DEFLATED)
@@ -501,7 +617,6 @@ def save_model(model, path, *, key=None, trusted=()):
         "model": _summary(model),
     }
     manifest_bytes = json.dumps(manifest, indent=1, sort_keys=True).encode("utf-8")
-    key = _key_bytes(key)
     signature = {"manifest_sha256": _sha256(manifest_bytes),
                  "hmac_sha256": (hmac.new(key, manifest_bytes, hashlib.sha256).hexdigest()
                                  if key is not None else None)}
@@ -517,6 +632,7 @@ def _open(path, key, limits):
     """The manifest and the checked skops bytes of a model file."""
     path = Path(path)
     where = repr(str(path))
+    key = _key_bytes(key)  # a short key is refused before the file is read
     if not path.is_file():
         raise ValueError(f"No model file at {where}.")
     if path.stat().st_size > limits["max_file_bytes"]:
@@ -539,7 +655,6 @@ def _open(path, key, limits):
                                                             manifest_sha):
                 raise ValueError(f"{where}: the manifest does not match its SHA-256 digest; "
                                  "the file was modified or corrupted.")
-            key = _key_bytes(key)
             mac = signature.get("hmac_sha256")
             if key is not None:  # before the manifest is parsed
                 if mac is None:
@@ -556,8 +671,12 @@ def _open(path, key, limits):
             files = manifest.get("files")
             digest = files.get("model.skops") if isinstance(files, dict) else None
             inner, inner_sha = _read_member(archive, infos["model.skops"], where, limits)
-    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, OSError) as exc:
-        raise ValueError(f"{where} is not a skcam model file or is corrupted: {exc}.") from exc
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, OSError,
+            RuntimeError) as exc:
+        raise ValueError(f"{where} is not a skcam model file or is corrupted: "
+                         f"{type(exc).__name__}: {exc}.") from exc
+    except MemoryError as exc:
+        raise ValueError(f"{where} needs more memory than is available to read.") from exc
     if not _same(digest, inner_sha):
         raise ValueError(f"{where}: member model.skops does not match its SHA-256 digest; the "
                          "file was modified or corrupted.")
@@ -708,11 +827,22 @@ def load_model(path, *, key=None, trusted=(), limits=None):
             model = sio.loads(inner, trusted=untrusted)
         model = _map(model, _from_stand_in(allowed))
     except ValueError as exc:
-        raise ValueError(f"{where}: {exc}") from exc
+        raise ValueError(f"{where} (model.skops): {exc}") from exc
+    except MemoryError as exc:
+        raise ValueError(f"{where} needs more memory than is available to rebuild its "
+                         "model; lower the limits (LIMITS) to refuse such files sooner.") \
+            from exc
     except Exception as exc:  # skops/numpy errors on malformed content: name the file
-        raise ValueError(f"{where} cannot be rebuilt (malformed or incompatible file): "
-                         f"{type(exc).__name__}: {exc}") from exc
+        raise ValueError(f"{where} (model.skops) cannot be rebuilt (malformed or "
+                         f"incompatible file): {type(exc).__name__}: {exc}") from exc
     if not isinstance(model, BaseEstimator):
         raise ValueError(f"{where} does not hold an estimator.")
-    _check_restored(model)
+    mismatch = _summary_mismatch(model, manifest.get("model"))
+    if mismatch:
+        raise ValueError(f"{where} says one model and holds another: {mismatch}. Refused, "
+                         "as model_info and the model would disagree.")
+    try:
+        check_restored(model)
+    except ValueError as exc:
+        raise ValueError(f"{where}: malformed model: {exc}") from exc
     return model

@@ -10,7 +10,7 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from ..datasets import ARM_CHANNELS
-from ..utils import SampledArray, check_sampling_rate, validate_sequences
+from ..utils import SEQUENCE_INPUT, Fitted, SampledArray, check_sampling_rate, validate_sequences
 from ._windower import _channel_names_in, _sequence_tags
 
 FEATURES = ("position", "velocity", "gripper")
@@ -46,6 +46,20 @@ def _sosfilt_causal(sos, x):
     zi = zi.reshape((zi.shape[0], 1, 2) + (1,) * (x.ndim - 2)) * x[np.newaxis, :, :1]
     out, _ = signal.sosfilt(sos, x, axis=1, zi=zi)
     return out
+
+
+def _designed_by(cutoff):
+    """Check that restored second-order sections are the filter the parameters design."""
+    def check(sos, state):
+        try:
+            expected = signal.butter(state["order"], state[cutoff], fs=state["fs"],
+                                     output="sos")
+        except (KeyError, TypeError, ValueError):
+            return f"the Butterworth filter of order, {cutoff} and fs (which are invalid)"
+        if sos.shape != expected.shape or not np.allclose(sos, expected, rtol=1e-9, atol=1e-12):
+            return f"the Butterworth filter that order, {cutoff} and fs design"
+        return None
+    return check
 
 
 class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None):
@@ -177,6 +191,16 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
         "padlen": [Interval(Integral, 0, None, closed="left"), None],
         "channel_layout": [StrOptions({"psm", "position"})],
         "derivative": [StrOptions({"auto", "central", "backward"})],
+    }
+
+    _fitted_attributes = {
+        **SEQUENCE_INPUT,
+        "features_": Fitted("strings", choices=FEATURES),
+        "n_arms_": Fitted("int", minimum=1, none=True),
+        "n_channels_out_": Fitted("int", minimum=1),
+        "position_sos_": Fitted("array", shape=(None, 6), check=_designed_by("position_cutoff")),
+        "velocity_sos_": Fitted("array", shape=(None, 6), check=_designed_by("velocity_cutoff")),
+        "padlen_": Fitted("int", minimum=0),
     }
 
     def __init__(self, fs=50.0, features=FEATURES, mode="zero-phase", position_cutoff=5.0,

@@ -7,7 +7,7 @@ from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
-from ..utils import SampledArray, check_sampling_rate, validate_sequences
+from ..utils import SEQUENCE_INPUT, Fitted, SampledArray, check_sampling_rate, validate_sequences
 
 
 def _channel_names_in(estimator, input_features):
@@ -38,6 +38,15 @@ def _sequence_tags(tags):
     tags.input_tags.allow_nan = False
     tags.transformer_tags.preserves_dtype = ["float64", "float32"]
     return tags
+
+
+def _check_n_keep(n_keep, state):
+    """A restored ``n_timesteps_out_`` is what ``fit`` computes from the parameters."""
+    duration, n_in = state.get("duration"), state.get("n_features_in_")
+    expected = n_in if duration is None else round(duration * state.get("fs"))
+    if n_keep != expected or (n_in is not None and n_keep > n_in):
+        return "round(duration * fs) (n_features_in_ for duration=None), at most n_features_in_"
+    return None
 
 
 class Windower(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None):
@@ -94,6 +103,10 @@ class Windower(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None):
     _parameter_constraints = {
         "duration": [Interval(Real, 0, None, closed="neither"), None],
         "fs": [Interval(Real, 0, None, closed="neither")],
+    }
+    _fitted_attributes = {
+        **SEQUENCE_INPUT,
+        "n_timesteps_out_": Fitted("int", minimum=1, check=_check_n_keep),
     }
 
     def __init__(self, duration=1.0, fs=50.0):

@@ -4,7 +4,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
 from sklearn.utils.validation import check_is_fitted
 
-from ..utils import validate_sequences
+from ..utils import SEQUENCE_INPUT, Fitted, validate_sequences
 from ._windower import _channel_names_in, _sequence_tags
 
 
@@ -79,6 +79,13 @@ class ZScore(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None):
     """
 
     _parameter_constraints = {}
+    _fitted_attributes = {
+        **SEQUENCE_INPUT,
+        "n_samples_seen_": Fitted("int", minimum=1),
+        "mean_": Fitted("array", shape=("n_channels_in_",)),
+        "var_": Fitted("array", shape=("n_channels_in_",), minimum=0.0),
+        "scale_": Fitted("array", shape=("n_channels_in_",), positive=True),
+    }
 
     def __init__(self):
         pass

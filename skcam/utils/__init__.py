@@ -1,6 +1,13 @@
 """Shared helpers: validation of sequence arrays, their layout and the sampling rate they carry,
-optional dependencies, seeds and torch threads."""
+optional dependencies, seeds and torch threads, and the declarations of fitted state."""
 
+from ._fitted import (
+    FEATURE_NAMES_IN,
+    SEQUENCE_INPUT,
+    Fitted,
+    check_fitted_state,
+    fitted_declaration,
+)
 from ._optional import import_optional
 from ._seeds import MAX_SEED
 from ._torch import torch_threads
@@ -15,6 +22,11 @@ from ._validation import (
 )
 
 __all__ = [
+    "FEATURE_NAMES_IN",
+    "SEQUENCE_INPUT",
+    "Fitted",
+    "check_fitted_state",
+    "fitted_declaration",
     "MAX_SEED",
     "SampledArray",
     "check_finite_in_dtype",
