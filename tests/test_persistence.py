@@ -554,5 +554,5 @@ def test_zero_or_non_finite_scales_are_refused_at_load(windows, tmp_path, scale)
     with pytest.raises(ValueError, match=r"ZScore.scale_ must be (finite|positive) everywhere"):
         load_model(hostile)  # before: inf at predict
     zscore.scale_ = bad
-    with pytest.raises(ValueError, match=r"Cannot save this ZScore: ZScore.scale_ must be"):
+    with pytest.raises(ValueError, match=r"Cannot save this ZScore: .*ZScore.scale_ must be"):
         save_model(zscore, tmp_path / "never.skcam")  # nor is such a file written
