@@ -135,3 +135,79 @@ def zeros_bomb(n_mib):
     for _ in range(n_mib % 64):
         crc = zlib.crc32(chunk, crc)
     return block * n_mib + comp.flush(), crc
+
+
+# -- a child process that loads model files: a crash or hang there fails a test, not the run --
+_WORKER = r"""
+import json, sys, traceback
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from skcam.persistence import load_model
+for line in sys.stdin:
+    path, data, method, out = json.loads(line)
+    try:
+        model = load_model(path)
+    except ValueError as exc:
+        reply = {"refused": str(exc)}
+    except BaseException as exc:
+        reply = {"error": f"load: {type(exc).__name__}: {exc}"}
+    else:
+        try:
+            np.save(out, np.asarray(getattr(model, method)(np.load(data))), allow_pickle=False)
+            reply = {"loaded": out}
+        except ValueError as exc:
+            reply = {"predict_refused": str(exc)}
+        except BaseException as exc:
+            reply = {"error": f"{method}: {type(exc).__name__}: {exc}"}
+    print(json.dumps(reply), flush=True)
+"""
+
+
+class ChildLoader:
+    """Loads model files in a child Python (restarted after a crash) with a timeout.
+
+    ``ask(path, data, method)`` returns the child's reply: ``{"refused": message}`` for
+    a ValueError at load, ``{"loaded": out}`` with ``method``'s output saved as ``out``
+    (``.npy``), ``{"predict_refused": message}`` for a ValueError from ``method``,
+    ``{"error": ...}`` for any other exception, ``{"crashed": exit status}`` when the
+    child died (a segfault: -11) and ``{"hung": timeout}`` when it did not answer.
+    """
+
+    def __init__(self, root, timeout=60.0):
+        self.root, self.timeout, self.proc = str(root), timeout, None
+
+    def _start(self):
+        import os
+        import subprocess
+        import sys
+
+        env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONWARNINGS="ignore")
+        self.proc = subprocess.Popen([sys.executable, "-u", "-c", _WORKER, self.root],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.DEVNULL, text=True, env=env)
+
+    def ask(self, path, data, method):
+        import select
+
+        if self.proc is None or self.proc.poll() is not None:
+            self._start()
+        out = f"{path}.out.npy"
+        try:
+            self.proc.stdin.write(json.dumps([str(path), str(data), method, out]) + "\n")
+            self.proc.stdin.flush()
+        except BrokenPipeError:
+            return {"crashed": self.proc.wait()}
+        ready, _, _ = select.select([self.proc.stdout], [], [], self.timeout)
+        if not ready:
+            self.close()
+            return {"hung": self.timeout}
+        line = self.proc.stdout.readline()
+        if not line:
+            return {"crashed": self.proc.wait()}
+        return json.loads(line)
+
+    def close(self):
+        if self.proc is not None:
+            self.proc.kill()
+            self.proc.wait()
+            self.proc = None

@@ -186,7 +186,8 @@ def test_byte_flips_and_truncations_of_model_files(tmp_path, model_file, data):
         raw = raw[:data.draw(st.integers(0, len(raw) - 1))]
     hostile = tmp_path / "flip.skcam"
     hostile.write_bytes(bytes(raw))
-    _identical_or_value_error(hostile, model, X, key="secret-key-16bytes+" if source == signed else None)
+    key = "secret-key-16bytes+" if source == signed else None
+    _identical_or_value_error(hostile, model, X, key=key)
 
 
 @FUZZ

@@ -241,7 +241,8 @@ def test_hmac_signature_detects_re_signed_files(small_model, tmp_path, windows):
     X, _ = windows
     model, _ = small_model
     path = save_model(model, tmp_path / "signed.skcam", key="secret-key-16bytes+")
-    np.testing.assert_array_equal(load_model(path, key="secret-key-16bytes+").transform(X), model.transform(X))
+    np.testing.assert_array_equal(load_model(path, key="secret-key-16bytes+").transform(X),
+                                  model.transform(X))
     with pytest.raises(ValueError, match="does not match this key"):
         load_model(path, key="other-key-16bytes+")
     with pytest.warns(UserWarning, match="is signed; pass its key"):

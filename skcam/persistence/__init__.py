@@ -15,11 +15,12 @@ from ._format import (
     FORMAT_NAME,
     FORMAT_VERSION,
     LIMITS,
+    MIN_KEY_BYTES,
     TRUSTED_CLASSES,
     load_model,
     model_info,
     save_model,
 )
 
-__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "LIMITS", "TRUSTED_CLASSES", "load_model",
-           "model_info", "save_model"]
+__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "LIMITS", "MIN_KEY_BYTES", "TRUSTED_CLASSES",
+           "load_model", "model_info", "save_model"]

@@ -43,8 +43,8 @@ from sklearn.base import BaseEstimator
 from ..utils import import_optional
 from ._restored import check_restored
 
-__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "LIMITS", "TRUSTED_CLASSES", "load_model",
-           "model_info", "save_model"]
+__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "LIMITS", "MIN_KEY_BYTES", "TRUSTED_CLASSES",
+           "load_model", "model_info", "save_model"]
 
 #: The ``format`` field of every skcam model file.
 FORMAT_NAME = "skcam-model"

@@ -48,6 +48,20 @@ def _sosfilt_causal(sos, x):
     return out
 
 
+def _as_fit_sets(name):
+    """Check a restored attribute that ``fit`` derives from the parameters and the input
+    shape alone: it must equal what ``fit`` sets on windows of that shape."""
+    def check(value, state):
+        try:
+            params = {k: state[k] for k in KinematicFilter._get_param_names()}
+            shape = (1, state["n_features_in_"], state["n_channels_in_"])
+            expected = getattr(KinematicFilter(**params).fit(np.zeros(shape)), name)
+        except (KeyError, TypeError, ValueError):
+            return "what fit derives from the parameters (which do not fit the input shape)"
+        return None if value == expected else f"{expected!r}, which fit derives from the parameters"
+    return check
+
+
 def _designed_by(cutoff):
     """Check that restored second-order sections are the filter the parameters design."""
     def check(sos, state):
@@ -195,12 +209,14 @@ class KinematicFilter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=Non
 
     _fitted_attributes = {
         **SEQUENCE_INPUT,
-        "features_": Fitted("strings", choices=FEATURES),
-        "n_arms_": Fitted("int", minimum=1, none=True),
-        "n_channels_out_": Fitted("int", minimum=1),
-        "position_sos_": Fitted("array", shape=(None, 6), check=_designed_by("position_cutoff")),
-        "velocity_sos_": Fitted("array", shape=(None, 6), check=_designed_by("velocity_cutoff")),
-        "padlen_": Fitted("int", minimum=0),
+        "features_": Fitted("strings", choices=FEATURES, check=_as_fit_sets("features_")),
+        "n_arms_": Fitted("int", minimum=1, none=True, check=_as_fit_sets("n_arms_")),
+        "n_channels_out_": Fitted("int", minimum=1, check=_as_fit_sets("n_channels_out_")),
+        "position_sos_": Fitted("array", dtype="float64", shape=(None, 6),
+                                check=_designed_by("position_cutoff")),
+        "velocity_sos_": Fitted("array", dtype="float64", shape=(None, 6),
+                                check=_designed_by("velocity_cutoff")),
+        "padlen_": Fitted("int", minimum=0, check=_as_fit_sets("padlen_")),
     }
 
     def __init__(self, fs=50.0, features=FEATURES, mode="zero-phase", position_cutoff=5.0,

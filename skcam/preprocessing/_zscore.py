@@ -82,9 +82,9 @@ class ZScore(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None):
     _fitted_attributes = {
         **SEQUENCE_INPUT,
         "n_samples_seen_": Fitted("int", minimum=1),
-        "mean_": Fitted("array", shape=("n_channels_in_",)),
-        "var_": Fitted("array", shape=("n_channels_in_",), minimum=0.0),
-        "scale_": Fitted("array", shape=("n_channels_in_",), positive=True),
+        "mean_": Fitted("array", dtype="float64", shape=("n_channels_in_",)),
+        "var_": Fitted("array", dtype="float64", shape=("n_channels_in_",), minimum=0.0),
+        "scale_": Fitted("array", dtype="float64", shape=("n_channels_in_",), positive=True),
     }
 
     def __init__(self):

@@ -40,7 +40,8 @@ class Fitted:
         non-negative int arrays); ``"object"`` (built by the estimator itself, e.g. a
         torch network: only its presence is checked).
     dtype : str, default="f"
-        numpy dtype kinds an ``"array"`` may have (``"f"``, ``"iu"``...).
+        numpy dtype kinds an ``"array"`` may have (``"f"``, ``"iu"``...), or one exact
+        dtype (``"float64"``).
     shape : tuple, default=None
         Shape of an ``"array"`` (or length of ``"names"``, ``"labels"``): ints, names
         of int attributes of the same estimator, or None for any length.
@@ -201,6 +202,9 @@ def _problem(spec, value, state):
             return "a 1-D array of at least 2 class labels (numbers or str)"
         if len(set(value.tolist())) != len(value):
             return "distinct class labels (it has repeated labels)"
+    elif any(c.isdigit() for c in spec.dtype):
+        if value.dtype != np.dtype(spec.dtype):
+            return f"an array of dtype {spec.dtype}"
     elif value.dtype.kind not in spec.dtype or value.dtype.hasobject:
         return f"an array of dtype kind {spec.dtype!r} (not object or str)"
     if spec.shape is not None:
