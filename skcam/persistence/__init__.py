@@ -5,8 +5,10 @@ arrays; types audited against an allowlist, :data:`TRUSTED_CLASSES` beyond skops
 defaults) inside a zip with a manifest (format version, library versions, SHA-256
 digests) and an optional HMAC signature. Networks are stored through their plain-data
 ``get_fitted_state()``. :func:`load_model` checks member counts, sizes, compression
-ratios, JSON size and depth, array headers and the signature within :data:`LIMITS`
-before anything is parsed or allocated, then rebuilds the model and checks its state.
+ratios, JSON size, depth and keys, array headers and the signature within
+:data:`LIMITS` before anything is parsed or allocated, then rebuilds the model and
+checks that it is the model the manifest describes and that its state is complete and
+typed (each estimator's declared fitted attributes; HistGradientBoosting trees walkable).
 
 skops is an optional dependency (``pip install skcam[persist]``).
 """

@@ -18,10 +18,10 @@ a byte: the member count and names, duplicate entries, every member's declared a
 actual decompressed size and compression ratio (while decompressing in chunks, so a
 lying declaration costs at most one chunk), the HMAC (when a key is given) before the
 manifest is parsed, the SHA-256 of ``model.skops`` before it is opened, the size and
-nesting depth of every JSON text, and the shape and dtype in every ``.npy`` header
-against the member's size. After skops built the model, the restored state is
-checked: no attribute may shadow a method, skcam estimators' float arrays must be
-finite and scales positive.
+nesting depth and keys of every JSON text, and the shape and dtype in every ``.npy``
+header against the member's size. After skops built the model, it must be the model
+the manifest describes, and its restored state is checked (``_restored.py``:
+parameters, declared fitted attributes, HistGradientBoosting trees).
 """
 
 import copy
@@ -553,13 +553,16 @@ def save_model(model, path, *, key=None, trusted=()):
     path : str or path-like
         Destination file (``.skcam`` by convention); overwritten if it exists.
     key : str or bytes, default=None
-        Sign the file with an HMAC-SHA256 under this secret key, so that
+        Sign the file with an HMAC-SHA256 under this secret key (at least
+        :data:`MIN_KEY_BYTES` bytes, e.g. ``secrets.token_hex(16)``), so that
         :func:`load_model` with the same key detects any modification, including a
         deliberate one with recomputed digests.
-    trusted : iterable of str, default=()
-        Extra dotted class names the model may contain, besides skops' defaults and
-        :data:`TRUSTED_CLASSES`; checked here so that a file that cannot be loaded
-        with the same ``trusted`` is never written.
+    trusted : iterable of class or str, default=()
+        Extra classes (or dotted class names; never functions) the model may contain,
+        besides skops' defaults and :data:`TRUSTED_CLASSES`; checked here so that a
+        file that cannot be loaded with the same ``trusted`` is never written. The
+        model's state is checked as :func:`load_model` checks it before anything is
+        written.
 
     Returns
     -------
@@ -741,30 +744,40 @@ def model_info(path, *, key=None, limits=None):
 def load_model(path, *, key=None, trusted=(), limits=None):
     """Load a model saved by :func:`save_model`, without running code from the file.
 
-    In this order, each step before the next reads further: the archive's directory
-    (member names, duplicates, declared sizes and compression ratios against
+    ``trusted`` entries that are not classes, and keys shorter than
+    :data:`MIN_KEY_BYTES`, are refused before the file is opened. Then, in this order,
+    each step before the next reads further: the archive's directory (member names,
+    duplicates, encryption, declared sizes and compression ratios against
     :data:`LIMITS`), the manifest's SHA-256 and, when ``key`` is given, its HMAC —
     before the manifest is parsed; then the format version, the SHA-256 of the skops
-    archive, that archive's directory, the actual decompressed size of every entry
-    (decompressed in chunks, stopped at the declared size), the size and nesting
-    depth of its JSON schema, the shape and dtype of every ``.npy`` header against
-    its entry's size, and the types it names against skops' defaults plus
-    :data:`TRUSTED_CLASSES` and ``trusted``. Only then does :func:`skops.io.loads`
-    build the model; estimators stored as a fitted state are rebuilt by their
-    ``from_fitted_state``, which checks network sizes against the arrays before
-    allocating. The restored state is then checked (attributes shadowing methods,
-    non-finite arrays, zero scales). A warning is issued when the file was written
-    with other versions of scikit-learn or torch.
+    archive, that archive's directory (total declared size and ratio too), the actual
+    decompressed size of every entry (decompressed in chunks, stopped at the declared
+    size), the size, nesting depth and unique keys of its JSON schema and the JSON
+    values inside it, the shape and dtype of every ``.npy`` header against its entry's
+    size, and the types it names against skops' defaults plus :data:`TRUSTED_CLASSES`
+    and ``trusted``. Only then does :func:`skops.io.loads` build the model; estimators
+    stored as a fitted state are rebuilt by their ``from_fitted_state``, which checks
+    network sizes against the arrays before allocating. The model must then be the one
+    the manifest (:func:`model_info`) describes — classes and plain parameters — and
+    its restored state is checked: every estimator's parameters against its
+    constraints, skcam estimators' fitted attributes against their declaration
+    (complete, typed, finite, nothing unknown; see
+    :func:`skcam.utils.check_fitted_state`), HistGradientBoosting trees (child and
+    feature indices, acyclic, finite leaves, bitsets), attributes shadowing methods.
+    A warning is issued when the file was written with other versions of
+    scikit-learn or torch.
 
     Parameters
     ----------
     path : str or path-like
         A file written by :func:`save_model`.
     key : str or bytes, default=None
-        The key the file was signed with; the signature is then verified.
-    trusted : iterable of str, default=()
-        Extra dotted class names to allow, besides skops' defaults and
-        :data:`TRUSTED_CLASSES`.
+        The key the file was signed with (at least :data:`MIN_KEY_BYTES` bytes); the
+        signature is then verified.
+    trusted : iterable of class or str, default=()
+        Extra classes (or their dotted names) to allow, besides skops' defaults and
+        :data:`TRUSTED_CLASSES`. Classes only: a function, builtin or module is
+        refused, since a file allowed a function could call it.
     limits : dict, default=None
         Overrides of :data:`LIMITS` (e.g. ``{"max_total_bytes": 8 * 2**30}`` for a
         very large ensemble).
@@ -779,7 +792,9 @@ def load_model(path, *, key=None, trusted=(), limits=None):
     ValueError
         For a file that is not a model file, is corrupted, exceeds a limit, has
         another format version, fails a digest or signature check, names a type not on
-        the allowlist, or holds invalid fitted state; the message names the file.
+        the allowlist, holds another model than its manifest says, or holds invalid
+        parameters or fitted state; for a ``trusted`` entry that is not a class or a
+        short ``key``. The message names the file (and the entry or estimator).
 
     Examples
     --------
