@@ -214,8 +214,10 @@ def test_an_lstm_member_without_its_network_is_refused_at_load(lstm_ensemble, tm
 
 
 @pytest.mark.parametrize("scale, match", [
-    ("object", "dtype kind 'f' (not object or str)"),  # before: ZeroDivisionError
-    ("str", "dtype kind 'f' (not object or str)"),     # before: numpy's casting TypeError
+    ("object", "an array of dtype float64; got an array of dtype object"),  # before:
+    # ZeroDivisionError at transform
+    ("str", "an array of dtype float64; got an array of dtype <U"),  # before: numpy's
+    # casting TypeError
     ("shape", "of shape (4,)"),                         # before: a broadcasting message
 ])
 def test_a_zscore_scale_of_the_wrong_kind_is_refused_at_load(zscore, tmp_path, scale, match):
