@@ -64,6 +64,27 @@ class Fitted:
         ``check(value, state) -> str or None``: a further invariant (``state``: the
         estimator's attributes, parameters included); a string says what the value
         must be.
+
+    See Also
+    --------
+    check_fitted_state : Check a state against the declarations.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn.base import BaseEstimator
+    >>> from skcam.utils import Fitted, check_fitted_state
+    >>> class Scaler(BaseEstimator):
+    ...     _fitted_attributes = {
+    ...         "n_features_in_": Fitted("int", minimum=1),
+    ...         "scale_": Fitted("array", shape=("n_features_in_",), positive=True),
+    ...     }
+    >>> check_fitted_state(Scaler, {"n_features_in_": 2, "scale_": np.ones(2)})
+    True
+    >>> check_fitted_state(Scaler, {"n_features_in_": 2, "scale_": np.zeros(2)})
+    Traceback (most recent call last):
+    ...
+    ValueError: Scaler.scale_ must be positive everywhere; got an array of dtype float64 ...
     """
 
     def __init__(self, kind, *, dtype="f", shape=None, minimum=None, positive=False,
@@ -97,9 +118,27 @@ SEQUENCE_INPUT = {
 }
 
 
-def fitted_declaration(cls):
-    """The ``_fitted_attributes`` declaration of ``cls`` (a class or an instance), or None."""
-    cls = cls if isinstance(cls, type) else type(cls)
+def fitted_declaration(estimator):
+    """The ``_fitted_attributes`` declaration of an estimator class (or instance), or None.
+
+    Parameters
+    ----------
+    estimator : class or estimator instance
+        The estimator (class).
+
+    Returns
+    -------
+    declaration : dict or None
+        Attribute name to :class:`Fitted`, a copy; None when it declares none.
+
+    Examples
+    --------
+    >>> from skcam.preprocessing import ZScore
+    >>> from skcam.utils import fitted_declaration
+    >>> sorted(fitted_declaration(ZScore))[:3]
+    ['feature_names_in_', 'mean_', 'n_channels_in_']
+    """
+    cls = estimator if isinstance(estimator, type) else type(estimator)
     declared = getattr(cls, "_fitted_attributes", None)
     return dict(declared) if isinstance(declared, dict) else None
 
