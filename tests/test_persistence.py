@@ -129,7 +129,14 @@ def test_minirocket_pipeline_round_trips(windows, tmp_path):
     X = np.ascontiguousarray(np.transpose(X[:, ::4], (0, 2, 1)))  # aeon: (n, channels, T)
     model = make_pipeline(MiniRocket(n_kernels=84, random_state=0), RidgeClassifierCV())
     model.fit(X, y)
-    loaded = load_model(save_model(model, tmp_path / "rocket.skcam"))
+    with pytest.raises(ValueError, match="not on the allowlist"):
+        save_model(model, tmp_path / "never.skcam")
+    # its numba kernels index the fitted parameters unchecked: only with trusted=
+    trusted = [MiniRocket]
+    path = save_model(model, tmp_path / "rocket.skcam", trusted=trusted)
+    with pytest.raises(ValueError, match="numba kernels index the fitted parameters"):
+        load_model(path)
+    loaded = load_model(path, trusted=trusted)
     np.testing.assert_array_equal(loaded.decision_function(X), model.decision_function(X))
 
 

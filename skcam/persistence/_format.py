@@ -68,8 +68,17 @@ TRUSTED_CLASSES = frozenset({
     "skcam.online.BaseRateCalibrator",
     "skcam.persistence._format._FittedState",
     "sklearn.ensemble._hist_gradient_boosting.predictor.TreePredictor",
-    "aeon.transformations.collection.convolution_based._minirocket.MiniRocket",
 })
+
+#: Classes left off the allowlist because compiled code indexes their restored state
+#: without bounds checks and skcam does not check it: loadable with an explicit
+#: ``trusted=``, for files from a trusted source only.
+_UNCHECKED = {
+    "aeon.transformations.collection.convolution_based._minirocket.MiniRocket":
+        "aeon's MiniRocket (its numba kernels index the fitted parameters unchecked)",
+    "sklearn.tree._tree.Tree":  # skops leaves it untrusted for the same reason
+        "scikit-learn's Tree (its compiled code indexes the node arrays unchecked)",
+}
 
 #: Resource limits enforced before anything in a file is parsed or allocated. Override
 #: per call with ``load_model(..., limits={...})``.
@@ -547,8 +556,9 @@ def save_model(model, path, *, key=None, trusted=()):
     ----------
     model : estimator
         A (fitted) scikit-learn estimator or pipeline: skcam's transformers and
-        classifiers, scikit-learn estimators (HistGradientBoosting included), aeon's
-        MiniRocket. An ``LSTMClassifier`` must have ``callbacks=None`` and an int or
+        classifiers, scikit-learn estimators (HistGradientBoosting included); aeon's
+        MiniRocket with an explicit ``trusted``. An ``LSTMClassifier`` must have
+        ``callbacks=None`` and an int or
         None ``random_state``.
     path : str or path-like
         Destination file (``.skcam`` by convention); overwritten if it exists.
@@ -819,10 +829,14 @@ def load_model(path, *, key=None, trusted=(), limits=None):
         raise ValueError(f"{where}: the model schema is malformed: {exc}") from exc
     refused = sorted(set(untrusted) - _type_paths(allowed))
     if refused:
+        unchecked = [_UNCHECKED[t] for t in refused if t in _UNCHECKED]
         raise ValueError(
             f"{where} names the types {refused}, which are not on the allowlist of types "
             "skcam loads. If you trust this file and the types hold only plain data, pass "
             "trusted=[...] with their dotted names."
+            + (f" {'; '.join(unchecked)}: a crafted file could crash the process, so "
+               "pass trusted= only for files from a source you trust (a signed file)."
+               if unchecked else "")
         )
     saved = manifest.get("versions")
     saved = saved if isinstance(saved, dict) else {}
