@@ -507,17 +507,18 @@ def _same_plain(a, b):
 
 def _summary_mismatch(est, node, where="model", depth=0):
     """Where the manifest's summary (``model_info``) differs from the model the file
-    holds: the class of every estimator, its parameter names, and its plain parameters
-    (those :func:`_summary` stores as values rather than as a repr); or None."""
+    holds: the class of every estimator and its plain parameters (those :func:`_summary`
+    stores as values rather than as a repr), steps by name; or None."""
     actual = _public_name(type(est))
     if not isinstance(node, dict) or node.get("class") != actual:
         said = node.get("class") if isinstance(node, dict) else node
         return f"the manifest says {where} is {said!r}, the file holds {actual!r}"
     params, declared = est.get_params(deep=False), node.get("params")
-    if not isinstance(declared, dict) or set(declared) != set(params):
-        return f"the manifest gives {where} ({actual}) other parameters than the file"
-    for name, value in params.items():
-        here, said = f"{where}.{name}", declared[name]
+    if not isinstance(declared, dict):
+        return f"the manifest gives no parameters for {where} ({actual})"
+    # parameters in both: a file from another scikit-learn may name others
+    for name in [n for n in params if n in declared]:
+        value, here, said = params[name], f"{where}.{name}", declared[name]
         if isinstance(value, BaseEstimator) and depth < 20:
             found = _summary_mismatch(value, said, here, depth + 1)
         elif (isinstance(value, (list, tuple)) and value and depth < 20 and all(
