@@ -346,6 +346,33 @@ def test_trusted_refuses_anything_but_classes_before_reading(zscore, tmp_path, m
     assert load_model(zscore["path"], trusted=[ZScore, "collections.OrderedDict"]) is not None
 
 
+CALLS = []
+
+
+class Recorder:
+    """A class a caller may trust; calling it (not rebuilding it from state) is recorded."""
+
+    def __init__(self, *args):
+        CALLS.append(args)
+
+
+def test_a_trusted_class_is_never_called_with_arguments_from_the_file(zscore, tmp_path):
+    def call(tree):  # skops' ConstructorFromReduceNode calls the class with the file's args
+        kept = {k: v for k, v in tree.items() if not k.startswith("__") and k != "content"}
+        tree.clear()
+        tree.update(kept)  # the protocol version
+        tree.update({"__class__": "Recorder", "__module__": Recorder.__module__,
+                     "__loader__": "ConstructorFromReduceNode",
+                     "content": {"__class__": "tuple", "__module__": "builtins",
+                                 "__loader__": "TupleNode", "content": []}})
+
+    crafted = forge(zscore["path"], tmp_path / "call.skcam", schema=call)
+    CALLS.clear()
+    with pytest.raises(ValueError, match=r"would call .*Recorder \(a class given in trusted=\)"):
+        load_model(crafted, trusted=[f"{Recorder.__module__}.Recorder"])  # Popen: a program
+    assert CALLS == []
+
+
 # --- every parser error a ValueError naming the file and the entry ----------------------
 
 

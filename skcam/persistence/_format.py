@@ -405,8 +405,9 @@ def _check_npy(archive, info, where):
 
 
 def _check_inner(data, where, limits):
-    """Every bounded check on the skops archive, before skops opens it."""
+    """Every bounded check on the skops archive, before skops opens it; its parsed schema."""
     where = f"{where} (model.skops)"
+    tree = None
     try:
         with zipfile.ZipFile(io.BytesIO(data)) as archive:
             infos = _check_members(archive, where, limits)
@@ -416,8 +417,8 @@ def _check_inner(data, where, limits):
                 if info.filename == "schema.json":
                     schema, _ = _read_member(archive, info, where, limits,
                                              max_bytes=limits["max_json_bytes"])
-                    _check_json_values(_parse_json(schema, "schema.json", where, limits),
-                                       where, limits)
+                    tree = _parse_json(schema, "schema.json", where, limits)
+                    _check_json_values(tree, where, limits)
                 elif info.filename.endswith(".npy"):
                     _read_member(archive, info, where, limits, keep=False)
                     _check_npy(archive, info, where)
@@ -429,6 +430,34 @@ def _check_inner(data, where, limits):
     except MemoryError as exc:
         raise ValueError(f"{where} needs more memory than is available to check; lower "
                          "the limits (LIMITS) to refuse such files sooner.") from exc
+    return tree
+
+
+def _check_calls(tree, caller_trusted, where):
+    """Refuse a schema that would *call* a class only the caller trusted.
+
+    skops rebuilds some objects by calling their class with arguments from the file
+    (``ConstructorFromReduceNode``): harmless for the allowlist's classes, but a class
+    passed in ``trusted=`` (``subprocess.Popen``) must only be rebuilt from its state.
+    """
+    for node in _nodes(tree):
+        name = f"{node.get('__module__')}.{node.get('__class__')}"
+        if name in caller_trusted and node.get("__loader__") not in ("ObjectNode", "TypeNode"):
+            raise ValueError(f"{where}: the file would call {name} (a class given in trusted=) "
+                             f"with arguments from the file ({node.get('__loader__')}): "
+                             "refused; trusted classes are rebuilt from their state only.")
+
+
+def _nodes(tree):
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, dict):
+            if "__loader__" in node:
+                yield node
+            stack.extend(node.values())
+        elif isinstance(node, list):
+            stack.extend(node)
 
 
 def _sha256(data):
@@ -823,7 +852,7 @@ def load_model(path, *, key=None, trusted=(), limits=None):
     allowed = _trusted_names(trusted)
     manifest, inner = _open(path, key, limits)
     where = repr(str(path))
-    _check_inner(inner, where, limits)
+    tree = _check_inner(inner, where, limits)
     try:
         untrusted = sio.get_untrusted_types(data=inner)
     except Exception as exc:  # skops' parser on a checked but malformed schema
@@ -839,6 +868,8 @@ def load_model(path, *, key=None, trusted=(), limits=None):
                "pass trusted= only for files from a source you trust (a signed file)."
                if unchecked else "")
         )
+    caller = _type_paths(allowed - TRUSTED_CLASSES) - _type_paths(TRUSTED_CLASSES)
+    _check_calls(tree, set(untrusted) & caller, where)
     saved = manifest.get("versions")
     saved = saved if isinstance(saved, dict) else {}
     current = _versions()
