@@ -9,7 +9,8 @@ import numpy as np
 import torch
 
 from ..nn import LSTMClassifier, fit_batched, resolve_device
-from ._experiments import _FLOPS_PER_SECOND, N_CHANNELS, forward_flops, lstm_params
+from ._experiments._common import lstm_params
+from ._experiments._cost import _FLOPS_PER_SECOND, N_CHANNELS, forward_flops
 
 # Calibration windows x members at most (memory: 8192 windows of 4 s are 0.3 GB).
 _MAX_WINDOWS = 8192
