@@ -126,17 +126,25 @@ def demo(seed=0, model="lstm-ensemble", n_estimators=None, duration=None, quick=
 
 _STUDY_EPILOG = """\
 presets:
-  quick   minutes on 2 cores: 2 seeds, ensembles of 5 small one-layer LSTMs, 3 folds
-          grouped by surgeon; its report lists how it departs from the paper.
-  paper   the paper's study: 10 seeds, 7 grouped folds, the nine architectures
-          (ensemble-size curve to 30 members), a halving search over the paper's
-          grid, and the paper's final network (LSTMClassifier.paper()) in the
-          horizon, ablation, under-sampling, baseline and protocol experiments.
-          Days on a CPU: look at --dry-run first.
+  quick     a smoke run: every experiment on tiny simulated data (4 surgeons, 2 min
+            a task), 2 seeds, ensembles of 2 tiny LSTMs, 2 grouped folds; minutes on
+            2 cores. It checks that the study runs and the report builds: its
+            figures are noise.
+  standard  every experiment at a small scale on the default simulated data set: 2
+            seeds, ensembles of 5 small one-layer LSTMs, 3 folds grouped by surgeon;
+            tens of minutes on 2 cores. Its report lists how it departs from the
+            paper.
+  paper     the paper's study: 10 seeds, 7 grouped folds, the nine architectures
+            (ensemble-size curve to 30 members), a halving search over the paper's
+            grid, and the paper's final network (LSTMClassifier.paper()) in the
+            horizon, ablation, under-sampling, baseline and protocol experiments.
+            Days on a CPU.
+  --dry-run estimates any preset's time first (with --n-jobs: its wall time).
 
 seeds:
   --seed seeds the labeller and the simulated data; each preset repeats every cell
-  over its own seeds (quick: 0 1, paper: 0..9), which seed the splits and networks.
+  over its own seeds (quick and standard: 0 1, paper: 0..9), which seed the splits
+  and networks.
 
 experiments (--experiments, default: all of the preset's):
 {experiments}
@@ -203,7 +211,7 @@ def build_parser():
         description="Run the paper's study as resumable cells and write a report.",
         epilog=_STUDY_EPILOG.format(experiments=_experiment_help()),
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    p_study.add_argument("--preset", choices=("quick", "paper"), default="quick",
+    p_study.add_argument("--preset", choices=("quick", "standard", "paper"), default="quick",
                          help="what the study runs (see below; default quick)")
     p_study.add_argument("--out", default="skcam-report", help="report folder")
     p_study.add_argument("--n-jobs", type=int, default=1,
@@ -334,7 +342,7 @@ def _study(args):
             throughput = calibrate(config, budget=args.calibration_seconds)
         plan = dry_run(config=config, experiments=args.experiments, recordings=recordings,
                        random_state=args.seed, throughput=throughput)
-        print(format_plan(plan, throughput))
+        print(format_plan(plan, throughput, n_jobs=args.n_jobs))
         return
     run_study(recordings, config=config, out_dir=args.out, n_jobs=args.n_jobs,
               random_state=args.seed, resume=not args.no_resume,

@@ -30,7 +30,7 @@ from skcam.study import (
     whole_recording_windows,
 )
 
-TINY = PRESETS["quick"].replace(
+TINY = PRESETS["standard"].replace(
     seeds=(0, 1), n_estimators=2, architectures={"lstm4": {"hidden_sizes": (4,)}},
     lstm={"max_epochs": 2, "early_stopping": False, "lr": 1e-2}, durations=(0.5, 1.0),
     horizons=(0.0, 0.5), history=2.0, negatives_per_positive=3, n_splits=2,
@@ -266,7 +266,7 @@ def test_paper_dry_run_lists_the_paper_network_and_ensembles_of_30():
 
 
 def test_leak_experiment_crosses_every_factor():
-    cells = [c for c in study_cells(PRESETS["quick"]) if c["experiment"] == "leak"]
+    cells = [c for c in study_cells(PRESETS["standard"]) if c["experiment"] == "leak"]
     factors = ("camera_start", "onsets", "derivative", "filtering", "horizon", "coupling",
                "seed")
     levels = {f: {c[f] for c in cells} for f in factors}
@@ -390,7 +390,7 @@ def test_study_pipelines_of_factory_names_are_the_factorys(tmp_path):
         ours = pipeline(name, TINY, 0, duration=1.0, fs=50.0)
         assert flat(ours) == flat(make_camera_pipeline(name, random_state=0))
     # The baselines: the factory's classical models and the tracking rule, both presets.
-    for preset in ("quick", "paper"):
+    for preset in ("quick", "standard", "paper"):
         assert {"features-logreg", "features-hgb", "geometry-logreg", "minirocket",
                 "tracking", "lstm"} <= set(EXPERIMENTS["baselines"].params(
                     PRESETS[preset])["models"])

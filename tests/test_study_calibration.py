@@ -12,7 +12,7 @@ from skcam.study import PRESETS, Throughput, calibrate, dry_run, format_plan, fo
 CUDA = torch.cuda.is_available()
 needs_cuda = pytest.mark.skipif(not CUDA, reason="needs a CUDA device")
 
-TINY = PRESETS["quick"].replace(
+TINY = PRESETS["standard"].replace(
     seeds=(0,), n_estimators=3, architectures={"lstm4": {"hidden_sizes": (4,)}},
     lstm={"max_epochs": 2, "early_stopping": False, "lr": 1e-2}, durations=(0.5, 1.0),
     horizons=(0.0,), history=1.0, negatives_per_positive=2, n_splits=2,
@@ -279,3 +279,79 @@ def test_the_search_is_costed_with_sklearns_halving_schedule():
     n_train = 2 * dry_run_positives(cfg) * (cfg.n_splits - 1) / cfg.n_splits
     per_epoch = 3 * forward_flops((4,), 50) * n_train * cfg.n_splits / 1e11  # nominal rate
     assert plan[0]["seconds"] == pytest.approx(epochs * per_epoch)
+
+
+# --- the cost of the other models, the wall time, the quick preset ----------------------
+
+
+def test_every_built_in_model_has_a_measured_cost_per_fold_growing_with_the_data():
+    from skcam import camera_model_names
+    from skcam.study._experiments._common import OWN_MODELS
+    from skcam.study._experiments._cost import MODEL_SECONDS, model_seconds
+
+    # every factory model but the alias and the paper's ensemble (costed by its FLOPs)
+    assert set(camera_model_names()) - {"best", "paper"} <= set(MODEL_SECONDS)
+    assert set(OWN_MODELS) - {"lstm"} <= set(MODEL_SECONDS)
+    for model in MODEL_SECONDS:
+        assert 0 < model_seconds(model, 100) < model_seconds(model, 3000), model
+        assert model_seconds(model, 3000, n_folds=3) == pytest.approx(
+            3 * model_seconds(model, 3000))
+    # on the standard preset's data (2 970 windows) the streaming net, which trains one
+    # step per sample, is the dearest; the tracking rule, which fits two thresholds, is
+    # cheaper than a logistic regression on window statistics, cheaper than boosting
+    fold = {m: model_seconds(m, 2970) for m in MODEL_SECONDS}
+    assert max(fold, key=fold.get) == "streaming-lstm"
+    assert fold["tracking"] < fold["features-logreg"] < fold["features-hgb"]
+    # each model comparison cell: its folds on the study data's windows
+    from skcam.datasets import simulate_recordings
+    from skcam.study._data import StudyData
+
+    data = StudyData(TINY, simulate_recordings(**TINY.simulator, random_state=0), 0).get()
+    for p in dry_run(config=TINY, experiments=["models"]):
+        assert p["seconds"] == pytest.approx(model_seconds(
+            p["cell"]["model"], data.y.size, TINY.n_splits)), p["cell"]
+    # "best" costs what the model it stands for costs
+    best = dry_run(config=TINY.replace(options={"models": {"models": ["best", "dwell-hgb"]}}),
+                   experiments=["models"])
+    assert best[0]["seconds"] == pytest.approx(best[1]["seconds"])
+
+
+def test_plan_seconds_runs_the_stages_in_turn_and_each_stages_cells_on_free_workers():
+    from skcam.study import plan_seconds
+    from skcam.study._runner import REPORT_SECONDS, RUN_SECONDS, WORKER_SECONDS
+
+    plan = [{"experiment": "search", "cell": {}, "network": "", "seconds": 100.0}] + [
+        {"experiment": "horizon", "cell": {"seed": i}, "network": "", "seconds": s}
+        for i, s in enumerate((50.0, 50.0, 30.0, math.nan))]
+    own = RUN_SECONDS + 2 * REPORT_SECONDS
+    # the search (stage 0) runs alone, then the horizon's cells: 50 | 50, then 30 on the
+    # first worker free (the cost unknown until the search has run counts nothing)
+    assert plan_seconds(plan) == pytest.approx(own + 100 + 130)
+    assert plan_seconds(plan, n_jobs=2) == pytest.approx(own + WORKER_SECONDS + 100 + 80)
+    assert plan_seconds(plan, n_jobs=8) == pytest.approx(own + WORKER_SECONDS + 100 + 50)
+    for bad in (0, -2, 1.5):
+        with pytest.raises(ValueError, match="n_jobs must be a positive int or -1"):
+            plan_seconds(plan, n_jobs=bad)
+    text = format_plan(plan, n_jobs=2)
+    assert text.splitlines()[-1] == (f"wall time      ~{plan_seconds(plan, 2) / 60:.1f} min "
+                                     "with --n-jobs 2, report included")
+
+
+def test_the_quick_preset_is_a_smoke_run_of_every_experiment_in_minutes():
+    from skcam.study import EXPERIMENTS, plan_seconds, study_cells
+
+    quick, standard = PRESETS["quick"], PRESETS["standard"]
+    count = {name: 0 for name in EXPERIMENTS}
+    for cell in study_cells(quick):
+        count[cell["experiment"]] += 1
+    assert all(count.values()), count  # every registered experiment runs
+    for cell in study_cells(standard):
+        count[cell["experiment"]] -= 1
+    assert all(n <= 0 for n in count.values()), count  # nowhere more than standard
+    # on fewer surgeons and minutes (the event level needs 4 surgeons)
+    assert quick.simulator["n_experts"] + quick.simulator["n_novices"] == 4
+    # what it is for: at most 5 minutes with --n-jobs 2 on 2 cores, by the dry run's own
+    # projection (the measured time: benchmarks/results/time_study_quick_run.json)
+    quick_wall = plan_seconds(dry_run(preset="quick"), n_jobs=2)
+    assert quick_wall < 300
+    assert plan_seconds(dry_run(preset="standard"), n_jobs=2) > 3 * quick_wall

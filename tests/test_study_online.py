@@ -12,7 +12,7 @@ from skcam.study import EXPERIMENTS, PRESETS, dry_run, run_study, study_cells
 
 # Four surgeons (two held out, one validates, one trains), both tasks, 300 s: about 40
 # held-out movements per data set, seconds per cell.
-TINY = PRESETS["quick"].replace(
+TINY = PRESETS["standard"].replace(
     seeds=(0,), n_splits=2, history=2.0, negatives_per_positive=3,
     simulator={"n_experts": 2, "n_novices": 2, "duration": 300.0},
     options={"online": {"models": ("tracking", "features-logreg")}})

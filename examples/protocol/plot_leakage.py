@@ -54,7 +54,7 @@ from skcam.baselines import WindowFeatures
 from skcam.model_selection import PaperSplit, balanced_subset
 from skcam.study import PRESETS, run_study, whole_recording_windows
 
-config = PRESETS["quick"].replace(options={"leak": {
+config = PRESETS["standard"].replace(options={"leak": {
     "seeds": (0,), "couplings": (0.0,), "horizons": (0.0,)}})
 with tempfile.TemporaryDirectory() as out:
     run_study(config=config, experiments=["leak"], out_dir=out, verbose=0)

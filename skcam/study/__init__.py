@@ -11,7 +11,7 @@ from ._presets import PAPER_ARCHITECTURES, PAPER_GRID, PRESETS, StudyConfig
 from ._protocol import whole_recording_windows
 from ._registry import EXPERIMENTS, Experiment, register
 from ._report import write_report
-from ._runner import COLUMNS, dry_run, format_plan, run_study, study_cells
+from ._runner import COLUMNS, dry_run, format_plan, plan_seconds, run_study, study_cells
 from ._stats import anova_posthoc, format_anova_table
 
 __all__ = [
@@ -30,6 +30,7 @@ __all__ = [
     "format_plan",
     "forward_flops",
     "online_split",
+    "plan_seconds",
     "register",
     "run_study",
     "study_cells",

@@ -101,7 +101,7 @@ class StudyConfig:
     Examples
     --------
     >>> from skcam.study import PRESETS
-    >>> PRESETS["quick"].n_estimators, PRESETS["paper"].n_estimators
+    >>> PRESETS["standard"].n_estimators, PRESETS["paper"].n_estimators
     (5, 15)
     >>> PRESETS["paper"].network_name, PRESETS["paper"].curve_members
     ('paper', 30)
@@ -179,12 +179,52 @@ class StudyConfig:
 
 _FAST_LSTM = {"lr": 1e-2, "max_epochs": 15, "early_stopping": False, "batch_size": 64}
 
-#: The study presets: ``quick`` (minutes on 2 cores: 2 seeds, 5 small-LSTM members,
-#: 3 grouped folds) and ``paper`` (the paper's 10 seeds, 15 members, nine architectures,
-#: hyperparameter grid and final network; days on a CPU).
+_SMOKE_LSTM = {"lr": 1e-2, "max_epochs": 2, "early_stopping": False, "batch_size": 64}
+
+#: The study presets: ``quick`` (a smoke run of every experiment on tiny data: minutes
+#: on 2 cores), ``standard`` (every experiment at a small scale: 2 seeds, 5 small-LSTM
+#: members, 3 grouped folds; about half an hour on 2 cores) and ``paper`` (the paper's
+#: 10 seeds, 15 members, nine architectures, hyperparameter grid and final network; days
+#: on a CPU).
 PRESETS = {
     "quick": StudyConfig(
         name="quick",
+        seeds=(0, 1),
+        n_estimators=2,
+        architectures={"lstm8": {"hidden_sizes": (8,)}},
+        lstm=_SMOKE_LSTM,
+        durations=(0.5, 1.0),
+        horizons=(0.0, 0.5),
+        history=2.0,
+        negatives_per_positive=2,
+        n_splits=2,
+        grid={"hidden_sizes": [(4,), (8,)]},
+        halving_epochs=(1, 2),
+        undersampling=(1.0, 2.0),
+        protocol_lstm_onsets=("exact",),
+        simulator={"n_experts": 2, "n_novices": 2, "duration": 120.0},
+        options={"leak": {"seeds": (0,), "horizons": (0.0,), "camera_starts": ("abrupt",),
+                          "derivatives": ("central",)}},
+        simplifications=(
+            "a smoke run: every experiment on tiny data, to check that the study runs "
+            "and the report builds, not to measure anything (figures from it are noise)",
+            "simulated data of 4 surgeons, 2 minutes per task (the paper: 28 real "
+            "recordings of 7 surgeons)",
+            "2 seeds instead of 10; 2 folds grouped by surgeon instead of 7",
+            "ensembles of 2 one-layer LSTMs of 8 units, 2 epochs, instead of 15 of the "
+            "paper's networks",
+            "durations 0.5 and 1 s from 2-s histories (the factory's dwell models use 2-s "
+            "windows); horizons 0 and 0.5 s",
+            "2 negatives per positive drawn by the labeller (paper preset: 20)",
+            "a 2-candidate search halving from 1 to 2 epochs",
+            "the leak crossed at one seed, horizon 0, abrupt starts and central "
+            "differences only",
+            "the model comparison leaves out the paper's ensemble (paper preset: "
+            "included)",
+        ),
+    ),
+    "standard": StudyConfig(
+        name="standard",
         seeds=(0, 1),
         n_estimators=5,
         architectures={"lstm16": {"hidden_sizes": (16,)}, "lstm32": {"hidden_sizes": (32,)}},

@@ -20,6 +20,14 @@ COLUMNS = ("experiment", "model", "arch", "duration", "horizon", "features", "vo
            "n_test_pos", "n_test_neg", "fit_seconds", "detail")
 
 
+#: Seconds of a run besides its cells, for :func:`plan_seconds`: starting (imports, 5.4
+#: CPU s on the development CPU) and simulating the study's data; starting the workers
+#: (each imports skcam and torch) when cells run side by side; writing one experiment's
+#: report section and figures (10.9 CPU s for the ten experiments of the test fixture).
+RUN_SECONDS = 7.0
+WORKER_SECONDS = 5.5
+REPORT_SECONDS = 1.1
+
 #: The settings that change a study's numbers without being part of any cell's key: a
 #: folder's rows must all have been computed under the same ones.
 RUN_SETTINGS = ("device", "precision", "member_training")
@@ -106,12 +114,16 @@ def dry_run(config=None, *, preset="quick", experiments=None, recordings=None,
             random_state=0, throughput=None):
     """The cells of a study, their networks and estimated cost, without training.
 
-    The cost is a rough upper bound for LSTM cells: every epoch runs (early stopping
-    usually ends far sooner; the search counts its halving resources), training FLOPs
-    divided by ``throughput`` at each cell's network size. Without ``throughput`` the
-    rate is the fixed 100 GFLOP/s measured for ``LSTMClassifier.paper()`` on one core
-    of the development machine; :func:`calibrate` measures it on the study's device
-    in a few seconds. Other cells count a nominal 1 s.
+    Each cell's cost is an estimate of its seconds on one core. LSTM training counts
+    every epoch (an upper bound where early stopping ends sooner; the search counts its
+    halving resources): training FLOPs divided by ``throughput`` at each cell's network
+    size. Without ``throughput`` the rate is the fixed 100 GFLOP/s measured for
+    ``LSTMClassifier.paper()`` on one core of the development machine; :func:`calibrate`
+    measures it on the study's device in a few seconds (small networks train far below
+    that rate). The other models cost what they were measured to take a fold on the
+    development CPU, scaled by the number of windows (``MODEL_SECONDS`` in the
+    experiments' cost model), and the event level what its cell took, scaled by the
+    recorded minutes. :func:`plan_seconds` projects the wall time for ``n_jobs``.
 
     Parameters
     ----------
@@ -161,7 +173,64 @@ def dry_run(config=None, *, preset="quick", experiments=None, recordings=None,
     return plan
 
 
-def format_plan(plan, throughput=None):
+def plan_seconds(plan, n_jobs=1):
+    """The wall time a plan projects with ``n_jobs`` cells side by side.
+
+    The runner runs the stages one after another (the search first) and hands each
+    stage's cells, in order, to the first free of ``n_jobs`` workers; the projection
+    does the same with each cell's estimated seconds (cells of unknown cost count
+    nothing), then adds the run's own work: :data:`RUN_SECONDS` to start and simulate
+    the data, :data:`WORKER_SECONDS` to start the workers (with ``n_jobs`` > 1) and
+    :data:`REPORT_SECONDS` per experiment to write its report.
+
+    Parameters
+    ----------
+    plan : list of dict
+        What :func:`dry_run` returns.
+    n_jobs : int, default=1
+        Workers (``skcam study --n-jobs``); -1: every core.
+
+    Returns
+    -------
+    seconds : float
+
+    Examples
+    --------
+    >>> from skcam.study import plan_seconds
+    >>> plan = [{"experiment": "horizon", "cell": {"seed": s}, "network": "LSTM",
+    ...          "seconds": 60.0} for s in range(3)]
+    >>> plan_seconds(plan, n_jobs=1) - plan_seconds(plan, n_jobs=2)  # 3 cells on 2 workers
+    60.0
+    """
+    import heapq
+    import os
+
+    if not isinstance(n_jobs, int) or n_jobs == 0 or n_jobs < -1:
+        raise ValueError(f"n_jobs must be a positive int or -1; got {n_jobs!r}.")
+    workers = (os.cpu_count() or 1) if n_jobs == -1 else n_jobs
+    total = (RUN_SECONDS + (WORKER_SECONDS if workers > 1 else 0.0)
+             + REPORT_SECONDS * len({p["experiment"] for p in plan}))
+    stages = {}
+    for p in plan:
+        exp = EXPERIMENTS.get(p["experiment"])
+        stages.setdefault(getattr(exp, "stage", 1), []).append(p["seconds"])
+    for stage in sorted(stages):
+        free = [0.0] * workers
+        for seconds in stages[stage]:
+            heapq.heappush(free, heapq.heappop(free) + (0.0 if math.isnan(seconds)
+                                                        else seconds))
+        total += max(free)
+    return total
+
+
+def _duration(seconds):
+    if seconds < 3600:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h" + (f" = {seconds / 86400:.1f} days"
+                                         if seconds >= 86400 else "")
+
+
+def format_plan(plan, throughput=None, n_jobs=None):
     """The dry run as text: one line per cell and the total per experiment.
 
     Parameters
@@ -171,6 +240,9 @@ def format_plan(plan, throughput=None):
     throughput : Throughput, default=None
         The one the plan was costed with: its device and rates head the text, and
         the totals are hours on that device.
+    n_jobs : int, default=None
+        With it, the last line projects the wall time with that many cells side by
+        side (:func:`plan_seconds`).
 
     Returns
     -------
@@ -184,7 +256,7 @@ def format_plan(plan, throughput=None):
     horizon        seed=0 | LSTM | ~7200 s
     <BLANKLINE>
     horizon        1 cells, ~2.0 core-hours
-    total          1 cells, ~2.0 core-hours (rough upper bound; see skcam.study.dry_run)
+    total          1 cells, ~2.0 core-hours (an estimate; see skcam.study.dry_run)
     """
     lines = []
     totals = {}
@@ -204,7 +276,10 @@ def format_plan(plan, throughput=None):
     total = sum(s for _, s in totals.values())
     lines.append(f"{'total':<14} {len(plan)} cells, ~{total / 3600:.1f} {unit}"
                  + (f" = {total / 86400:.1f} days" if total >= 86400 else "")
-                 + " (rough upper bound; see skcam.study.dry_run)")
+                 + " (an estimate; see skcam.study.dry_run)")
+    if n_jobs is not None:
+        lines.append(f"{'wall time':<14} ~{_duration(plan_seconds(plan, n_jobs))} with "
+                     f"--n-jobs {n_jobs}, report included")
     return "\n".join(([str(throughput), ""] if throughput is not None else []) + lines)
 
 
@@ -225,9 +300,11 @@ def run_study(recordings=None, *, preset="quick", config=None, out_dir="skcam-re
     recordings : list of Recording, default=None
         The data; the built-in simulator's default data set when None. The protocol and
         leak experiments always use simulated data (they need a known coupling).
-    preset : {"quick", "paper"}, default="quick"
-        See :data:`PRESETS`. ``quick`` finishes in minutes on 2 cores; ``paper`` runs the
-        paper's architectures, grid, final network and 10 seeds (days on a CPU).
+    preset : {"quick", "standard", "paper"}, default="quick"
+        See :data:`PRESETS`. ``quick`` is a smoke run of every experiment on tiny data
+        (minutes on 2 cores); ``standard`` runs every experiment at a small scale (tens
+        of minutes); ``paper`` runs the paper's architectures, grid, final network and
+        10 seeds (days on a CPU).
     config : StudyConfig, default=None
         Overrides ``preset``.
     out_dir : str or Path, default="skcam-report"

@@ -23,7 +23,7 @@ from ...preprocessing import FEATURES, KinematicFilter, Windower, ZScore
 from .._data import held_out_ceiling, held_out_ceiling_scores
 from .._figures import label
 from .._registry import Experiment
-from ._cost import _FLOPS_PER_SECOND, forward_flops
+from ._cost import _FLOPS_PER_SECOND, forward_flops, model_seconds
 
 ALL = "+".join(FEATURES)
 #: The baselines experiment's models: the preset's LSTM ensemble, a stratified guess, the
@@ -257,7 +257,8 @@ class LSTMExperiment(Experiment):
     def describe(self, cell, config, sizes=None):
         model = cell.get(self.model_key, "lstm")
         if model != "lstm":
-            return camera_model_names().get(model, label(model)), 1.0
+            return camera_model_names().get(model, label(model)), model_seconds(
+                aliased(model), n_windows(sizes), config.n_splits)
         net = self.network(cell, config)
         # Each member trains on every training positive and `undersampling` times as
         # many negatives.
@@ -267,6 +268,23 @@ class LSTMExperiment(Experiment):
                          cell.get("duration", config.duration), members, config.n_splits,
                          (sizes or {}).get("throughput"))
         return f"{members} x {network_text(config, net)}", cost
+
+
+def n_windows(sizes):
+    """Windows of the study's data set, from the dry run's ``sizes`` (0 without them)."""
+    sizes = sizes or {}
+    return sizes.get("n_pos", 0) + sizes.get("n_neg", 0)
+
+
+def aliased(model):
+    """The factory's name that an alias such as "best" stands for (else ``model``)."""
+    import re
+
+    if model == "best":
+        found = re.search(r"'([^']+)'", camera_model_names()["best"])
+        if found:
+            return found.group(1)
+    return model
 
 
 def seeded(config, conditions):

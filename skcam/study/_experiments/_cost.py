@@ -1,4 +1,5 @@
-"""The dry run's cost model of LSTM training: forward FLOPs and the nominal rate."""
+"""The dry run's cost model: LSTM training by its FLOPs, the other models by what a fold
+was measured to take."""
 
 
 # Cost model of the dry run: the LSTM layers' floating-point operations, forward and
@@ -41,3 +42,68 @@ def forward_flops(hidden_sizes, n_steps, n_channels=N_CHANNELS):
         width = h
     return flops * n_steps
 
+
+
+#: CPU seconds of one fold of each model the dry run does not cost by its FLOPs,
+#: ``(fixed, per_1000_windows)``: fitting on the fold's training windows and predicting
+#: its test windows (the model's own filtering and features included) takes ``fixed +
+#: per_1000_windows * n / 1000`` for a data set of ``n`` windows. Measured on one core
+#: of the development machine (2-core AMD EPYC, AVX2, shared: load 9-11) with
+#: ``python benchmarks/time_study.py --preset P --cells K``: the quick preset (132
+#: windows) gives the fixed part, the standard preset (2 970 windows) the slope.
+MODEL_SECONDS = {
+    "lstm-ensemble": (0.85, 1.89),
+    "minirocket": (0.05, 2.35),
+    "features-logreg": (0.05, 0.19),
+    "geometry-logreg": (0.04, 0.14),
+    "features-hgb": (0.35, 1.54),
+    "dwell-logreg": (0.055, 0.26),
+    "dwell-hgb": (0.38, 1.62),
+    "streaming-lstm": (0.05, 8.4),
+    "tracking": (0.03, 0.155),
+    "dummy": (0.01, 0.05),
+    "logreg": (0.03, 0.15),
+    "logreg_ensemble": (0.04, 0.2),
+    "hgb": (0.3, 1.0),
+    "hgb_ensemble": (0.35, 1.5),
+}
+
+#: CPU seconds of a leak cell's share of its scenario (simulating new recordings,
+#: labelling them, filtering them over whole recordings), ``(fixed, per_1000_windows)``
+#: as :data:`MODEL_SECONDS`, measured the same way.
+SCENARIO_SECONDS = (0.1, 1.0)
+
+#: A model not in :data:`MODEL_SECONDS` (registered by the user): a guess.
+DEFAULT_MODEL_SECONDS = (1.0, 2.0)
+
+
+def model_seconds(model, n_windows, n_folds=1):
+    """Estimated CPU seconds of ``n_folds`` folds of ``model`` on ``n_windows`` windows.
+
+    Parameters
+    ----------
+    model : str
+        A name of :data:`MODEL_SECONDS` (others cost :data:`DEFAULT_MODEL_SECONDS`).
+    n_windows : float
+        Windows of the cell's data set (training and test together).
+    n_folds : int, default=1
+
+    Returns
+    -------
+    seconds : float
+
+    Examples
+    --------
+    >>> from skcam.study._experiments._cost import model_seconds
+    >>> model_seconds("streaming-lstm", 3000) > model_seconds("features-logreg", 3000)
+    True
+    """
+    fixed, per_1000 = MODEL_SECONDS.get(model, DEFAULT_MODEL_SECONDS)
+    return n_folds * (fixed + per_1000 * n_windows / 1000)
+
+
+def scenario_seconds(n_windows):
+    """Estimated CPU seconds of a leak cell's share of its scenario (see
+    :data:`SCENARIO_SECONDS`)."""
+    fixed, per_1000 = SCENARIO_SECONDS
+    return fixed + per_1000 * n_windows / 1000

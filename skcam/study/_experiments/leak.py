@@ -3,11 +3,8 @@
 from .._figures import label, plot_metrics
 from .._registry import Experiment
 from .._report import ceiling_note, msd
-from ._common import (
-    evaluate,
-    grouped_splits,
-    pipeline,
-)
+from ._common import evaluate, grouped_splits, n_windows, pipeline
+from ._cost import model_seconds, scenario_seconds
 
 
 class Leak(Experiment):
@@ -33,7 +30,11 @@ class Leak(Experiment):
                 for dv in p["derivatives"] for f in p["filterings"]]
 
     def describe(self, cell, config, sizes=None):
-        return label(cell["model"]), 1.0
+        # the model's folds, and the cell's share of simulating, labelling and filtering
+        # its scenario (each seed simulates new recordings)
+        n = n_windows(sizes)
+        return label(cell["model"]), (model_seconds(cell["model"], n, config.n_splits)
+                                      + scenario_seconds(n))
 
     def data(self, cell, store):
         return store.get(horizon=cell["horizon"], coupling=cell["coupling"],

@@ -9,13 +9,16 @@ from .._figures import label, plot_comparison
 from .._registry import Experiment
 from .._report import ceiling_note, msd
 from ._common import (
+    aliased,
     factory_models,
     fold_rows,
     grouped_splits,
     lstm_cost,
+    n_windows,
     pipeline,
     scenario,
 )
+from ._cost import model_seconds
 
 
 class Models(Experiment):
@@ -54,11 +57,12 @@ class Models(Experiment):
 
     def describe(self, cell, config, sizes=None):
         text = camera_model_names().get(cell["model"], label(cell["model"]))
-        if cell["model"] != "paper":  # the others: seconds to minutes a fold
-            return text, float(config.n_splits)
+        if cell["model"] != "paper":  # the others: as measured a fold
+            return text, model_seconds(aliased(cell["model"]), n_windows(sizes),
+                                       config.n_splits)
         n_pos = (sizes or {}).get("n_pos", 0) * (config.n_splits - 1) / config.n_splits
         return text, lstm_cost(config, "paper", 2 * n_pos, cell["duration"] or 1.0, 15,
-                               config.n_splits)
+                               config.n_splits, (sizes or {}).get("throughput"))
 
     def data(self, cell, store):
         onsets = cell["onsets"]

@@ -23,11 +23,13 @@ ONLINE_RATES = (0.5, 1.0, 2.0)
 # figure (recall_at of the curve at each point: its envelope).
 _RATE_GRID = np.round(np.arange(0.0, 2.0001, 0.05), 2)
 # Measured seconds of one cell of the default data set (7 surgeons x 2 tasks x 10 min) on
-# one core of the development machine (quick preset, 15 s a cell in all): simulation,
+# one core of the development machine (standard preset, 15 s a cell in all): simulation,
 # labelling and the event-level ceiling, then each model's fit and streaming over the 6
 # validation and held-out recordings (the paper preset's LSTMs: one cell beside other
-# jobs, 90 s in all); scaled by the recorded minutes in the dry run, 60 s for a model not
-# measured.
+# jobs, 90 s in all); 60 s for a model not measured. The dry run scales the share
+# _ONLINE_FIXED of them by nothing, the rest by the recorded minutes: the quick preset's
+# cells (11 % of the minutes) took 4.4 CPU s each (benchmarks/time_study.py --cells 0).
+_ONLINE_FIXED = 0.15
 _ONLINE_SECONDS = {"data": 4.0, "tracking": 1.5, "features-logreg": 4.0, "best": 8.0,
                    "lstm-ensemble": 22.0, "streaming-lstm": 28.0}
 
@@ -116,8 +118,9 @@ class Online(Experiment):
         sim.update(config.simulator)
         share = (sim["n_experts"] + sim["n_novices"]) * len(sim["tasks"]) * sim[
             "duration"] / (7 * 2 * 600.0)
-        seconds = share * (_ONLINE_SECONDS["data"] + sum(
-            _ONLINE_SECONDS.get(m, 60.0) for m in p["models"]))
+        # a part of each cost does not shrink with the data (fits' and streams' set-up)
+        seconds = (_ONLINE_FIXED + (1 - _ONLINE_FIXED) * share) * (
+            _ONLINE_SECONDS["data"] + sum(_ONLINE_SECONDS.get(m, 60.0) for m in p["models"]))
         return "streamed: " + ", ".join(_model_label(m) for m in p["models"]), seconds
 
     def data(self, cell, store):
