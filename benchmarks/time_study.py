@@ -13,13 +13,13 @@ and the estimated and measured seconds)::
     python benchmarks/time_study.py --preset standard --cells 1
 
 The estimate is the dry run's (:func:`skcam.study.dry_run`, as ``skcam study --dry-run``):
-its total core-seconds and the wall time it projects for ``--n-jobs``
-(:func:`skcam.study.plan_seconds`), with the fixed development-CPU LSTM rate
-(``--no-calibration``) and with the rate calibrated on this machine (the CLI's default).
-The real run measures wall seconds and the CPU seconds (user + sys) of the process and
-its workers. On a shared machine the wall time grows with the others' load (recorded):
-compare the estimate with the CPU seconds / n_jobs there, and with the wall time on an
-idle machine.
+its total core-seconds, the time it projects on one core and the wall time it projects
+for ``--n-jobs`` on an idle machine (:func:`skcam.study.plan_seconds`), with the fixed
+development-CPU LSTM rate (``--no-calibration``) and with the rate calibrated on this
+machine (the CLI's default). The real run measures wall seconds and the CPU seconds
+(user + sys) of the process and its workers. On a shared machine the wall time grows
+with the others' load (recorded before and after): there, compare the CPU seconds with
+the one-core projection, and the wall time with the projection on an idle machine.
 """
 
 import argparse
@@ -95,6 +95,7 @@ def estimate(config, n_jobs, calibrated):
         by[p["experiment"]][1] += p["seconds"]
     return plan, {"throughput": str(throughput), "dry_run_seconds": round(seconds, 2),
                   "cells": len(plan), "core_seconds": round(sum(v[1] for v in by.values()), 1),
+                  "one_core_seconds": round(plan_seconds(plan, 1), 1),
                   "wall_seconds": round(plan_seconds(plan, n_jobs), 1),
                   "by_experiment": {k: {"cells": n, "core_seconds": round(s, 1)}
                                     for k, (n, s) in by.items()}}
@@ -232,9 +233,10 @@ def main(argv=None):
             m = result["measured"]
             m["ratio_wall_to_estimate"] = round(
                 m["wall_seconds"] / result["estimate_calibrated"]["wall_seconds"], 2)
-            m["ratio_cpu_per_job_to_estimate"] = round(
-                m["cpu_seconds"] / args.n_jobs / result["estimate_calibrated"]["wall_seconds"],
-                2)
+            # CPU seconds do not grow with the others' load as wall seconds do: beside
+            # the estimate on one core (cells and serial work, no workers)
+            m["ratio_cpu_to_one_core_estimate"] = round(
+                m["cpu_seconds"] / result["estimate_calibrated"]["one_core_seconds"], 2)
             print(f"measured: {m['wall_seconds']:.0f} s wall, {m['cpu_seconds']:.0f} CPU s "
                   f"({m['report_sections']} report sections)", flush=True)
         result["machine_after"] = machine()

@@ -183,7 +183,7 @@ _SMOKE_LSTM = {"lr": 1e-2, "max_epochs": 2, "early_stopping": False, "batch_size
 
 #: The study presets: ``quick`` (a smoke run of every experiment on tiny data: minutes
 #: on 2 cores), ``standard`` (every experiment at a small scale: 2 seeds, 5 small-LSTM
-#: members, 3 grouped folds; about half an hour on 2 cores) and ``paper`` (the paper's
+#: members, 3 grouped folds; tens of minutes on 2 cores) and ``paper`` (the paper's
 #: 10 seeds, 15 members, nine architectures, hyperparameter grid and final network; days
 #: on a CPU).
 PRESETS = {

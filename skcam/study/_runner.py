@@ -199,7 +199,7 @@ def plan_seconds(plan, n_jobs=1):
     >>> from skcam.study import plan_seconds
     >>> plan = [{"experiment": "horizon", "cell": {"seed": s}, "network": "LSTM",
     ...          "seconds": 60.0} for s in range(3)]
-    >>> plan_seconds(plan, n_jobs=1) - plan_seconds(plan, n_jobs=2)  # 3 cells on 2 workers
+    >>> plan_seconds(plan, n_jobs=2) - plan_seconds(plan, n_jobs=3)  # two rounds, or one
     60.0
     """
     import heapq

@@ -61,17 +61,23 @@ MODEL_SECONDS = {
     "dwell-hgb": (0.38, 1.62),
     "streaming-lstm": (0.05, 8.4),
     "tracking": (0.03, 0.155),
-    "dummy": (0.01, 0.05),
+    # the study's own: dummy and tracking as in the baselines (a per-window filter, the
+    # fold's ceiling), the ensemble as in the protocol and leak (filtered per window or
+    # beforehand); the single logistic regression and the boostings are guesses
+    "dummy": (0.01, 0.11),
+    "logreg_ensemble": (0.04, 0.16),
     "logreg": (0.03, 0.15),
-    "logreg_ensemble": (0.04, 0.2),
-    "hgb": (0.3, 1.0),
-    "hgb_ensemble": (0.35, 1.5),
+    "hgb": (0.3, 1.5),
+    "hgb_ensemble": (0.35, 1.6),
 }
 
-#: CPU seconds of a leak cell's share of its scenario (simulating new recordings,
-#: labelling them, filtering them over whole recordings), ``(fixed, per_1000_windows)``
-#: as :data:`MODEL_SECONDS`, measured the same way.
-SCENARIO_SECONDS = (0.1, 1.0)
+#: CPU seconds of a leak or protocol cell's share of its scenario, ``(fixed, per_1000_windows)`` as
+#: :data:`MODEL_SECONDS`: each (seed, coupling, camera start) simulates new recordings
+#: (4.5 s for the default data set), each horizon and onsets labels them, and two of
+#: the three filterings filter whole recordings; the standard preset's first cell took
+#: 4.6 s for all of it, its 288 cells about 0.8 s each on average, the quick preset's
+#: 0.15 s.
+SCENARIO_SECONDS = (0.12, 0.22)
 
 #: A model not in :data:`MODEL_SECONDS` (registered by the user): a guess.
 DEFAULT_MODEL_SECONDS = (1.0, 2.0)
@@ -103,7 +109,7 @@ def model_seconds(model, n_windows, n_folds=1):
 
 
 def scenario_seconds(n_windows):
-    """Estimated CPU seconds of a leak cell's share of its scenario (see
+    """Estimated CPU seconds of a leak or protocol cell's share of its scenario (see
     :data:`SCENARIO_SECONDS`)."""
     fixed, per_1000 = SCENARIO_SECONDS
     return fixed + per_1000 * n_windows / 1000

@@ -22,15 +22,16 @@ ONLINE_RATES = (0.5, 1.0, 2.0)
 # The operating curves are stored on this grid of false-alarm rates (per minute) for the
 # figure (recall_at of the curve at each point: its envelope).
 _RATE_GRID = np.round(np.arange(0.0, 2.0001, 0.05), 2)
-# Measured seconds of one cell of the default data set (7 surgeons x 2 tasks x 10 min) on
-# one core of the development machine (standard preset, 15 s a cell in all): simulation,
-# labelling and the event-level ceiling, then each model's fit and streaming over the 6
-# validation and held-out recordings (the paper preset's LSTMs: one cell beside other
-# jobs, 90 s in all); 60 s for a model not measured. The dry run scales the share
-# _ONLINE_FIXED of them by nothing, the rest by the recorded minutes: the quick preset's
-# cells (11 % of the minutes) took 4.4 CPU s each (benchmarks/time_study.py --cells 0).
-_ONLINE_FIXED = 0.15
-_ONLINE_SECONDS = {"data": 4.0, "tracking": 1.5, "features-logreg": 4.0, "best": 8.0,
+# Measured CPU seconds of one cell of the default data set (7 surgeons x 2 tasks x 10
+# min) on one core of the development machine (the standard preset's cell: 28 s in all,
+# shared machine at load 9; benchmarks/time_study.py --preset standard --cells 1):
+# simulation, labelling and the event-level ceiling, then each model's fit and streaming
+# over the 6 validation and held-out recordings (the paper preset's LSTMs: one cell
+# beside other jobs, 90 s in all); 60 s for a model not measured. The dry run scales the
+# share _ONLINE_FIXED of them by nothing, the rest by the recorded minutes: the quick
+# preset's cells (11 % of the minutes) took 4.4 CPU s each (--cells 0).
+_ONLINE_FIXED = 0.05
+_ONLINE_SECONDS = {"data": 6.5, "tracking": 2.4, "features-logreg": 6.5, "best": 13.0,
                    "lstm-ensemble": 22.0, "streaming-lstm": 28.0}
 
 

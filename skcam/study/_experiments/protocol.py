@@ -7,10 +7,12 @@ from ._common import (
     evaluate,
     grouped_splits,
     matched,
+    n_windows,
     paper_splits,
     pipeline,
     seeded,
 )
+from ._cost import scenario_seconds
 
 
 class Protocol(LSTMExperiment):
@@ -34,6 +36,11 @@ class Protocol(LSTMExperiment):
                                           "onsets": onsets, "filtering": filtering,
                                           "split": split})
         return seeded(config, cells)
+
+    def describe(self, cell, config, sizes=None):
+        # and the cell's share of simulating, labelling and filtering its scenario
+        network, seconds = super().describe(cell, config, sizes)
+        return network, seconds + scenario_seconds(n_windows(sizes))
 
     def data(self, cell, store):
         return store.get(coupling=cell["coupling"], onsets=cell["onsets"],
