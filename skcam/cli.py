@@ -139,7 +139,8 @@ presets:
             grid, and the paper's final network (LSTMClassifier.paper()) in the
             horizon, ablation, under-sampling, baseline and protocol experiments.
             Days on a CPU.
-  --dry-run estimates any preset's time first (with --n-jobs: its wall time).
+
+Estimate any preset's time first with --dry-run (with --n-jobs, the wall time).
 
 seeds:
   --seed seeds the labeller and the simulated data; each preset repeats every cell
