@@ -63,6 +63,7 @@ def main(argv=None):
         "exit_code": run.returncode,
         "seconds": round(seconds, 1),
         "closing_line": closing[-1].strip("= ") if closing else None,
+        "failed": re.findall(r"^(?:FAILED|ERROR) (\S+)", out, re.M),
         "slowest": [{"seconds": float(s), "phase": p, "test": t} for s, p, t in durations],
     }
     RESULTS.parent.mkdir(exist_ok=True)
@@ -70,6 +71,8 @@ def main(argv=None):
     print(f"{record['closing_line']}\nwall {seconds / 60:.1f} min on {record['machine']['cores']}"
           f" cores ({record['machine']['cpu']}), load {before[0]:.1f} before / "
           f"{after[0]:.1f} after")
+    for name in record["failed"]:
+        print(f"FAILED {name}")
     for row in record["slowest"]:
         print(f"{row['seconds']:8.1f} s  {row['phase']:8s} {row['test']}")
     print(f"wrote {RESULTS}")
