@@ -58,6 +58,8 @@ TRUSTED_CLASSES = frozenset({
     "skcam.preprocessing.KinematicFilter",
     "skcam.preprocessing.Windower",
     "skcam.preprocessing.ZScore",
+    "skcam.preprocessing.CameraGeometry",
+    "skcam.preprocessing.DwellFeatures",
     "skcam.baselines.WindowFeatures",
     "skcam.baselines.TrackingRule",
     "skcam.nn.LSTMClassifier",
@@ -65,6 +67,7 @@ TRUSTED_CLASSES = frozenset({
     "skcam.ensemble.BalancedEnsembleClassifier",
     "skcam.online.AlarmPolicy",
     "skcam.online.BaseRateCalibrator",
+    "skcam.workflow.CameraModel",
     "skcam.persistence._format._FittedState",
     "sklearn.ensemble._hist_gradient_boosting.predictor.TreePredictor",
     "aeon.transformations.collection.convolution_based._minirocket.MiniRocket",
@@ -423,7 +426,7 @@ def _summary(est, depth=0):
     return node
 
 
-def save_model(model, path, *, key=None, trusted=()):
+def save_model(model, path, *, key=None, trusted=(), metadata=None):
     """Save a fitted estimator or pipeline in a format whose loading runs no code.
 
     The model goes through :func:`skops.io.dumps`; estimators with a torch network
@@ -449,6 +452,10 @@ def save_model(model, path, *, key=None, trusted=()):
         Extra dotted class names the model may contain, besides skops' defaults and
         :data:`TRUSTED_CLASSES`; checked here so that a file that cannot be loaded
         with the same ``trusted`` is never written.
+    metadata : dict or None, default=None
+        JSON data (str keys; str, numbers, bool, None, lists and dicts of them) stored
+        in the manifest under ``"metadata"``, covered by its digest and signature, and
+        returned by :func:`model_info` without building the model (e.g. a model card).
 
     Returns
     -------
@@ -492,6 +499,14 @@ def save_model(model, path, *, key=None, trusted=()):
             "allowlist, so load_model would refuse the file. Pass trusted=[...] with their "
             "dotted names if their state is plain data."
         )
+    if metadata is not None:
+        if not isinstance(metadata, dict):
+            raise ValueError(f"metadata must be a dict of JSON data; got "
+                             f"{type(metadata).__name__}.")
+        try:
+            metadata = json.loads(json.dumps(metadata, allow_nan=False))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"metadata must be JSON data (no NaN or infinity): {exc}") from exc
     manifest = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
@@ -499,6 +514,7 @@ def save_model(model, path, *, key=None, trusted=()):
         "trusted": sorted(set(allowed) - TRUSTED_CLASSES),
         "files": {"model.skops": _sha256(inner)},
         "model": _summary(model),
+        **({"metadata": metadata} if metadata is not None else {}),
     }
     manifest_bytes = json.dumps(manifest, indent=1, sort_keys=True).encode("utf-8")
     key = _key_bytes(key)
@@ -602,8 +618,9 @@ def model_info(path, *, key=None, limits=None):
     -------
     manifest : dict
         ``format``, ``format_version``, ``versions`` (of skcam, scikit-learn, numpy,
-        torch, skorch, skops, python at save time), ``files`` (SHA-256 digests) and
-        ``model`` (class and parameters, nested for pipelines and ensembles).
+        torch, skorch, skops, python at save time), ``files`` (SHA-256 digests),
+        ``model`` (class and parameters, nested for pipelines and ensembles) and, when
+        :func:`save_model` was given it, ``metadata``.
 
     Examples
     --------

@@ -1,0 +1,381 @@
+"""`CameraModel`: what a controller needs from one fit, in one signed file."""
+
+import datetime
+import math
+import platform
+import warnings
+from numbers import Integral, Real
+
+import numpy as np
+from sklearn.base import BaseEstimator, clone
+from sklearn.utils import Bunch
+from sklearn.utils.validation import check_is_fitted
+from threadpoolctl import threadpool_limits
+
+from ..datasets import Recording
+from ..labelling import HorizonLabeller
+from ..metrics import movement_mask
+from ..online import AlarmPolicy, BaseRateCalibrator, StreamingPredictor
+from ..persistence import load_model, model_info, save_model
+from ._compare import REFERENCES, _fit_params, _models, compare_models
+
+__all__ = ["CameraModel", "camera_model_card", "fit_camera_model", "load_camera_model",
+           "save_camera_model"]
+
+#: The labeller's parameters that find camera movements (the rest define the anchors).
+_DETECTION = ("threshold", "hysteresis", "min_movement", "merge_gap", "movements")
+
+
+class CameraModel(BaseEstimator):
+    """A deployable camera model: task definition, fitted pipeline, calibration, alarms.
+
+    What :func:`fit_camera_model` (``skcam fit``) saves: the labelling settings the
+    pipeline was trained under (a :class:`~skcam.labelling.HorizonLabeller`'s
+    parameters, as plain data: the horizon, the history, the movement detection),
+    the fitted pipeline, the :class:`~skcam.online.BaseRateCalibrator` and the
+    :class:`~skcam.online.AlarmPolicy` fitted on cross-fitted traces, the tick
+    interval, and a model card (data, folds, scores, versions). It is a container,
+    not an estimator: it has no ``fit`` (scikit-learn's estimator checks do not
+    apply), and it is saved with :func:`save_camera_model` through
+    :mod:`skcam.persistence` (no pickle; the card also goes into the file's manifest,
+    so ``skcam info`` reads it without building the model).
+
+    Parameters
+    ----------
+    pipeline : fitted Pipeline
+        From raw histories of ``labeller["history"]`` seconds to probabilities.
+    labeller : dict
+        ``HorizonLabeller.get_params()`` of the training labels.
+    calibration : fitted BaseRateCalibrator or None, default=None
+    policy : fitted AlarmPolicy or None, default=None
+        Fitted on calibrated probabilities when ``calibration`` is given.
+    hop : int, default=5
+        Samples between ticks.
+    card : dict or None, default=None
+        The model card (JSON data).
+
+    Examples
+    --------
+    >>> from skcam import HorizonLabeller, make_camera_pipeline, simulate_recordings
+    >>> from skcam.workflow import CameraModel
+    >>> recs = simulate_recordings(n_experts=1, n_novices=1, duration=120.0, random_state=0)
+    >>> labeller = HorizonLabeller(history=2.0, negatives_per_positive=5, random_state=0)
+    >>> X, y, _ = labeller.fit_resample(recs)
+    >>> pipe = make_camera_pipeline("geometry-logreg", random_state=0).fit(X, y)
+    >>> model = CameraModel(pipe, labeller=labeller.get_params(), hop=10)
+    >>> trace = model.predict_recording(recs[0])
+    >>> sorted(trace)
+    ['alarm', 'calibrated', 'movements', 'moving', 'proba', 'time']
+    >>> bool(trace.time[0] == 2.0), int(trace.movements.shape[1])
+    (True, 2)
+    """
+
+    def __init__(self, pipeline=None, *, labeller=None, calibration=None, policy=None, hop=5,
+                 card=None):
+        self.pipeline = pipeline
+        self.labeller = labeller
+        self.calibration = calibration
+        self.policy = policy
+        self.hop = hop
+        self.card = card
+
+    def _check(self):
+        if self.pipeline is None:
+            raise ValueError("CameraModel has no pipeline.")
+        check_is_fitted(self.pipeline)
+        if not isinstance(self.labeller, dict):
+            raise ValueError(f"CameraModel.labeller must be a dict of HorizonLabeller "
+                             f"parameters; got {type(self.labeller).__name__}.")
+        if not isinstance(self.hop, Integral) or isinstance(self.hop, bool) or self.hop < 1:
+            raise ValueError(f"CameraModel.hop must be a positive int; got {self.hop!r}.")
+
+    def make_labeller(self):
+        """The :class:`~skcam.labelling.HorizonLabeller` of the training labels (unfitted)."""
+        self._check()
+        known = HorizonLabeller().get_params()
+        unknown = sorted(set(self.labeller) - set(known))
+        if unknown:
+            raise ValueError(f"CameraModel.labeller holds unknown parameters {unknown}.")
+        return HorizonLabeller(**self.labeller)
+
+    def movements(self, recording):
+        """Camera movements of a recording, ``[onset, end)`` in seconds, or None.
+
+        Found as the training labels found them (the labeller's detection settings, or
+        ``metadata["camera_movements"]``); None for an unlabelled recording (no camera
+        trajectory).
+        """
+        if not isinstance(recording, Recording):
+            raise ValueError(f"Expected a Recording; got {type(recording).__name__}.")
+        if recording.metadata.get("labelled") is False:
+            return None
+        labeller = self.make_labeller().set_params(fs=None)
+        with warnings.catch_warnings():  # "skipped: no camera movement": none is an answer
+            warnings.filterwarnings("ignore", message=".*skipped", category=UserWarning)
+            found = labeller.fit([recording]).movements_[recording.name]
+        return np.asarray(found, dtype=np.float64).reshape(-1, 2) / recording.fs
+
+    def streaming_predictor(self, **kwargs):
+        """A live :class:`~skcam.online.StreamingPredictor` with the calibration and policy.
+
+        Parameters
+        ----------
+        **kwargs
+            Passed on (``backend``, ``glitch``, ``n_threads``...).
+
+        Returns
+        -------
+        predictor : StreamingPredictor
+            Emits calibrated probabilities and, with a policy, alarms.
+        """
+        self._check()
+        return StreamingPredictor(self.pipeline, hop=self.hop, calibration=self.calibration,
+                                  policy=self.policy, **kwargs)
+
+    def predict_recording(self, recording, *, movements="auto", **kwargs):
+        """The trace of a whole recording: probabilities, calibrated ones, alarms.
+
+        Equal to streaming the recording through :meth:`streaming_predictor` (the
+        same probabilities, the same alarms; tested), computed in batches.
+
+        Parameters
+        ----------
+        recording : Recording
+        movements : "auto", None or array-like of shape (n, 2), default="auto"
+            Camera movements in seconds: ``"auto"`` finds them (:meth:`movements`);
+            the policy raises no alarm while the camera moves.
+        **kwargs
+            Passed to :class:`~skcam.online.StreamingPredictor`.
+
+        Returns
+        -------
+        trace : Bunch
+            ``time`` (s), ``proba`` (the pipeline's), ``calibrated``, ``alarm`` (bool;
+            all False without a policy), ``moving`` (bool, or None when the movements are
+            unknown) and ``movements`` (seconds, or None).
+        """
+        self._check()
+        if isinstance(movements, str) and movements == "auto":
+            movements = self.movements(recording)
+        stream = StreamingPredictor(self.pipeline, hop=self.hop, **kwargs)
+        trace = stream.predict_recording(recording)
+        proba = np.asarray(trace.proba, dtype=np.float64)
+        calibrated = self.calibration.transform(proba) if (
+            self.calibration is not None and proba.size) else proba.copy()
+        moving = None if movements is None else movement_mask(trace.time, movements)
+        alarm = np.zeros(proba.shape, dtype=bool)
+        if self.policy is not None and proba.size >= 1:
+            alarm = np.isin(trace.time, self.policy.alarms(trace.time, calibrated,
+                                                           moving=moving))
+        return Bunch(time=np.asarray(trace.time, dtype=np.float64), proba=proba,
+                     calibrated=calibrated, alarm=alarm, moving=moving,
+                     movements=None if movements is None else
+                     np.asarray(movements, dtype=np.float64).reshape(-1, 2))
+
+
+def _data_summary(recordings, labeller, y, groups):
+    return {"recordings": len(recordings),
+            "surgeons": sorted({r.surgeon for r in recordings}),
+            "tasks": sorted({r.task for r in recordings}),
+            "minutes": round(float(sum(r.duration for r in recordings)) / 60, 3),
+            "fs": float(labeller.fs_),
+            "camera_movements": int(sum(len(m) for m in labeller.movements_.values())),
+            "anchors": int(y.size), "positives": int(y.sum()),
+            "groups": sorted(set(map(str, groups)))}
+
+
+def _versions():
+    import sklearn
+
+    import skcam
+
+    return {"skcam": skcam.__version__, "scikit-learn": sklearn.__version__,
+            "numpy": np.__version__, "python": platform.python_version()}
+
+
+def _json(value):
+    """JSON-plain data: numpy scalars to Python, NaN and infinity to None."""
+    if isinstance(value, dict):
+        return {str(k): _json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _json(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (Integral, np.integer)):
+        return int(value)
+    if isinstance(value, (Real, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if value is None or isinstance(value, str):
+        return value
+    return repr(value)
+
+
+def fit_camera_model(recordings, model="best", *, labeller=None, cv=None, duration=None,
+                     references=REFERENCES, rates=(0.5, 1.0, 2.0), hop=5, policy_rate=1.0,
+                     calibration="prior", refractory=2.0, movement_refractory=1.0,
+                     lead_window=(0.25, 1.0), n_jobs=None, random_state=0, progress=None):
+    """Evaluate a model by groups beside the references, refit it, bundle it to deploy.
+
+    :func:`compare_models` on the recordings (window and event level, the tracking
+    rule, a stratified guess and rate-matched random alarms on the same folds), then
+    the model refitted on every anchor, a :class:`~skcam.online.BaseRateCalibrator`
+    and an :class:`~skcam.online.AlarmPolicy` at ``policy_rate`` fitted on the
+    **cross-fitted traces** (each recording streamed by the fold's model that did not
+    see its group: a model's traces on the recordings it was fitted on are
+    overconfident, so a threshold chosen there alarms too often on new surgeons), and
+    a model card.
+
+    Parameters
+    ----------
+    recordings : list of Recording
+    model : str or (label, estimator), default="best"
+        As one item of ``models`` in :func:`compare_models`.
+    labeller, cv, duration, references, rates, hop, policy_rate, refractory, \
+movement_refractory, lead_window, n_jobs, random_state, progress
+        As in :func:`compare_models`; ``policy_rate`` is required here.
+    calibration : {"prior", "sigmoid", "isotonic"} or None, default="prior"
+        Method of the calibrator (None: none); its event is "a movement begins within
+        ``lead_window[1]`` s".
+
+    Returns
+    -------
+    model : CameraModel
+        Save it with :func:`save_camera_model`.
+    comparison : ModelComparison
+        The grouped evaluation (also summarised in ``model.card["scores"]``).
+
+    Examples
+    --------
+    >>> from skcam.datasets import simulate_recordings
+    >>> from skcam.labelling import HorizonLabeller
+    >>> from skcam.workflow import fit_camera_model
+    >>> recs = simulate_recordings(n_experts=2, n_novices=1, duration=120.0, random_state=0)
+    >>> model, comparison = fit_camera_model(recs, "geometry-logreg", hop=10, labeller=
+    ...     HorizonLabeller(history=2.0, negatives_per_positive=5, random_state=0))
+    >>> model.card["folds"]
+    [['E1'], ['E2'], ['N1']]
+    >>> model.policy.target_rate, model.calibration.method
+    (1.0, 'prior')
+    """
+    if policy_rate is None:
+        raise ValueError("fit_camera_model needs a policy_rate (false alarms per minute).")
+    if calibration not in (None, "prior", "sigmoid", "isotonic"):
+        raise ValueError(f"calibration must be 'prior', 'sigmoid', 'isotonic' or None; got "
+                         f"{calibration!r}.")
+    recordings = list(recordings)
+    labeller = clone(labeller) if labeller is not None else HorizonLabeller(
+        horizon=0.0, history=2.0, random_state=random_state)
+    comparison = compare_models(
+        recordings, [model], labeller=labeller, cv=cv, duration=duration,
+        references=references, rates=rates, hop=hop, policy_rate=policy_rate,
+        refractory=refractory, movement_refractory=movement_refractory,
+        lead_window=lead_window, n_jobs=n_jobs, random_state=random_state, progress=progress)
+    fitted = comparison.labeller
+    [(label, pipe)] = _models([model], fitted.fs_, duration, random_state)
+    X, y, groups = clone(fitted).fit_resample(recordings)
+    with threadpool_limits(1):  # as each fold's fit (compare_models)
+        final = clone(pipe).fit(X, y, **_fit_params(pipe, np.arange(y.size),
+                                                    np.asarray(fitted.anchors_.recording)))
+    traces = comparison.traces[label]
+    cal = None
+    if calibration is not None:
+        cal = BaseRateCalibrator(method=calibration).fit_traces(traces, horizon=lead_window[1])
+        traces = [Bunch(time=t.time, proba=cal.transform(t.proba), movements=t.movements)
+                  for t in traces]
+    policy = AlarmPolicy(target_rate=policy_rate, refractory=refractory,
+                         movement_refractory=movement_refractory,
+                         lead_window=lead_window).fit(traces)
+    card = _json({
+        "model": label,
+        "description": _describe(model),
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "data": _data_summary(recordings, fitted, y, groups),
+        "labeller": fitted.get_params(),
+        "group_by": fitted.group_by,
+        "folds": comparison.folds,
+        "scores": comparison.to_dict(),
+        "policy": {"target_rate": policy_rate, "threshold": policy.threshold_,
+                   "fitted_on": "cross-fitted traces of every fold",
+                   "false_alarms_per_minute_fitted": policy.false_alarms_per_minute_,
+                   "recall_fitted": policy.recall_,
+                   "held_out": comparison.row(label)["policy"]},
+        "calibration": None if cal is None else {"method": calibration,
+                                                 "base_rate": cal.base_rate_,
+                                                 "horizon": lead_window[1]},
+        "hop": hop,
+        "versions": _versions(),
+    })
+    bundle = CameraModel(final, labeller=_json(fitted.get_params()), calibration=cal,
+                         policy=policy, hop=hop, card=card)
+    return bundle, comparison
+
+
+def _describe(model):
+    if isinstance(model, str):
+        from .. import camera_model_names
+
+        return camera_model_names().get(model, "")
+    return repr(model[1])[:500]
+
+
+def save_camera_model(model, path, *, key=None):
+    """Save a :class:`CameraModel` with :func:`skcam.persistence.save_model`.
+
+    The card goes into the manifest too (``metadata={"card": ...}``), covered by the
+    signature, so :func:`skcam.persistence.model_info` reads it without building the
+    model.
+
+    Parameters
+    ----------
+    model : CameraModel
+    path : str or path-like
+    key : str or bytes or None, default=None
+        HMAC key to sign the file with.
+
+    Returns
+    -------
+    path : pathlib.Path
+    """
+    if not isinstance(model, CameraModel):
+        raise ValueError(f"save_camera_model saves a CameraModel; got {type(model).__name__}.")
+    model._check()
+    return save_model(model, path, key=key, metadata={"card": _json(model.card or {})})
+
+
+def load_camera_model(path, *, key=None, limits=None):
+    """Load a :class:`CameraModel` saved by :func:`save_camera_model` (no code runs).
+
+    Parameters
+    ----------
+    path : str or path-like
+    key : str or bytes or None, default=None
+        Verify the HMAC signature with this key (an unsigned or modified file is then
+        refused).
+    limits : dict or None, default=None
+        See :func:`skcam.persistence.load_model`.
+
+    Returns
+    -------
+    model : CameraModel
+    """
+    model = load_model(path, key=key, limits=limits)
+    if not isinstance(model, CameraModel):
+        raise ValueError(f"{str(path)!r} holds a {type(model).__name__}, not a camera model "
+                         "written by skcam fit (skcam.workflow.save_camera_model).")
+    model._check()
+    for name, cls in (("calibration", BaseRateCalibrator), ("policy", AlarmPolicy)):
+        value = getattr(model, name)
+        if value is not None and not isinstance(value, cls):
+            raise ValueError(f"{str(path)!r}: the camera model's {name} is a "
+                             f"{type(value).__name__}, not a {cls.__name__}.")
+    return model
+
+
+def camera_model_card(path, *, key=None):
+    """The manifest of a camera model file and its card, without building the model."""
+    info = model_info(path, key=key)
+    metadata = info.get("metadata")
+    card = metadata.get("card") if isinstance(metadata, dict) else None
+    return info, card
