@@ -244,16 +244,18 @@ def format_comparison(comparison, *, confusion=True):
                 f"{comparison['non_moving_minutes']:.1f} non-moving minutes (event level: "
                 "recall with a lead of 0.25-1 s at a false-alarm rate)."
                 if comparison.get("n_onsets") is not None else ".")]
+    event = comparison.get("n_onsets") is not None
+    shown = rates if event else []
     head = (f"{'model':<{width}}{'accuracy':>10}{'± se':>7}{'TPR':>7}{'TNR':>7}"
-            + "".join(f"{'@' + format(r, 'g') + '/min':>10}" for r in rates))
-    policy = comparison.get("policy_rate")
+            + "".join(f"{'@' + format(r, 'g') + '/min':>10}" for r in shown))
+    policy = comparison.get("policy_rate") if event else None
     if policy is not None:
         head += f"   policy @{policy:g}/min: FA/min, recall"
     lines += ["", head, "-" * len(head)]
     for r in rows:
         line = (f"{r['model']:<{width}}{_fmt(r['accuracy']):>10}{_fmt(r['accuracy_se']):>7}"
                 f"{_fmt(r['tpr']):>7}{_fmt(r['tnr']):>7}"
-                + "".join(f"{_fmt(r['recall'].get(format(rt, 'g'))):>10}" for rt in rates))
+                + "".join(f"{_fmt(r['recall'].get(format(rt, 'g'))):>10}" for rt in shown))
         pol = r.get("policy")
         if policy is not None and pol:
             line += (f"   {_fmt(pol['false_alarms_per_minute'], '.2f')}, "

@@ -1,0 +1,216 @@
+"""skcam.workflow: the grouped comparison with the references, and the deployable bundle."""
+
+import math
+import warnings
+import zipfile
+
+import numpy as np
+import pytest
+
+from skcam import simulate_recordings
+from skcam.labelling import HorizonLabeller
+from skcam.metrics import pool_event_scores, rate_matched_alarm_recall
+from skcam.online import AlarmPolicy
+from skcam.persistence import model_info
+from skcam.workflow import (
+    CameraModel,
+    ModelComparison,
+    compare_models,
+    fit_camera_model,
+    load_camera_model,
+    save_camera_model,
+)
+
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning",
+                                        "ignore:Recording .* skipped:UserWarning")
+
+MODEL = "geometry-logreg"  # a balanced logistic regression on geometry summaries: ~1 s
+
+
+@pytest.fixture(scope="module")
+def recordings():
+    return simulate_recordings(n_experts=2, n_novices=1, duration=120.0, random_state=0)
+
+
+def _labeller(**kw):
+    return HorizonLabeller(history=2.0, negatives_per_positive=5, random_state=0, **kw)
+
+
+@pytest.fixture(scope="module")
+def comparison(recordings):
+    return compare_models(recordings, MODEL, labeller=_labeller(), hop=10)
+
+
+@pytest.fixture(scope="module")
+def bundle(recordings):
+    return fit_camera_model(recordings, MODEL, labeller=_labeller(), hop=10)
+
+
+def test_every_row_is_scored_on_the_same_windows_and_movements(comparison):
+    rows = {r["model"]: r for r in comparison.rows}
+    assert list(rows) == [MODEL, "reactive tracking rule", "stratified guess",
+                          "random alarms, rate-matched"]
+    assert comparison.folds == [["E1"], ["E2"], ["N1"]]  # leave one surgeon out
+    windowed = [r for r in comparison.rows if r["confusion"] is not None]
+    assert len(windowed) == 3
+    for row in windowed:
+        table = np.asarray(row["confusion"])
+        assert table.sum() == comparison.n_windows
+        assert table[0].sum() == table[1].sum()  # balanced: as many negatives as positives
+        assert math.isclose(row["accuracy"], (row["tpr"] + row["tnr"]) / 2)
+        assert math.isclose(row["accuracy_se"],
+                            math.sqrt(row["accuracy"] * (1 - row["accuracy"]) / table.sum()))
+    # a stratified guess has no trace, random alarms no windows
+    assert all(math.isnan(v) for v in rows["stratified guess"]["recall"].values())
+    assert math.isnan(rows["random alarms, rate-matched"]["accuracy"])
+    # the same held-out movements for the model and the tracking rule
+    traces = comparison.traces
+    assert {len(t) for t in traces.values()} == {6}
+    for a, b in zip(traces[MODEL], traces["reactive tracking rule"], strict=True):
+        np.testing.assert_array_equal(a.movements, b.movements)
+        np.testing.assert_array_equal(a.time, b.time)
+
+
+def test_random_alarms_row_is_rate_matched_on_the_held_out_traces(comparison):
+    row = comparison.row("random alarms, rate-matched")
+    for rate in comparison.rates:
+        expected = rate_matched_alarm_recall(comparison.traces[MODEL], rate)
+        assert row["recall"][f"{rate:g}"] == pytest.approx(expected)
+
+
+def test_policy_of_each_fold_is_fitted_on_the_other_folds_traces_only(comparison):
+    # Recomputed by hand: fold k's policy sees the held-out traces of the other folds.
+    traces = comparison.traces[MODEL]
+    # traces follow the folds, each fold's recordings in order: 2 recordings per surgeon
+    per_fold = [traces[2 * k:2 * k + 2] for k in range(3)]
+    scores = []
+    for k in range(3):
+        fitting = [t for j in range(3) if j != k for t in per_fold[j]]
+        policy = AlarmPolicy(target_rate=1.0).fit(fitting)
+        scores.append(policy.score(per_fold[k]))
+    got = comparison.row(MODEL)["policy"]
+    assert got["per_fold"] == pytest.approx([s.false_alarms_per_minute for s in scores])
+    assert got["false_alarms_per_minute"] == pytest.approx(
+        pool_event_scores(scores).false_alarms_per_minute)
+
+
+def test_format_prints_the_papers_table_beside_the_references(comparison):
+    text = comparison.format()
+    for needle in ("accuracy", "TPR", "TNR", "@0.5/min", "@1/min", "@2/min",
+                   "reactive tracking rule", "stratified guess", "random alarms, rate-matched",
+                   "Predicted class", "policy @1/min"):
+        assert needle in text
+    row = comparison.row(MODEL)
+    assert f"{row['accuracy']:.3f}" in text
+    # JSON-plain summary rebuilds the same table (skcam info prints it from the card)
+    import json
+
+    plain = json.loads(json.dumps(comparison.to_dict(), allow_nan=False))
+    assert ModelComparison(**plain).format(confusion=False) == comparison.format(
+        confusion=False)
+
+
+def test_bad_arguments_are_named(recordings):
+    with pytest.raises(ValueError, match="Unknown references"):
+        compare_models(recordings, MODEL, references=("coin",))
+    with pytest.raises(ValueError, match="at least 2 groups"):
+        compare_models([r for r in recordings if r.surgeon == "E1"], MODEL,
+                       labeller=_labeller())
+    with pytest.raises(ValueError, match="rates must be positive"):
+        compare_models(recordings, MODEL, rates=(0.0,))
+    with pytest.raises(ValueError, match="cv=9 folds"):
+        compare_models(recordings, MODEL, labeller=_labeller(), cv=9)
+
+
+def test_ceiling_row_needs_and_uses_the_ground_truth(recordings):
+    from sklearn.model_selection import GroupShuffleSplit
+
+    res = compare_models(recordings, MODEL, labeller=_labeller(movements="metadata"),
+                         cv=GroupShuffleSplit(n_splits=1, test_size=1, random_state=0),
+                         event_level=False, references=("tracking",), ceiling=True)
+    ceiling = res.row("Bayes ceiling (oracle)")
+    assert 0.5 < ceiling["accuracy"] <= 1.0 and 0.5 < ceiling["auc"] <= 1.0
+    assert res.policy_rate is None and res.n_onsets is None
+    from skcam.datasets import Recording
+
+    real = [Recording(position=r.position, gripper=r.gripper, camera=r.camera, fs=r.fs,
+                      surgeon=r.surgeon, task=r.task, name=r.name) for r in recordings]
+    with pytest.raises(ValueError, match="simulated recordings"):
+        compare_models(real, MODEL, labeller=_labeller(), event_level=False, ceiling=True)
+
+
+def test_bundle_streams_what_it_predicts_offline(bundle, recordings):
+    model, _ = bundle
+    rec = recordings[3]
+    offline = model.predict_recording(rec)
+    assert offline.alarm.any() and offline.moving.any()
+    stream = model.streaming_predictor()
+    movements = model.movements(rec)
+    from skcam.metrics import movement_mask
+
+    moving = movement_mask((np.arange(rec.n_samples) + 1) / rec.fs, movements)
+    raw = rec.raw_channels()
+    times, proba, alarms = [], [], []
+    for i in range(0, rec.n_samples, 37):  # chunks that straddle the ticks
+        out = stream.update(raw[i:i + 37], moving=moving[i:i + 37])
+        times.append(out.time)
+        proba.append(out.proba)
+        alarms.append(out.alarm)
+    np.testing.assert_allclose(np.concatenate(times), offline.time)
+    np.testing.assert_allclose(np.concatenate(proba), offline.calibrated, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(np.concatenate(alarms), offline.alarm)
+
+
+def test_bundle_holds_the_policy_fitted_on_cross_fitted_traces(bundle):
+    model, comparison = bundle
+    traces = comparison.traces[MODEL]
+    calibrated = [(t.time, model.calibration.transform(t.proba), t.movements) for t in traces]
+    refit = AlarmPolicy(target_rate=1.0).fit(calibrated)
+    assert model.policy.threshold_ == refit.threshold_
+    assert model.policy.false_alarms_per_minute_ <= 1.0
+    card = model.card
+    assert card["folds"] == comparison.folds and card["data"]["recordings"] == 6
+    assert card["policy"]["held_out"]["per_fold"] == pytest.approx(
+        comparison.row(MODEL)["policy"]["per_fold"])
+    assert card["labeller"]["history"] == 2.0 and card["hop"] == 10
+
+
+def test_bundle_round_trip_is_signed_and_refuses_tampering(bundle, recordings, tmp_path):
+    model, _ = bundle
+    path = save_camera_model(model, tmp_path / "m.skcam", key="k1")
+    loaded = load_camera_model(path, key="k1")
+    rec = recordings[0]
+    np.testing.assert_array_equal(loaded.predict_recording(rec).calibrated,
+                                  model.predict_recording(rec).calibrated)
+    assert model_info(path, key="k1")["metadata"]["card"] == model.card
+    with pytest.raises(ValueError, match="does not match this key"):
+        load_camera_model(path, key="other")
+    unsigned = save_camera_model(model, tmp_path / "u.skcam")
+    with pytest.raises(ValueError, match="not signed"):
+        load_camera_model(unsigned, key="k1")
+    # a byte changed in the manifest (the card) is caught by the digest and the HMAC
+    tampered = tmp_path / "t.skcam"
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(tampered, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "manifest.json":
+                data = data.replace(b'"recordings": 6', b'"recordings": 7')
+            dst.writestr(info, data)
+    with pytest.raises(ValueError, match="modified"):
+        load_camera_model(tampered, key="k1")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ValueError, match="modified"):
+            model_info(tampered)
+
+
+def test_a_plain_pipeline_file_is_not_a_camera_model(tmp_path, bundle):
+    from skcam.persistence import save_model
+
+    path = save_model(bundle[0].pipeline, tmp_path / "p.skcam")
+    with pytest.raises(ValueError, match="not a camera model"):
+        load_camera_model(path)
+    with pytest.raises(ValueError, match="saves a CameraModel"):
+        save_camera_model(bundle[0].pipeline, tmp_path / "q.skcam")
+    with pytest.raises(ValueError, match="no pipeline"):
+        CameraModel().streaming_predictor()
