@@ -523,7 +523,7 @@ def _stream(args):
                     lead = (f"   next movement in {ahead[0] - t:.2f} s" if ahead.size
                             else "   no later movement")
                 alarms.append({"recording": rec.name, "time": float(t), "probability": float(p)})
-                print(f"ALARM  t={t:9.2f} s   p={p:.3f}{lead}", flush=True)
+                print(f"ALARM  t={t:.3f} s  p={p:.3f}{lead}", flush=True)
         for name, n in predictor.glitches_.items():
             glitches[name] = glitches.get(name, 0) + n
     if latencies:

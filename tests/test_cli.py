@@ -20,9 +20,17 @@ def test_quick_demo_reports_consistent_paper_metrics(capfd):
     assert np.isclose(res["tpr"], tp / (tp + fn)) and np.isclose(res["tnr"], tn / (tn + fp))
     text = out.getvalue()
     assert "Held-out surgeons" in text and "Predicted class" in text
-    assert f"accuracy {res['accuracy']:.3f}" in text
-    # The Bayes ceiling is printed beside the model and is a balanced accuracy in [0, 1].
-    assert 0.0 <= res["ceiling"] <= 1.0 and f"accuracy {res['ceiling']:.3f}" in text
+    # one table: both models, the references and the ceiling, on the same windows
+    lines = {line.split("  ")[0]: line for line in text.splitlines()}
+    assert f"{res['accuracy']:.3f}" in lines["lstm-ensemble"]
+    for label in ("best (dwell-hgb)", "reactive tracking rule", "stratified guess",
+                  "Bayes ceiling (oracle)"):
+        assert label in lines
+    assert len({np.asarray(r["confusion"]).sum() for r in res["rows"].values()
+                if r["confusion"] is not None}) == 1
+    # The Bayes ceiling is printed beside the models and is a balanced accuracy in [0, 1].
+    assert 0.0 <= res["ceiling"] <= 1.0
+    assert f"{res['ceiling']:.3f}" in lines["Bayes ceiling (oracle)"]
     captured = capfd.readouterr()
     assert "[Parallel(" not in captured.out + captured.err + text
 
@@ -31,8 +39,8 @@ def test_main_dispatches_demo(capsys, monkeypatch):
     calls = {}
     monkeypatch.setattr("skcam.cli.demo", lambda **kw: calls.update(kw))
     assert main(["demo", "--seed", "3", "--members", "5", "--quick"]) == 0
-    assert calls == {"seed": 3, "model": "lstm-ensemble", "n_estimators": 5, "duration": None,
-                     "quick": True}
+    assert calls == {"seed": 3, "model": None, "n_estimators": 5, "duration": None,
+                     "quick": True, "event_level": False}
     assert main(["demo", "--model", "best", "--duration", "0.5"]) == 0
     assert calls["model"] == "best" and calls["duration"] == 0.5 and calls["n_estimators"] is None
 
@@ -40,7 +48,9 @@ def test_main_dispatches_demo(capsys, monkeypatch):
 def test_demo_fits_any_factory_model_and_shows_the_ceiling():
     out = io.StringIO()
     res = demo(seed=1, model="geometry-logreg", quick=True, out=out)
-    assert "'geometry-logreg'" in out.getvalue() and "Bayes ceiling" in out.getvalue()
+    assert set(res["rows"]) == {"geometry-logreg", "reactive tracking rule", "stratified guess",
+                                "Bayes ceiling (oracle)"}
+    assert "Bayes ceiling" in out.getvalue() and "lstm-ensemble" not in out.getvalue()
     assert 0.0 <= res["accuracy"] <= 1.0
 
 
@@ -116,3 +126,189 @@ def test_paper_dry_run_prints_the_cells_without_training(capsys, monkeypatch):
     assert text.startswith("device: cpu (not measured")
     assert text.count("horizon ") >= 40 and "LSTMClassifier.paper()" in text
     assert "core-hours" in text
+
+
+# -- your recordings: fit | predict | stream | info ------------------------------------------
+FIT = ["--model", "geometry-logreg", "--hop", "10", "--negatives", "5", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    root = tmp_path_factory.mktemp("own")
+    recs = simulate_recordings(n_experts=2, n_novices=1, duration=120.0, random_state=0)
+    write_folder(recs, root / "data")
+    return root
+
+
+@pytest.fixture(scope="module")
+def fitted(folder):
+    """``skcam fit`` on the folder: the signed model, its results file and its output."""
+    import contextlib
+
+    model, results = folder / "camera.skcam", folder / "results.json"
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["fit", "--data", str(folder / "data"), *FIT, "--out", str(model),
+                     "--key", "k1", "--results", str(results)]) == 0
+    return model, results, out.getvalue()
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_fit_prints_the_table_beside_the_three_references_and_saves(fitted):
+    import json
+
+    model, results, text = fitted
+    for needle in ("geometry-logreg", "reactive tracking rule", "stratified guess",
+                   "random alarms, rate-matched", "accuracy", "TPR", "TNR", "@0.5/min",
+                   "@2/min", "Predicted class", "asked 1 false alarms/min, got",
+                   "signed (HMAC-SHA256)"):
+        assert needle in text
+    data = json.loads(results.read_text())
+    assert data["command"].startswith("skcam fit --data") and data["versions"]["skcam"]
+    assert {"machine", "date", "rows", "folds"} <= set(data)
+    assert data["folds"] == [["E1"], ["E2"], ["N1"]]
+    row = data["rows"][0]
+    assert f"{row['accuracy']:.3f}" in text and model.is_file()
+
+
+def test_info_reads_the_card_and_the_signature(fitted, capsys):
+    model = fitted[0]
+    assert main(["info", str(model), "--key", "k1"]) == 0
+    text = capsys.readouterr().out
+    assert "signed, verified with the key" in text and "reactive tracking rule" in text
+    assert "Model 'geometry-logreg'" in text and "6 recordings" in text
+    assert main(["info", str(model)]) == 0
+    assert "signed; not verified" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exc:
+        main(["info", str(model), "--key", "wrong"])
+    assert exc.value.code == 2
+    assert "does not match this key" in capsys.readouterr().err
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_predict_and_stream_agree(fitted, folder, capsys, monkeypatch):
+    import pandas as pd
+
+    model = fitted[0]
+    out = folder / "pred"
+    monkeypatch.setenv("SKCAM_MODEL_KEY", "k1")  # the key from the environment
+    assert main(["predict", str(model), "--data", str(folder / "data"), "--out", str(out),
+                 "--quiet"]) == 0
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary.recording)[-1] == "all" and len(summary) == 7
+    assert summary.movements.iloc[-1] == summary.movements.iloc[:-1].sum() > 0
+    table = pd.read_csv(out / "E2_simulated_cuff_closure.csv")
+    assert list(table.columns) == ["time", "probability", "calibrated_probability", "alarm",
+                                   "camera_moving"]
+    assert (out / "E2_simulated_cuff_closure.png").stat().st_size > 10_000
+    capsys.readouterr()
+    assert main(["stream", str(model), str(folder / "data" / "E2_simulated_cuff_closure.csv"),
+                 "--speed", "0"]) == 0
+    text = capsys.readouterr().out
+    streamed = [line.split() for line in text.splitlines() if line.startswith("ALARM")]
+    offline = table[table.alarm]
+    assert len(streamed) == len(offline) > 0
+    # times (ms) and probabilities printed to 3 decimals: equal within half a unit
+    np.testing.assert_allclose([float(s[1].split("=")[1]) for s in streamed], offline.time,
+                               rtol=0, atol=5e-4)
+    np.testing.assert_allclose([float(s[3].split("=")[1]) for s in streamed],
+                               offline.calibrated_probability, rtol=0, atol=5e-4 + 1e-6)
+    assert "Latency per tick: p50" in text and "Glitches: held 0" in text
+
+
+def test_a_key_refuses_an_unsigned_model(folder, fitted, capsys):
+    from skcam.workflow import load_camera_model, save_camera_model
+
+    unsigned = save_camera_model(load_camera_model(fitted[0], key="k1"),
+                                 folder / "unsigned.skcam")
+    for argv in (["info", str(unsigned), "--key", "k1"],
+                 ["predict", str(unsigned), "--data", str(folder / "data"), "--out",
+                  str(folder / "p2"), "--key", "k1"]):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert "is not signed, but a key was given" in err and err.count("\n") == 1
+    assert not (folder / "p2").exists()
+
+
+def test_fit_and_stream_on_ros_bags(tmp_path, capsys):
+    from skcam.io import write_rosbag
+
+    recs = simulate_recordings(n_experts=2, n_novices=0, duration=120.0, random_state=1,
+                               tasks=("uterine_horn_dissection",))
+    bags = [str(write_rosbag(recs[0], tmp_path / "trial_a", ros_version=2)),
+            str(write_rosbag(recs[1], tmp_path / "trial_b.bag", ros_version=1))]
+    model = tmp_path / "bag.skcam"
+    with pytest.raises(SystemExit) as exc:  # a bag carries no surgeon
+        main(["fit", "--data", *bags, *FIT, "--out", str(model)])
+    assert exc.value.code == 2 and "--groups recording" in capsys.readouterr().err
+    assert main(["fit", "--data", *bags, *FIT, "--out", str(model), "--groups",
+                 "recording"]) == 0
+    text = capsys.readouterr().out
+    assert "Held out by recording, 2 folds" in text and "reactive tracking rule" in text
+    assert main(["stream", str(model), bags[0], "--speed", "0"]) == 0
+    assert "Streaming trial_a" in capsys.readouterr().out
+
+
+class _Reached(Exception):
+    pass
+
+
+def test_missing_surgeon_column_is_named_unless_grouping_by_recording(folder, tmp_path,
+                                                                      capsys, monkeypatch):
+    import shutil
+
+    data = tmp_path / "nosurgeon"
+    shutil.copytree(folder / "data", data)
+    manifest = data / "manifest.csv"
+    lines = [line.split(",") for line in manifest.read_text().splitlines()]
+    col = lines[0].index("surgeon")
+    manifest.write_text("\n".join(",".join(v for i, v in enumerate(line) if i != col)
+                                  for line in lines) + "\n")
+
+    def reached(*a, **k):
+        raise _Reached
+
+    monkeypatch.setattr("skcam.workflow.fit_camera_model", reached)
+    with pytest.raises(SystemExit) as exc:
+        main(["fit", "--data", str(data), *FIT, "--out", str(tmp_path / "m.skcam")])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "has no 'surgeon' column" in err and err.count("\n") == 1
+    with pytest.raises(_Reached):
+        main(["fit", "--data", str(data), *FIT, "--out", str(tmp_path / "m.skcam"),
+              "--groups", "recording"])
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["fit", "--data", "{data}", "--model", "nonsense", "--out", "{tmp}/m"], "--model must be"),
+    (["fit", "--data", "{data}", "--folds", "1", "--out", "{tmp}/m"], "--folds must be"),
+    (["fit", "--data", "{data}", "--alarm-rate", "0", "--out", "{tmp}/m"], "--alarm-rate must"),
+    (["fit", "--data", "{data}", "--out", "{tmp}/no/m"], "does not exist"),
+    (["fit", "--data", "{tmp}/nothing", "--out", "{tmp}/m"], "does not exist"),
+    (["fit", "--data", "{data}", "--duration", "3", "--out", "{tmp}/m"], "longer than --history"),
+    (["fit", "--data", "{data}", "--hop", "0", "--out", "{tmp}/m"], "--hop must be"),
+    (["fit", "--data", "{data}", "--column-map", "{{x", "--out", "{tmp}/m"], "not valid JSON"),
+    (["predict", "{tmp}/none.skcam", "--data", "{data}", "--out", "{tmp}/p"], "No model file"),
+    (["predict", "{tmp}/none.skcam", "--data", "{data}", "--out", "{data}/manifest.csv"],
+     "is not a folder"),
+    (["stream", "{tmp}/none.skcam", "{data}", "--speed", "0"], "is a folder"),
+    (["stream", "{tmp}/none.skcam", "{data}/manifest.csv", "--speed", "-1"], "--speed must"),
+    (["info", "{tmp}/none.skcam"], "No model file"),
+    (["study", "--dask", "tcp://127.0.0.1:1", "--experiments", "nonsense"],
+     "Unknown experiments"),
+])
+def test_fit_predict_stream_info_errors_are_one_line_before_any_work(
+        argv, message, folder, tmp_path, capsys, monkeypatch):
+    def fail(*a, **k):  # pragma: no cover - reaching it is the failure
+        raise AssertionError("work started before the arguments were checked")
+
+    for target in ("skcam.workflow.fit_camera_model", "skcam.workflow.load_camera_model",
+                   "skcam.io.read_folder", "skcam.io.read_table", "skcam.study.run_study"):
+        monkeypatch.setattr(target, fail)
+    argv = [a.format(data=folder / "data", tmp=tmp_path) for a in argv]
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
