@@ -14,7 +14,7 @@ from pathlib import Path
 
 #: Data-flow order of the subpackages (DESIGN.md section 6); others follow alphabetically.
 ORDER = ("datasets", "io", "labelling", "preprocessing", "nn", "ensemble", "baselines",
-         "model_selection", "metrics", "study", "online", "persistence", "utils")
+         "model_selection", "metrics", "study", "online", "persistence", "workflow", "utils")
 
 
 def public_subpackages(package="skcam"):

@@ -337,6 +337,22 @@ def save_camera_model(model, path, *, key=None):
     Returns
     -------
     path : pathlib.Path
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from skcam import HorizonLabeller, simulate_recordings
+    >>> from skcam.workflow import (CameraModel, camera_model_card, load_camera_model,
+    ...                             reference_pipeline, save_camera_model)
+    >>> recs = simulate_recordings(n_experts=1, n_novices=1, duration=60.0, random_state=0)
+    >>> labeller = HorizonLabeller(history=1.0, random_state=0)
+    >>> X, y, _ = labeller.fit_resample(recs)
+    >>> model = CameraModel(reference_pipeline("tracking").fit(X, y),
+    ...                     labeller=labeller.get_params(), card={"model": "tracking"})
+    >>> path = save_camera_model(model, pathlib.Path(tempfile.mkdtemp()) / "m.skcam",
+    ...                          key="secret")
+    >>> path.name
+    'm.skcam'
     """
     if not isinstance(model, CameraModel):
         raise ValueError(f"save_camera_model saves a CameraModel; got {type(model).__name__}.")
@@ -359,6 +375,22 @@ def load_camera_model(path, *, key=None, limits=None):
     Returns
     -------
     model : CameraModel
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from skcam import HorizonLabeller, simulate_recordings
+    >>> from skcam.workflow import (CameraModel, camera_model_card, load_camera_model,
+    ...                             reference_pipeline, save_camera_model)
+    >>> recs = simulate_recordings(n_experts=1, n_novices=1, duration=60.0, random_state=0)
+    >>> labeller = HorizonLabeller(history=1.0, random_state=0)
+    >>> X, y, _ = labeller.fit_resample(recs)
+    >>> model = CameraModel(reference_pipeline("tracking").fit(X, y),
+    ...                     labeller=labeller.get_params(), card={"model": "tracking"})
+    >>> path = save_camera_model(model, pathlib.Path(tempfile.mkdtemp()) / "m.skcam",
+    ...                          key="secret")
+    >>> load_camera_model(path, key="secret").card
+    {'model': 'tracking'}
     """
     model = load_model(path, key=key, limits=limits)
     if not isinstance(model, CameraModel):
@@ -374,7 +406,38 @@ def load_camera_model(path, *, key=None, limits=None):
 
 
 def camera_model_card(path, *, key=None):
-    """The manifest of a camera model file and its card, without building the model."""
+    """The manifest of a camera model file and its card, without building the model.
+
+    Parameters
+    ----------
+    path : str or path-like
+    key : str or bytes or None, default=None
+        Verify the HMAC signature with this key.
+
+    Returns
+    -------
+    manifest : dict
+        :func:`skcam.persistence.model_info`'s.
+    card : dict or None
+        The card; None for a file not written by :func:`save_camera_model`.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from skcam import HorizonLabeller, simulate_recordings
+    >>> from skcam.workflow import (CameraModel, camera_model_card, load_camera_model,
+    ...                             reference_pipeline, save_camera_model)
+    >>> recs = simulate_recordings(n_experts=1, n_novices=1, duration=60.0, random_state=0)
+    >>> labeller = HorizonLabeller(history=1.0, random_state=0)
+    >>> X, y, _ = labeller.fit_resample(recs)
+    >>> model = CameraModel(reference_pipeline("tracking").fit(X, y),
+    ...                     labeller=labeller.get_params(), card={"model": "tracking"})
+    >>> path = save_camera_model(model, pathlib.Path(tempfile.mkdtemp()) / "m.skcam",
+    ...                          key="secret")
+    >>> manifest, card = camera_model_card(path, key="secret")
+    >>> manifest["model"]["class"], card
+    ('skcam.workflow.CameraModel', {'model': 'tracking'})
+    """
     info = model_info(path, key=key)
     metadata = info.get("metadata")
     card = metadata.get("card") if isinstance(metadata, dict) else None

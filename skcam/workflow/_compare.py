@@ -178,7 +178,21 @@ class ModelComparison(Bunch):
     ``non_moving_minutes``, ``traces`` (model label to its held-out traces, each from
     the fold's model that did not see the recording's group), ``labeller`` (fitted) and
     ``seconds``. :meth:`format` prints the table; :meth:`to_dict` gives JSON-plain
-    data (no traces, no labeller).
+    data (no traces, no labeller), from which ``ModelComparison(**data)`` rebuilds a
+    printable comparison (as ``skcam info`` does from a model card).
+
+    Parameters
+    ----------
+    **kwargs
+        The fields above.
+
+    Examples
+    --------
+    >>> from skcam.workflow import ModelComparison
+    >>> comparison = ModelComparison(rows=[{"model": "best", "accuracy": 0.66}],
+    ...                              folds=[["S1"], ["S2"]])
+    >>> comparison.row("best")["accuracy"]
+    0.66
     """
 
     def row(self, label):
