@@ -314,7 +314,7 @@ def _dask_client(address):
 
     distributed = import_optional("distributed", "dask", purpose="--dask ADDRESS")
     try:
-        return distributed.Client(address, timeout=10)
+        return distributed.Client(address, timeout=5)
     except (OSError, TimeoutError) as exc:
         raise ValueError(f"--dask {address!r}: cannot reach the scheduler ({exc}).") from exc
 

@@ -312,3 +312,65 @@ def test_fit_predict_stream_info_errors_are_one_line_before_any_work(
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_fit_on_a_dask_cluster_gives_the_local_table(fitted, folder, tmp_path):
+    import contextlib
+    import json
+
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        results = tmp_path / "dask.json"
+        with contextlib.redirect_stdout(io.StringIO()):
+            assert main(["fit", "--data", str(folder / "data"), *FIT, "--out",
+                         str(tmp_path / "m.skcam"), "--key", "k1", "--results", str(results),
+                         "--dask", cluster.scheduler_address]) == 0
+    local = json.loads(fitted[1].read_text())
+    remote = json.loads(results.read_text())
+    assert "--dask" in remote["command"]
+    # the seeds, not the workers, decide every figure (fit times aside)
+    for a, b in zip(local["rows"], remote["rows"], strict=True):
+        a.pop("fit_seconds"), b.pop("fit_seconds")
+        assert a == b
+
+
+def test_dask_address_that_answers_nothing_is_one_line(folder, tmp_path, capsys):
+    pytest.importorskip("distributed")
+    with pytest.raises(SystemExit) as exc:
+        main(["fit", "--data", str(folder / "data"), *FIT, "--out", str(tmp_path / "m"),
+              "--dask", "tcp://127.0.0.1:9"])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "cannot reach the scheduler" in err and err.count("\n") == 1
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_fit_at_coupling_0_scores_within_2_standard_errors_of_its_references(tmp_path):
+    # The negative control: camera timing independent of the kinematics, so every row
+    # scores what its reference expects: a balanced accuracy of 0.5 (the stratified
+    # guess's expectation on balanced windows) within 2 binomial standard errors for
+    # the model, the tracking rule and the guess itself, and at each rate the recall of
+    # random alarms at each recording's own movement rate (an expectation, p) within 2
+    # binomial standard errors at p on the n held-out movements, sqrt(p (1 - p) / n).
+    # (Two realised rows are not compared with each other: scored on the same windows
+    # their errors are correlated, so an independent-error standard error of their
+    # difference would be wrong.)
+    import contextlib
+    import json
+
+    recs = simulate_recordings(n_experts=2, n_novices=2, duration=240.0, coupling=0.0,
+                               random_state=3)
+    write_folder(recs, tmp_path / "data")
+    results = tmp_path / "r.json"
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(["fit", "--data", str(tmp_path / "data"), *FIT, "--out",
+                     str(tmp_path / "m.skcam"), "--results", str(results)]) == 0
+    data = json.loads(results.read_text())
+    rows = {r["model"]: r for r in data["rows"]}
+    model = rows["geometry-logreg"]
+    for name in ("geometry-logreg", "reactive tracking rule", "stratified guess"):
+        assert abs(rows[name]["accuracy"] - 0.5) < 2 * rows[name]["accuracy_se"], name
+    random = rows["random alarms, rate-matched"]
+    for rate, recall in model["recall"].items():
+        p = random["recall"][rate]  # the null: its standard error at that recall
+        assert abs(recall - p) < 2 * (p * (1 - p) / data["n_onsets"]) ** 0.5, rate
