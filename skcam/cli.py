@@ -210,7 +210,8 @@ def _read_data(args, kinds, column_map=None, say=None):
             recs = read_folder(path, manifest=args.manifest, column_map=column_map,
                                fs=args.fs, **units)
         elif kind == "bag":
-            recs = read_rosbag(path, fs=args.fs)
+            arms = getattr(args, "arms", None) or ("PSM1", "PSM2")
+            recs = read_rosbag(path, fs=args.fs, arms=tuple(arms))
         else:
             recs = read_table(path, column_map=column_map, fs=args.fs, **units)
         recordings.extend(recs)
@@ -308,6 +309,33 @@ def _results_header(argv):
             "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
 
 
+def _write_results(path, argv, comparison):
+    """The comparison as JSON (with command, versions, machine, date) and as a CSV table."""
+    import csv
+
+    path = Path(path)
+    data = {**_results_header(argv), **comparison.to_dict()}
+    path.write_text(json.dumps(data, indent=1, allow_nan=False))
+    rates = [format(r, "g") for r in comparison.rates]
+
+    def cell(value, spec=".3f"):
+        return "" if value is None or isinstance(value, float) and not math.isfinite(
+            value) else format(value, spec)
+
+    with open(path.with_suffix(".csv"), "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["model", "accuracy", "± se", "TPR", "TNR",
+                         *[f"recall @{r}/min" for r in rates], "policy FA/min held out",
+                         "policy recall"])
+        for row in comparison.rows:
+            policy = row.get("policy") or {}
+            writer.writerow([row["model"], cell(row["accuracy"]), cell(row["accuracy_se"]),
+                             cell(row["tpr"]), cell(row["tnr"]),
+                             *[cell(row["recall"].get(r)) for r in rates],
+                             cell(policy.get("false_alarms_per_minute"), ".2f"),
+                             cell(policy.get("recall"))])
+
+
 def _dask_client(address):
     """A ``distributed.Client`` on an existing scheduler, for joblib's dask backend."""
     from .utils import import_optional
@@ -367,9 +395,8 @@ def _fit(args, argv):
     print(f"Refitted on all {len(recordings)} recordings; saved {path} ({signed}"
           f"; threshold {model.policy.threshold_:.4g} on calibrated probabilities).")
     if args.results is not None:
-        Path(args.results).write_text(json.dumps(
-            {**_results_header(argv), **comparison.to_dict()}, indent=1, allow_nan=False))
-        print(f"Results: {args.results}")
+        _write_results(args.results, argv, comparison)
+        print(f"Results: {args.results} and {Path(args.results).with_suffix('.csv')}")
     return model, comparison
 def _load(args):
     from .workflow import load_camera_model
@@ -383,6 +410,14 @@ def _load(args):
             warnings.filterwarnings("ignore", message=".*is signed; pass its key")
         model = load_camera_model(path, key=key)
     return model, key
+
+
+def _model_arms(args, model):
+    """Without ``--arms``, a bag is read with the arms the model was trained on."""
+    if args.arms is None:
+        first = model.pipeline[0] if hasattr(model.pipeline, "steps") else model.pipeline
+        n_arms = int(getattr(first, "n_channels_in_", 8)) // 4
+        args.arms = [f"PSM{i + 1}" for i in range(n_arms)]
 
 
 def _check_out_dir(out):
@@ -409,6 +444,7 @@ def _predict(args):
     kinds = _check_data(args, need_surgeons=False)
     out = _check_out_dir(args.out)
     model, _ = _load(args)
+    _model_arms(args, model)
     recordings = _read_data(args, kinds, column_map,
                             None if args.quiet else (lambda *a: print(*a, flush=True)))
     out.mkdir(exist_ok=True)
@@ -487,6 +523,7 @@ def _stream(args):
     if args.follow:
         raise ValueError("--follow is not supported yet: replay a finished recording.")
     model, _ = _load(args)
+    _model_arms(args, model)
     args.data = [args.source]
     recordings = _read_data(args, [kind], _column_map(args.column_map))
     alarms, latencies, glitches = [], [], {}
@@ -557,7 +594,7 @@ def _info(args):
     if args.json:
         print(json.dumps({"signature": status, **info}, indent=1))
         return info
-    print(f"{path}: {info['format']} format version {info['format_version']} "
+    print(f"File {path}: {info['format']} format version {info['format_version']} "
           f"(this skcam reads {FORMAT_VERSION}); signature: {status}.")
     versions = info.get("versions") if isinstance(info.get("versions"), dict) else {}
     current = _results_header([])["versions"]
@@ -675,6 +712,9 @@ def _add_data_options(parser, *, many=True):
                      help="unit of the time column (default s)")
     own.add_argument("--fs", type=float, default=None,
                      help="sampling rate in Hz (default: the manifest's or each file's)")
+    own.add_argument("--arms", nargs="+", default=None, metavar="ARM",
+                     help="instrument arms of ROS bags (default PSM1 PSM2 for fit; the "
+                          "model's arms PSM1 ... PSMn for predict and stream)")
 
 
 def _add_key(parser):

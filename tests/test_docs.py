@@ -145,6 +145,14 @@ def test_own_recordings_page_runs():
     _run_page("user_guide/own_recordings.rst")
 
 
+def test_warning_signal_page_runs_the_four_commands():
+    pytest.importorskip("skops")
+    pytest.importorskip("rosbags")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _run_page("user_guide/warning_signal.rst")
+
+
 def test_online_page_saves_and_loads_a_model():
     pytest.importorskip("skops")
     _run_page("user_guide/online.rst")

@@ -83,6 +83,9 @@ def test_policy_of_each_fold_is_fitted_on_the_other_folds_traces_only(comparison
     traces = comparison.traces[MODEL]
     # traces follow the folds, each fold's recordings in order: 2 recordings per surgeon
     per_fold = [traces[2 * k:2 * k + 2] for k in range(3)]
+    assert [len(f) for f in comparison.fold_traces[MODEL]] == [2, 2, 2]
+    for a, b in zip(per_fold, comparison.fold_traces[MODEL], strict=True):
+        assert all(x is y for x, y in zip(a, b, strict=True))
     scores = []
     for k in range(3):
         fitting = [t for j in range(3) if j != k for t in per_fold[j]]

@@ -19,8 +19,14 @@ from ._bundle import (
     load_camera_model,
     save_camera_model,
 )
-from ._compare import REFERENCES, ModelComparison, compare_models, reference_pipeline
+from ._compare import (
+    REFERENCES,
+    ModelComparison,
+    compare_models,
+    cross_fitted_policy,
+    reference_pipeline,
+)
 
 __all__ = ["REFERENCES", "CameraModel", "ModelComparison", "camera_model_card",
-           "compare_models", "fit_camera_model", "load_camera_model", "reference_pipeline",
-           "save_camera_model"]
+           "compare_models", "cross_fitted_policy", "fit_camera_model", "load_camera_model",
+           "reference_pipeline", "save_camera_model"]

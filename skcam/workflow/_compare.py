@@ -30,7 +30,8 @@ from ..model_selection import balanced_subset
 from ..online import AlarmPolicy, StreamingPredictor, recording_traces
 from ..preprocessing import KinematicFilter, Windower
 
-__all__ = ["REFERENCES", "ModelComparison", "compare_models", "reference_pipeline"]
+__all__ = ["REFERENCES", "ModelComparison", "compare_models", "cross_fitted_policy",
+           "reference_pipeline"]
 
 #: The references every comparison can show beside the models: the reactive tracking
 #: rule (window and event level), a stratified guess (window level: what the class
@@ -176,7 +177,8 @@ class ModelComparison(Bunch):
     :func:`compare_models`), ``folds`` (the held-out groups of each fold),
     ``group_by``, ``rates``, ``policy_rate``, ``n_windows``, ``n_onsets``,
     ``non_moving_minutes``, ``traces`` (model label to its held-out traces, each from
-    the fold's model that did not see the recording's group), ``labeller`` (fitted) and
+    the fold's model that did not see the recording's group), ``fold_traces`` (the same,
+    fold by fold: :func:`cross_fitted_policy` reads them), ``labeller`` (fitted) and
     ``seconds``. :meth:`format` prints the table; :meth:`to_dict` gives JSON-plain
     data (no traces, no labeller), from which ``ModelComparison(**data)`` rebuilds a
     printable comparison (as ``skcam info`` does from a model card).
@@ -462,7 +464,7 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
     n_windows = int(sum(w.size for w in y_windows))
     rules = dict(refractory=refractory, movement_refractory=movement_refractory)
     rows = []
-    all_traces = {}
+    all_traces, by_fold_traces = {}, {}
     counts = None
     for kind, label, _ in rows_of:
         per_fold = cells[label]
@@ -478,6 +480,7 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         if event_level and all(t is not None for t in fold_traces):
             flat = [t for traces in fold_traces for t in traces]
             all_traces[label] = flat
+            by_fold_traces[label] = fold_traces
             curve = event_curve(flat, lead_window=lead_window, **rules)
             counts = (int(curve.n_onsets), float(curve.non_moving_minutes))
             row["recall"] = {format(r, "g"): recall_at(curve, r) for r in rates}
@@ -485,8 +488,8 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
                                 for k, v in row["recall"].items()}
             row["area"] = float(curve.area)
             if policy_rate is not None and len(folds) > 1:
-                row["policy"] = _cross_fitted_policy(fold_traces, policy_rate, lead_window,
-                                                     rules)
+                row["policy"] = cross_fitted_policy(fold_traces, policy_rate,
+                                                    lead_window=lead_window, **rules)
         rows.append(row)
     if "random" in references and all_traces:
         flat = next(iter(all_traces.values()))
@@ -505,6 +508,7 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         rates=list(rates), policy_rate=policy_rate if event_level else None,
         n_windows=n_windows, n_onsets=None if counts is None else counts[0],
         non_moving_minutes=None if counts is None else counts[1], traces=all_traces,
+        fold_traces=by_fold_traces,
         labeller=labeller, seconds=time.perf_counter() - t_start)
 
 
@@ -536,19 +540,71 @@ def _empty_row(label, kind, rates, **extra):
     return row
 
 
-def _cross_fitted_policy(fold_traces, rate, lead_window, rules):
-    """Per fold: a policy fitted on the other folds' held-out traces, scored on this one."""
+def cross_fitted_policy(fold_traces, target_rate=1.0, *, fit_on="other folds",
+                        refractory=2.0, movement_refractory=1.0, lead_window=(0.25, 1.0)):
+    """Held-out scores of alarm policies fitted on cross-fitted traces, fold by fold.
+
+    For each fold, an :class:`~skcam.online.AlarmPolicy` at ``target_rate`` is fitted on
+    the held-out traces of other folds (each from a model that did not see that
+    trace's group) and scored on the fold's own held-out traces; the scores are
+    pooled. This measures whether the rate asked for holds on groups the policy never
+    saw, as a deployed model's does (its policy fitted on every fold's traces).
+
+    Parameters
+    ----------
+    fold_traces : list of list of trace
+        Per fold, its held-out traces (``ModelComparison.fold_traces[label]``).
+    target_rate : float, default=1.0
+        False alarms per minute of non-moving time.
+    fit_on : {"other folds", "next fold"}, default="other folds"
+        Fit on every other fold's traces, or on the next fold's only (one validation
+        group: the practice this replaces).
+    refractory, movement_refractory : float, default=2.0 and 1.0
+        Alarm rules (s).
+    lead_window : tuple of 2 float, default=(0.25, 1.0)
+
+    Returns
+    -------
+    result : dict
+        ``target_rate``, ``false_alarms_per_minute`` and ``recall`` (pooled over the
+        folds), ``per_fold`` (false alarms per minute of each fold), ``n_false_alarms``
+        and ``non_moving_minutes`` (pooled, to pool further).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skcam.workflow import cross_fitted_policy
+    >>> rng = np.random.default_rng(0)
+    >>> t = np.arange(0, 300, 0.1)
+    >>> moves = np.array([[o, o + 1.0] for o in np.arange(10.0, 300, 20.0)])
+    >>> folds = [[(t, rng.uniform(size=t.size), moves)] for _ in range(3)]
+    >>> result = cross_fitted_policy(folds, 1.0)
+    >>> len(result["per_fold"]), 0.5 < result["false_alarms_per_minute"] < 2.0
+    (3, True)
+    """
+    if fit_on not in ("other folds", "next fold"):
+        raise ValueError(f"fit_on must be 'other folds' or 'next fold'; got {fit_on!r}.")
+    fold_traces = [list(f) for f in fold_traces]
+    if len(fold_traces) < 2:
+        raise ValueError("A cross-fitted policy needs at least 2 folds.")
     scores, per_fold = [], []
     for k, test in enumerate(fold_traces):
-        fitting = [t for j, traces in enumerate(fold_traces) if j != k for t in traces]
-        policy = AlarmPolicy(target_rate=rate, lead_window=lead_window, **rules).fit(fitting)
+        if fit_on == "other folds":
+            fitting = [t for j, traces in enumerate(fold_traces) if j != k for t in traces]
+        else:
+            fitting = fold_traces[(k + 1) % len(fold_traces)]
+        policy = AlarmPolicy(target_rate=target_rate, lead_window=lead_window,
+                             refractory=refractory,
+                             movement_refractory=movement_refractory).fit(fitting)
         s = policy.score(test)
         scores.append(s)
         per_fold.append(float(s.false_alarms_per_minute))
     pooled = pool_event_scores(scores)
-    return {"target_rate": float(rate),
+    return {"target_rate": float(target_rate),
             "false_alarms_per_minute": float(pooled.false_alarms_per_minute),
-            "recall": float(pooled.detection_rate), "per_fold": per_fold}
+            "recall": float(pooled.detection_rate), "per_fold": per_fold,
+            "n_false_alarms": int(pooled.n_false_alarms),
+            "non_moving_minutes": float(pooled.non_moving_minutes)}
 
 
 def _ceiling_row(labeller, recordings, y_windows, by_fold, rates, hop, lead_window,
