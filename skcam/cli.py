@@ -273,6 +273,16 @@ def _check_fit_args(args):
                              f"{args.history} s.")
     if args.seed < 0:
         raise ValueError(f"--seed must be a non-negative integer; got {args.seed}.")
+    if args.n_jobs is not None and (args.n_jobs == 0 or args.n_jobs < -1):
+        raise ValueError(f"--n-jobs must be a positive number or -1; got {args.n_jobs}.")
+    from . import make_camera_pipeline
+
+    windows = [step.get_params()["duration"] for _, step in make_camera_pipeline(
+        args.model, duration=args.duration).steps if "duration" in step.get_params()]
+    if windows and max(windows) > args.history:
+        raise ValueError(f"--model {args.model} uses {max(windows):g}-s windows, longer than "
+                         f"--history {args.history:g} s; pass a longer --history or a "
+                         "shorter --duration.")
     if not 0 < args.hysteresis <= 1:
         raise ValueError(f"--hysteresis must be in (0, 1]; got {args.hysteresis}.")
     _positive("--threshold", args.threshold)

@@ -288,6 +288,8 @@ def test_missing_surgeon_column_is_named_unless_grouping_by_recording(folder, tm
     (["fit", "--data", "{tmp}/nothing", "--out", "{tmp}/m"], "does not exist"),
     (["fit", "--data", "{data}", "--duration", "3", "--out", "{tmp}/m"], "longer than --history"),
     (["fit", "--data", "{data}", "--hop", "0", "--out", "{tmp}/m"], "--hop must be"),
+    (["fit", "--data", "{data}", "--history", "1", "--out", "{tmp}/m"], "2-s windows, longer"),
+    (["fit", "--data", "{data}", "--n-jobs", "0", "--out", "{tmp}/m"], "--n-jobs must be"),
     (["fit", "--data", "{data}", "--column-map", "{{x", "--out", "{tmp}/m"], "not valid JSON"),
     (["predict", "{tmp}/none.skcam", "--data", "{data}", "--out", "{tmp}/p"], "No model file"),
     (["predict", "{tmp}/none.skcam", "--data", "{data}", "--out", "{data}/manifest.csv"],
