@@ -376,3 +376,23 @@ def test_fit_at_coupling_0_scores_within_2_standard_errors_of_its_references(tmp
     for rate, recall in model["recall"].items():
         p = random["recall"][rate]  # the null: its standard error at that recall
         assert abs(recall - p) < 2 * (p * (1 - p) / data["n_onsets"]) ** 0.5, rate
+
+
+def test_study_dask_address_runs_the_cells_on_that_cluster(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    from joblib.parallel import get_active_backend
+
+    seen = {}
+
+    def run_study(*args, **kwargs):  # the runner's cells go through joblib
+        backend, _ = get_active_backend()
+        seen.update(backend=type(backend).__name__, n_jobs=kwargs["n_jobs"],
+                    scheduler=distributed.get_client().scheduler.address)
+
+    monkeypatch.setattr("skcam.study.run_study", run_study)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        assert main(["study", "--out", str(tmp_path / "r"), "--quiet", "--dask",
+                     cluster.scheduler_address]) == 0
+        assert seen == {"backend": "DaskDistributedBackend", "n_jobs": -1,
+                        "scheduler": cluster.scheduler_address}
