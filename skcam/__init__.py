@@ -13,7 +13,12 @@ The data flow, one subpackage per step::
 probabilities, in one call.
 """
 
-from ._factory import camera_model_names, make_camera_pipeline, register_camera_model
+from ._factory import (
+    camera_model_grid,
+    camera_model_names,
+    make_camera_pipeline,
+    register_camera_model,
+)
 from .datasets import Recording, simulate_recordings
 from .ensemble import BalancedEnsembleClassifier
 from .labelling import HorizonLabeller, detect_camera_movements
@@ -40,6 +45,7 @@ __all__ = [
     "StreamingPredictor",
     "Windower",
     "ZScore",
+    "camera_model_grid",
     "camera_model_names",
     "confusion_table",
     "detect_camera_movements",

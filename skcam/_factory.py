@@ -14,7 +14,8 @@ from .ensemble import BalancedEnsembleClassifier
 from .nn import LSTMClassifier, StreamingLSTMClassifier
 from .preprocessing import CameraGeometry, DwellFeatures, KinematicFilter, Windower, ZScore
 
-__all__ = ["BEST_MODEL", "camera_model_names", "make_camera_pipeline", "register_camera_model"]
+__all__ = ["BEST_MODEL", "camera_model_grid", "camera_model_names", "make_camera_pipeline",
+           "register_camera_model"]
 
 #: The model "best" stands for, chosen by benchmarks/compare_models.py on simulator v2,
 #: leave-one-surgeon-out, 3 data seeds x 7 folds (figures in the user guide, "Choosing
@@ -27,9 +28,11 @@ __all__ = ["BEST_MODEL", "camera_model_names", "make_camera_pipeline", "register
 BEST_MODEL = "dwell-hgb"
 
 _MODELS = {}
+_GRIDS = {}
 
 
-def register_camera_model(name, builder, *, default_duration, description, overwrite=False):
+def register_camera_model(name, builder, *, default_duration, description, overwrite=False,
+                          grid=None):
     """Add a named model to :func:`make_camera_pipeline`.
 
     Parameters
@@ -48,6 +51,10 @@ def register_camera_model(name, builder, *, default_duration, description, overw
         One line for the list of models.
     overwrite : bool, default=False
         Replace an existing name instead of raising.
+    grid : dict of str to list or None, default=None
+        A small hyperparameter grid of the pipeline (step parameters by
+        ``step__param``), searched by ``skcam fit --grid`` beside the window durations
+        (:func:`camera_model_grid`); None: durations only.
 
     Examples
     --------
@@ -65,7 +72,40 @@ def register_camera_model(name, builder, *, default_duration, description, overw
         raise ValueError(f"Model {name!r} is already registered; pass overwrite=True.")
     if not callable(builder):
         raise ValueError("builder must be callable(*, fs, duration, random_state).")
+    if grid is not None and not (isinstance(grid, dict) and all(
+            isinstance(k, str) and isinstance(v, (list, tuple)) and len(v) > 0
+            for k, v in grid.items())):
+        raise ValueError("grid must be a dict of 'step__param' names to non-empty lists of "
+                         f"values; got {grid!r}.")
     _MODELS[name] = (builder, default_duration, description)
+    _GRIDS[name] = {k: list(v) for k, v in (grid or {}).items()}
+
+
+def camera_model_grid(model):
+    """The small hyperparameter grid declared for a model (``register_camera_model``).
+
+    Parameters
+    ----------
+    model : str
+        A name of :func:`camera_model_names` (``"best"``: the model it stands for).
+
+    Returns
+    -------
+    grid : dict of str to list
+        ``step__param`` to candidate values (empty: none declared); window durations
+        are not in it (``skcam fit --grid`` adds them).
+
+    Examples
+    --------
+    >>> from skcam import camera_model_grid
+    >>> camera_model_grid("geometry-logreg")
+    {'classifier__C': [0.01, 0.1, 1.0]}
+    """
+    names = camera_model_names()
+    if model not in names:
+        raise ValueError(f"Unknown model {model!r}; choose one of "
+                         f"{', '.join(repr(n) for n in names)}.")
+    return {k: list(v) for k, v in _GRIDS[BEST_MODEL if model == "best" else model].items()}
 
 
 def camera_model_names():
@@ -225,7 +265,8 @@ def _streaming_lstm(*, fs, duration, random_state):
 register_camera_model(
     "lstm-ensemble", _lstm_ensemble, default_duration=1.0,
     description="5 x LSTM(32) balanced ensemble on filtered kinematics + geometry channels, "
-                "shared balanced validation set, soft vote")
+                "shared balanced validation set, soft vote",
+    grid={"classifier__estimator__hidden_sizes": [(16,), (32,)]})
 register_camera_model(
     "paper", _paper, default_duration=1.0,
     description="the paper: 15 x LSTMClassifier.paper() (1100-300 units), hard vote, 1-s windows")
@@ -235,22 +276,27 @@ register_camera_model(
 register_camera_model(
     "features-logreg", _features_logreg, default_duration=1.0,
     description="window statistics + camera-frame geometry summaries, balanced logistic "
-                "regression")
+                "regression",
+    grid={"classifier__C": [0.01, 0.1, 1.0]})
 register_camera_model(
     "geometry-logreg", _geometry_logreg, default_duration=1.0,
-    description="camera-frame geometry summaries only, balanced logistic regression")
+    description="camera-frame geometry summaries only, balanced logistic regression",
+    grid={"classifier__C": [0.01, 0.1, 1.0]})
 register_camera_model(
     "features-hgb", _features_hgb, default_duration=1.0,
     description="window statistics + geometry summaries, 5 x histogram gradient boosting "
-                "balanced ensemble, soft vote")
+                "balanced ensemble, soft vote",
+    grid={"classifier__estimator__learning_rate": [0.05, 0.1]})
 register_camera_model(
     "dwell-logreg", _dwell_logreg, default_duration=2.0,
     description="dwell off-centre / near the edge and tool travel (DwellFeatures) + geometry "
-                "summaries, balanced logistic regression, 2-s windows")
+                "summaries, balanced logistic regression, 2-s windows",
+    grid={"classifier__C": [0.01, 0.1, 1.0]})
 register_camera_model(
     "dwell-hgb", _dwell_hgb, default_duration=2.0,
     description="window statistics + geometry summaries + DwellFeatures, 5 x histogram "
-                "gradient boosting balanced ensemble, soft vote, 2-s windows")
+                "gradient boosting balanced ensemble, soft vote, 2-s windows",
+    grid={"classifier__estimator__learning_rate": [0.05, 0.1]})
 register_camera_model(
     "streaming-lstm", _streaming_lstm, default_duration=2.0,
     description="streaming-native LSTM(64), one step per sample (skcam.nn."

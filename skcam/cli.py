@@ -390,7 +390,7 @@ def _fit(args, argv):
     with _on_cluster(args.dask):
         model, comparison = fit_camera_model(
             recordings, args.model, labeller=labeller, cv=args.folds, duration=args.duration,
-            hop=args.hop, policy_rate=args.alarm_rate,
+            hop=args.hop, policy_rate=args.alarm_rate, grid=args.grid,
             calibration=None if args.calibration == "none" else args.calibration,
             n_jobs=-1 if args.dask else args.n_jobs, random_state=args.seed,
             progress=progress)
@@ -400,6 +400,8 @@ def _fit(args, argv):
           f"{args.alarm_rate:g} false alarms/min, got {policy['false_alarms_per_minute']:.2f} "
           f"(per fold {', '.join(f'{v:.2f}' for v in policy['per_fold'])}), anticipating "
           f"{policy['recall']:.1%} of the movements.")
+    if args.grid:
+        print(f"Grid search, chosen on every recording: {model.card['best_params']}.")
     path = save_camera_model(model, args.out, key=key)
     signed = "signed (HMAC-SHA256)" if key else f"unsigned: pass --key or set {KEY_ENV} to sign"
     print(f"Refitted on all {len(recordings)} recordings; saved {path} ({signed}"
@@ -843,13 +845,17 @@ def build_parser():
                        help="false alarms per minute the alarm policy is fitted to (default 1)")
     p_fit.add_argument("--calibration", choices=("prior", "sigmoid", "isotonic", "none"),
                        default="prior", help="probability calibration (default prior)")
+    p_fit.add_argument("--grid", action="store_true",
+                       help="search window durations and the model's declared grid "
+                            "(GridSearchCV, grouped folds), nested in every fold")
     p_fit.add_argument("--hop", type=int, default=5,
                        help="samples between predictions of the stream (default 5)")
     p_fit.add_argument("--seed", type=int, default=0, help="seeds everything (default 0)")
     p_fit.add_argument("--n-jobs", type=int, default=None,
                        help="folds fitted in parallel (default 1)")
     p_fit.add_argument("--dask", metavar="ADDRESS", default=None,
-                       help="fit the folds on the Dask cluster whose scheduler is at ADDRESS")
+                       help="fit the folds (with --grid, each fold's search) on the Dask "
+                            "cluster whose scheduler is at ADDRESS")
     p_fit.add_argument("--results", metavar="FILE.json", default=None,
                        help="also write the table, with command, versions, machine and date")
     p_fit.add_argument("--quiet", action="store_true", help="no progress output")

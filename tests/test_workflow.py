@@ -217,3 +217,26 @@ def test_a_plain_pipeline_file_is_not_a_camera_model(tmp_path, bundle):
         save_camera_model(bundle[0].pipeline, tmp_path / "q.skcam")
     with pytest.raises(ValueError, match="no pipeline"):
         CameraModel().streaming_predictor()
+
+
+def test_grid_search_is_nested_in_every_fold_and_refit_on_everything(recordings):
+    from skcam import camera_model_grid, register_camera_model
+    from skcam._factory import _geometry_logreg
+
+    register_camera_model("test-grid-logreg", _geometry_logreg, default_duration=1.0,
+                          description="x", grid={"classifier__C": [0.1, 1.0]}, overwrite=True)
+    assert camera_model_grid("test-grid-logreg") == {"classifier__C": [0.1, 1.0]}
+    model, comparison = fit_camera_model(
+        recordings, "test-grid-logreg", labeller=HorizonLabeller(
+            history=1.0, negatives_per_positive=5, random_state=0), hop=10, grid=True)
+    chosen = comparison.row("test-grid-logreg")["best_params"]
+    assert len(chosen) == 3  # one search per fold, on its two training surgeons
+    for params in chosen + [model.card["best_params"]]:
+        assert params["classifier__C"] in (0.1, 1.0)
+        assert params["window__duration"] in (0.5, 1.0)  # durations up to the history
+    final = model.pipeline
+    assert final.named_steps["window"].duration == model.card["best_params"][
+        "window__duration"]
+    with pytest.raises(ValueError, match="grid must be a dict"):
+        register_camera_model("test-bad-grid", _geometry_logreg, default_duration=1.0,
+                              description="x", grid={"classifier__C": []})

@@ -8,6 +8,7 @@ from numbers import Integral, Real
 
 import numpy as np
 from sklearn.base import BaseEstimator, clone
+from sklearn.model_selection import GroupKFold
 from sklearn.utils import Bunch
 from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
@@ -17,7 +18,7 @@ from ..labelling import HorizonLabeller
 from ..metrics import movement_mask
 from ..online import AlarmPolicy, BaseRateCalibrator, StreamingPredictor
 from ..persistence import load_model, model_info, save_model
-from ._compare import REFERENCES, _fit_params, _models, compare_models
+from ._compare import REFERENCES, _fit_estimator, _models, compare_models
 
 __all__ = ["CameraModel", "camera_model_card", "fit_camera_model", "load_camera_model",
            "save_camera_model"]
@@ -212,10 +213,32 @@ def _json(value):
     return repr(value)
 
 
+#: Window durations (s) ``fit_camera_model(grid=True)`` searches, up to the history.
+GRID_DURATIONS = (0.5, 1.0, 2.0)
+
+
+def _grid_search(pipe, model, history, n_splits):
+    """``GridSearchCV`` over window durations and the model's declared grid, grouped."""
+    from sklearn.model_selection import GridSearchCV
+
+    from .. import camera_model_grid
+
+    grid = camera_model_grid(model) if isinstance(model, str) else {}
+    if "window" in pipe.named_steps and "duration" in pipe.named_steps["window"].get_params():
+        own = pipe.named_steps["window"].duration
+        grid["window__duration"] = sorted({d for d in GRID_DURATIONS if d <= history} | {own})
+    if not grid:
+        raise ValueError(f"Model {model!r} has no grid to search (no window step and no grid "
+                         "declared with register_camera_model(grid=...)).")
+    return GridSearchCV(pipe, grid, scoring="balanced_accuracy", cv=GroupKFold(n_splits),
+                        refit=True, error_score="raise")
+
+
 def fit_camera_model(recordings, model="best", *, labeller=None, cv=None, duration=None,
                      references=REFERENCES, rates=(0.5, 1.0, 2.0), hop=5, policy_rate=1.0,
                      calibration="prior", refractory=2.0, movement_refractory=1.0,
-                     lead_window=(0.25, 1.0), n_jobs=None, random_state=0, progress=None):
+                     lead_window=(0.25, 1.0), grid=False, n_jobs=None, random_state=0,
+                     progress=None):
     """Evaluate a model by groups beside the references, refit it, bundle it to deploy.
 
     :func:`compare_models` on the recordings (window and event level, the tracking
@@ -238,6 +261,12 @@ movement_refractory, lead_window, n_jobs, random_state, progress
     calibration : {"prior", "sigmoid", "isotonic"} or None, default="prior"
         Method of the calibrator (None: none); its event is "a movement begins within
         ``lead_window[1]`` s".
+    grid : bool, default=False
+        Search window durations (:data:`GRID_DURATIONS` up to the history) and the
+        model's declared grid (:func:`skcam.camera_model_grid`) with ``GridSearchCV``
+        (balanced accuracy, ``GroupKFold`` by the labeller's groups, at most 3 folds),
+        nested in every fold of the evaluation, then once on everything for the refit
+        (its choice in ``model.card["best_params"]``).
 
     Returns
     -------
@@ -267,17 +296,35 @@ movement_refractory, lead_window, n_jobs, random_state, progress
     recordings = list(recordings)
     labeller = clone(labeller) if labeller is not None else HorizonLabeller(
         horizon=0.0, history=2.0, random_state=random_state)
+    if grid:
+        label = model if isinstance(model, str) else model[0]
+        [(_, base)] = _models([model], labeller.fs or 50.0, duration, random_state)
+        n_groups = len({r.surgeon if labeller.group_by == "surgeon" else r.name
+                        for r in recordings})
+        k = cv if isinstance(cv, Integral) else n_groups
+        inner = min(3, n_groups - -(-n_groups // max(k, 1)))
+        if inner < 2:
+            raise ValueError(f"grid=True needs at least 2 groups in each training fold; "
+                             f"the recordings have {n_groups} groups.")
+        candidate = (label, _grid_search(base, model, float(labeller.history), inner))
+    else:
+        candidate = model
     comparison = compare_models(
-        recordings, [model], labeller=labeller, cv=cv, duration=duration,
+        recordings, [candidate], labeller=labeller, cv=cv, duration=duration,
         references=references, rates=rates, hop=hop, policy_rate=policy_rate,
         refractory=refractory, movement_refractory=movement_refractory,
         lead_window=lead_window, n_jobs=n_jobs, random_state=random_state, progress=progress)
     fitted = comparison.labeller
-    [(label, pipe)] = _models([model], fitted.fs_, duration, random_state)
+    if grid:
+        [(label, pipe)] = _models([model], fitted.fs_, duration, random_state)
+        pipe = _grid_search(pipe, model, float(fitted.history), inner)
+    else:
+        [(label, pipe)] = _models([model], fitted.fs_, duration, random_state)
     X, y, groups = clone(fitted).fit_resample(recordings)
     with threadpool_limits(1):  # as each fold's fit (compare_models)
-        final = clone(pipe).fit(X, y, **_fit_params(pipe, np.arange(y.size),
-                                                    np.asarray(fitted.anchors_.recording)))
+        final, best_params = _fit_estimator(clone(pipe), X, y, np.arange(y.size),
+                                            np.asarray(fitted.anchors_.recording),
+                                            np.asarray(groups))
     traces = comparison.traces[label]
     cal = None
     if calibration is not None:
@@ -305,6 +352,7 @@ movement_refractory, lead_window, n_jobs, random_state, progress
                                                  "base_rate": cal.base_rate_,
                                                  "horizon": lead_window[1]},
         "hop": hop,
+        "best_params": best_params,
         "versions": _versions(),
     })
     bundle = CameraModel(final, labeller=_json(fitted.get_params()), calibration=cal,

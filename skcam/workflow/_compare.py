@@ -136,18 +136,35 @@ def _fit_params(pipe, train, recording_of):
     return {f"{name}__groups" if name else "groups": recording_of[train]}
 
 
+def _is_search(est):
+    return hasattr(est, "best_estimator_") or hasattr(est, "param_grid")
+
+
+def _fit_estimator(est, X, y, rows, recording_of, groups):
+    """``est`` fitted on ``rows``: a search gets the groups and yields its best estimator.
+
+    Returns ``(fitted pipeline, best_params or None)``.
+    """
+    if _is_search(est):
+        inner = est.estimator
+        params = {k: v for k, v in _fit_params(inner, rows, recording_of).items()}
+        est.fit(X[rows], y[rows], groups=groups[rows], **params)
+        return est.best_estimator_, _plain(dict(est.best_params_))
+    return est.fit(X[rows], y[rows], **_fit_params(est, rows, recording_of)), None
+
+
 def _fit_one(label, pipe, X, y, train, test_windows, recordings, movements, hop,
-             recording_of):
+             recording_of, groups):
     """One (model, fold) cell: fitted on the fold's training anchors, scored held out."""
     with threadpool_limits(1):  # one thread per cell: OpenMP (gradient boosting) and BLAS
         return _fit_one_cell(label, pipe, X, y, train, test_windows, recordings, movements,
-                             hop, recording_of)
+                             hop, recording_of, groups)
 
 
 def _fit_one_cell(label, pipe, X, y, train, test_windows, recordings, movements, hop,
-                  recording_of):
+                  recording_of, groups):
     t0 = time.perf_counter()
-    pipe = clone(pipe).fit(X[train], y[train], **_fit_params(pipe, train, recording_of))
+    pipe, best_params = _fit_estimator(clone(pipe), X, y, train, recording_of, groups)
     fit_seconds = time.perf_counter() - t0
     y_pred = np.asarray(pipe.predict(X[test_windows]))
     proba = np.asarray(pipe.predict_proba(X[test_windows]))[:, 1]
@@ -157,7 +174,8 @@ def _fit_one_cell(label, pipe, X, y, train, test_windows, recordings, movements,
         stream = StreamingPredictor(pipe, hop=hop, n_threads=1, preprocessing="pipeline")
         traces = recording_traces(stream, recordings, movements=movements)
     return Bunch(label=label, y_pred=y_pred, proba=proba, traces=traces,
-                 fit_seconds=fit_seconds, seconds=time.perf_counter() - t0)
+                 fit_seconds=fit_seconds, best_params=best_params,
+                 seconds=time.perf_counter() - t0)
 
 
 def _progress(out, done, total, started, what):
@@ -320,7 +338,10 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         Labelled recordings (with a camera trajectory) of at least two groups.
     models : str, (label, estimator) or list of them, default=("best",)
         Names of :func:`skcam.make_camera_pipeline`, or unfitted pipelines from raw
-        histories with ``predict_proba``, labelled.
+        histories with ``predict_proba``, labelled; a search (``GridSearchCV`` over such
+        a pipeline, its ``cv`` grouped) is fitted within each fold on the fold's
+        training groups (nested: the held-out group never chooses a candidate), and its
+        best estimator is scored (``best_params`` per fold in the row).
     labeller : HorizonLabeller or None, default=None
         The task definition (cloned); None: ``HorizonLabeller(horizon=0.0,
         history=2.0, random_state=random_state)``. Its ``group_by`` chooses the groups.
@@ -445,7 +466,7 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         held_recs = by_fold[k][2]
         streamed = event_level and label != _LABELS["stratified"] and bool(held_recs)
         return (label, pipe, X, y, folds[k][0], by_fold[k][1],
-                held_recs if streamed else None, movements, hop, recording_of)
+                held_recs if streamed else None, movements, hop, recording_of, groups)
 
     if n_jobs in (None, 1):
         results = []
@@ -473,6 +494,8 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         row = _window_row(label, kind, y_true, y_pred, y_windows,
                           [c.y_pred for c in per_fold])
         row["fit_seconds"] = float(sum(c.fit_seconds for c in per_fold))
+        if any(c.best_params is not None for c in per_fold):
+            row["best_params"] = [c.best_params for c in per_fold]
         row.update(recall={format(r, "g"): float("nan") for r in rates},
                    recall_se={format(r, "g"): float("nan") for r in rates},
                    area=float("nan"), policy=None)
