@@ -629,7 +629,7 @@ def _info(args):
           f"movements {lab.get('movements')!r}, groups by {card.get('group_by')!r}.")
     try:
         print("\n" + ModelComparison(**card["scores"]).format(confusion=False) + "\n")
-    except (KeyError, TypeError, ValueError, AttributeError):
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError):
         print("(the card's scores are unreadable)")
     policy = card.get("policy") if isinstance(card.get("policy"), dict) else {}
     held = policy.get("held_out") if isinstance(policy.get("held_out"), dict) else {}

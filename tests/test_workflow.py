@@ -240,3 +240,32 @@ def test_grid_search_is_nested_in_every_fold_and_refit_on_everything(recordings)
     with pytest.raises(ValueError, match="grid must be a dict"):
         register_camera_model("test-bad-grid", _geometry_logreg, default_duration=1.0,
                               description="x", grid={"classifier__C": []})
+
+
+def test_save_model_metadata_goes_into_the_signed_manifest(tmp_path):
+    # skcam.persistence.save_model(metadata=...): what skcam info reads without a build
+    from skcam.persistence import save_model
+    from skcam.preprocessing import ZScore
+
+    path = save_model(ZScore(), tmp_path / "z.skcam", key="k", metadata={"card": {"a": [1]}})
+    assert model_info(path, key="k")["metadata"] == {"card": {"a": [1]}}
+    assert "metadata" not in model_info(save_model(ZScore(), tmp_path / "y.skcam"))
+    for bad in ({"x": float("nan")}, {"x": object()}, ["not", "a", "dict"]):
+        with pytest.raises(ValueError, match="metadata must be"):
+            save_model(ZScore(), tmp_path / "w.skcam", metadata=bad)
+
+
+def test_bundle_predicts_recordings_without_movements_or_camera(bundle, recordings):
+    from skcam.datasets import Recording
+
+    model, _ = bundle
+    rec = recordings[0]
+    still = Recording(position=rec.position, gripper=rec.gripper, fs=rec.fs, name="still",
+                      camera=np.zeros_like(rec.camera))  # a camera that never moves
+    trace = model.predict_recording(still)
+    assert trace.movements.shape == (0, 2) and not trace.moving.any()
+    blind = Recording(position=rec.position, gripper=rec.gripper, fs=rec.fs, name="blind",
+                      camera=np.zeros_like(rec.camera), metadata={"labelled": False})
+    trace = model.predict_recording(blind)
+    assert trace.movements is None and trace.moving is None
+    assert trace.alarm.shape == trace.time.shape

@@ -3,7 +3,6 @@
 import datetime
 import math
 import platform
-import warnings
 from numbers import Integral, Real
 
 import numpy as np
@@ -14,7 +13,7 @@ from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
 
 from ..datasets import Recording
-from ..labelling import HorizonLabeller
+from ..labelling import HorizonLabeller, detect_camera_movements
 from ..metrics import movement_mask
 from ..online import AlarmPolicy, BaseRateCalibrator, StreamingPredictor
 from ..persistence import load_model, model_info, save_model
@@ -110,10 +109,21 @@ class CameraModel(BaseEstimator):
             raise ValueError(f"Expected a Recording; got {type(recording).__name__}.")
         if recording.metadata.get("labelled") is False:
             return None
-        labeller = self.make_labeller().set_params(fs=None)
-        with warnings.catch_warnings():  # "skipped: no camera movement": none is an answer
-            warnings.filterwarnings("ignore", message=".*skipped", category=UserWarning)
-            found = labeller.fit([recording]).movements_[recording.name]
+        lab = self.make_labeller().get_params()
+        if lab["movements"] == "metadata":
+            found = recording.metadata.get("camera_movements")
+            if found is None:
+                raise ValueError(f"Recording {recording.name!r} has no "
+                                 "metadata['camera_movements'], which the model's labels were "
+                                 "read from (movements='metadata').")
+            found = np.asarray(found, dtype=np.float64).reshape(-1, 2)
+            if recording.metadata.get("camera_movements_unit") == "seconds":
+                return found
+        else:
+            found = detect_camera_movements(
+                recording.camera, recording.fs, threshold=lab["threshold"],
+                hysteresis=lab["hysteresis"], min_duration=lab["min_movement"],
+                merge_gap=lab["merge_gap"])
         return np.asarray(found, dtype=np.float64).reshape(-1, 2) / recording.fs
 
     def streaming_predictor(self, **kwargs):
