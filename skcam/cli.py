@@ -768,6 +768,9 @@ def build_parser():
     p_demo.add_argument("--event-level", action="store_true",
                         help="also stream the held-out recordings and score alarms (slower)")
     p_demo.add_argument("--quick", action="store_true", help="small smoke run")
+    p_demo.add_argument("--results", metavar="FILE.json", default=None,
+                        help="also write the table (JSON with command, versions, machine and "
+                             "date, and a CSV table)")
     p_study = sub.add_parser(
         "study", help="the paper's study, written to a report folder", parents=[debug],
         description="Run the paper's study as resumable cells and write a report.",
@@ -1036,8 +1039,14 @@ def main(argv=None):
                 raise ValueError(f"--members must be at least 1; got {args.members}.")
             if args.duration is not None and not args.duration > 0:
                 raise ValueError(f"--duration must be positive; got {args.duration}.")
-            demo(seed=args.seed, model=args.model, n_estimators=args.members,
-                 duration=args.duration, quick=args.quick, event_level=args.event_level)
+            if args.results is not None and not Path(args.results).parent.is_dir():
+                raise ValueError(f"--results {args.results!r}: its folder does not exist.")
+            results = demo(seed=args.seed, model=args.model, n_estimators=args.members,
+                           duration=args.duration, quick=args.quick,
+                           event_level=args.event_level)
+            if args.results is not None:
+                _write_results(args.results, argv, results["comparison"])
+                print(f"Results: {args.results} and {Path(args.results).with_suffix('.csv')}")
         elif args.command == "fit":
             _fit(args, argv)
         elif args.command in ("predict", "stream"):

@@ -37,7 +37,7 @@ def test_quick_demo_reports_consistent_paper_metrics(capfd):
 
 def test_main_dispatches_demo(capsys, monkeypatch):
     calls = {}
-    monkeypatch.setattr("skcam.cli.demo", lambda **kw: calls.update(kw))
+    monkeypatch.setattr("skcam.cli.demo", lambda **kw: calls.update(kw) or {})
     assert main(["demo", "--seed", "3", "--members", "5", "--quick"]) == 0
     assert calls == {"seed": 3, "model": None, "n_estimators": 5, "duration": None,
                      "quick": True, "event_level": False}
@@ -45,9 +45,18 @@ def test_main_dispatches_demo(capsys, monkeypatch):
     assert calls["model"] == "best" and calls["duration"] == 0.5 and calls["n_estimators"] is None
 
 
-def test_demo_fits_any_factory_model_and_shows_the_ceiling():
+def test_demo_fits_any_factory_model_and_shows_the_ceiling(tmp_path):
     out = io.StringIO()
     res = demo(seed=1, model="geometry-logreg", quick=True, out=out)
+    from skcam.cli import _write_results
+
+    _write_results(tmp_path / "demo.json", ["demo"], res["comparison"])
+    import csv
+
+    with open(tmp_path / "demo.csv") as handle:
+        table = list(csv.DictReader(handle))
+    assert [r["model"] for r in table][0] == "geometry-logreg"
+    assert float(table[0]["accuracy"]) == pytest.approx(res["accuracy"], abs=5e-4)
     assert set(res["rows"]) == {"geometry-logreg", "reactive tracking rule", "stratified guess",
                                 "Bayes ceiling (oracle)"}
     assert "Bayes ceiling" in out.getvalue() and "lstm-ensemble" not in out.getvalue()
