@@ -229,9 +229,12 @@ def _read_data(args, kinds, column_map=None, say=None):
 
 def _key(args):
     """The HMAC key: ``--key``, else the environment variable, else None."""
+    from .persistence import MIN_KEY_BYTES
+
     key = args.key if args.key is not None else os.environ.get(KEY_ENV) or None
-    if key is not None and not key:
-        raise ValueError("--key must not be empty.")
+    if key is not None and len(key.encode("utf-8")) < MIN_KEY_BYTES:
+        raise ValueError(f"--key (or {KEY_ENV}) must be at least {MIN_KEY_BYTES} bytes "
+                         "(e.g. python -c 'import secrets; print(secrets.token_hex(16))').")
     return key
 
 

@@ -158,7 +158,7 @@ def fitted(folder):
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         assert main(["fit", "--data", str(folder / "data"), *FIT, "--out", str(model),
-                     "--key", "k1", "--results", str(results)]) == 0
+                     "--key", "k1-0123456789abcdef", "--results", str(results)]) == 0
     return model, results, out.getvalue()
 
 
@@ -182,14 +182,14 @@ def test_fit_prints_the_table_beside_the_three_references_and_saves(fitted):
 
 def test_info_reads_the_card_and_the_signature(fitted, capsys):
     model = fitted[0]
-    assert main(["info", str(model), "--key", "k1"]) == 0
+    assert main(["info", str(model), "--key", "k1-0123456789abcdef"]) == 0
     text = capsys.readouterr().out
     assert "signed, verified with the key" in text and "reactive tracking rule" in text
     assert "Model 'geometry-logreg'" in text and "6 recordings" in text
     assert main(["info", str(model)]) == 0
     assert "signed; not verified" in capsys.readouterr().out
     with pytest.raises(SystemExit) as exc:
-        main(["info", str(model), "--key", "wrong"])
+        main(["info", str(model), "--key", "wrong-0123456789abcdef"])
     assert exc.value.code == 2
     assert "does not match this key" in capsys.readouterr().err
 
@@ -200,7 +200,7 @@ def test_predict_and_stream_agree(fitted, folder, capsys, monkeypatch):
 
     model = fitted[0]
     out = folder / "pred"
-    monkeypatch.setenv("SKCAM_MODEL_KEY", "k1")  # the key from the environment
+    monkeypatch.setenv("SKCAM_MODEL_KEY", "k1-0123456789abcdef")  # the key from the environment
     assert main(["predict", str(model), "--data", str(folder / "data"), "--out", str(out),
                  "--quiet"]) == 0
     summary = pd.read_csv(out / "summary.csv")
@@ -228,17 +228,29 @@ def test_predict_and_stream_agree(fitted, folder, capsys, monkeypatch):
 def test_a_key_refuses_an_unsigned_model(folder, fitted, capsys):
     from skcam.workflow import load_camera_model, save_camera_model
 
-    unsigned = save_camera_model(load_camera_model(fitted[0], key="k1"),
+    unsigned = save_camera_model(load_camera_model(fitted[0], key="k1-0123456789abcdef"),
                                  folder / "unsigned.skcam")
-    for argv in (["info", str(unsigned), "--key", "k1"],
+    for argv in (["info", str(unsigned), "--key", "k1-0123456789abcdef"],
                  ["predict", str(unsigned), "--data", str(folder / "data"), "--out",
-                  str(folder / "p2"), "--key", "k1"]):
+                  str(folder / "p2"), "--key", "k1-0123456789abcdef"]):
         with pytest.raises(SystemExit) as exc:
             main(argv)
         assert exc.value.code == 2
         err = capsys.readouterr().err
         assert "is not signed, but a key was given" in err and err.count("\n") == 1
     assert not (folder / "p2").exists()
+
+
+def test_a_short_key_is_refused_before_any_work(folder, fitted, capsys, monkeypatch):
+    monkeypatch.setattr("skcam.workflow.fit_camera_model", lambda *a, **k: pytest.fail("fit"))
+    for argv in (["info", str(fitted[0]), "--key", "short"],
+                 ["fit", "--data", str(folder / "data"), "--out", str(folder / "k.skcam"),
+                  "--key", "short"]):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        err = capsys.readouterr().err
+        assert exc.value.code == 2 and "must be at least 16 bytes" in err, err
+        assert err.count("\n") == 1
 
 
 def test_fit_and_stream_on_ros_bags(tmp_path, capsys):
@@ -335,7 +347,8 @@ def test_fit_on_a_dask_cluster_gives_the_local_table(fitted, folder, tmp_path):
         results = tmp_path / "dask.json"
         with contextlib.redirect_stdout(io.StringIO()):
             assert main(["fit", "--data", str(folder / "data"), *FIT, "--out",
-                         str(tmp_path / "m.skcam"), "--key", "k1", "--results", str(results),
+                         str(tmp_path / "m.skcam"), "--key", "k1-0123456789abcdef",
+                         "--results", str(results),
                          "--dask", cluster.scheduler_address]) == 0
     local = json.loads(fitted[1].read_text())
     remote = json.loads(results.read_text())

@@ -281,7 +281,8 @@ def test_every_allowlisted_skcam_estimator_declares_its_fitted_state():
         if not module.startswith("skcam.") or name.startswith("_"):
             continue
         cls = getattr(importlib.import_module(module), name)
-        assert fitted_declaration(cls), f"{dotted} declares no _fitted_attributes"
+        # a container with no fitted attributes declares an empty dict
+        assert fitted_declaration(cls) is not None, f"{dotted} declares no _fitted_attributes"
 
 
 # --- one model type per file, duplicate keys, keys ---------------------------------------

@@ -180,17 +180,17 @@ def test_bundle_holds_the_policy_fitted_on_cross_fitted_traces(bundle):
 
 def test_bundle_round_trip_is_signed_and_refuses_tampering(bundle, recordings, tmp_path):
     model, _ = bundle
-    path = save_camera_model(model, tmp_path / "m.skcam", key="k1")
-    loaded = load_camera_model(path, key="k1")
+    path = save_camera_model(model, tmp_path / "m.skcam", key="k1-0123456789abcdef")
+    loaded = load_camera_model(path, key="k1-0123456789abcdef")
     rec = recordings[0]
     np.testing.assert_array_equal(loaded.predict_recording(rec).calibrated,
                                   model.predict_recording(rec).calibrated)
-    assert model_info(path, key="k1")["metadata"]["card"] == model.card
+    assert model_info(path, key="k1-0123456789abcdef")["metadata"]["card"] == model.card
     with pytest.raises(ValueError, match="does not match this key"):
-        load_camera_model(path, key="other")
+        load_camera_model(path, key="other-0123456789abcdef")
     unsigned = save_camera_model(model, tmp_path / "u.skcam")
     with pytest.raises(ValueError, match="not signed"):
-        load_camera_model(unsigned, key="k1")
+        load_camera_model(unsigned, key="k1-0123456789abcdef")
     # a byte changed in the manifest (the card) is caught by the digest and the HMAC
     tampered = tmp_path / "t.skcam"
     with zipfile.ZipFile(path) as src, zipfile.ZipFile(tampered, "w") as dst:
@@ -200,7 +200,7 @@ def test_bundle_round_trip_is_signed_and_refuses_tampering(bundle, recordings, t
                 data = data.replace(b'"recordings": 6', b'"recordings": 7')
             dst.writestr(info, data)
     with pytest.raises(ValueError, match="modified"):
-        load_camera_model(tampered, key="k1")
+        load_camera_model(tampered, key="k1-0123456789abcdef")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with pytest.raises(ValueError, match="modified"):
@@ -247,8 +247,9 @@ def test_save_model_metadata_goes_into_the_signed_manifest(tmp_path):
     from skcam.persistence import save_model
     from skcam.preprocessing import ZScore
 
-    path = save_model(ZScore(), tmp_path / "z.skcam", key="k", metadata={"card": {"a": [1]}})
-    assert model_info(path, key="k")["metadata"] == {"card": {"a": [1]}}
+    path = save_model(ZScore(), tmp_path / "z.skcam", key="k-0123456789abcdef",
+                      metadata={"card": {"a": [1]}})
+    assert model_info(path, key="k-0123456789abcdef")["metadata"] == {"card": {"a": [1]}}
     assert "metadata" not in model_info(save_model(ZScore(), tmp_path / "y.skcam"))
     for bad in ({"x": float("nan")}, {"x": object()}, ["not", "a", "dict"]):
         with pytest.raises(ValueError, match="metadata must be"):

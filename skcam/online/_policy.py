@@ -23,6 +23,25 @@ __all__ = ["AlarmPolicy"]
 _EPS = 1e-9
 
 
+_LIVE_KEYS = {"run_start": "time", "armed": "bool", "last": "time", "moving": "bool",
+              "unblock": "time"}
+
+
+def _check_live(live):
+    """None when ``live`` is a stream state :meth:`AlarmPolicy.reset` could have made."""
+    if not (isinstance(live, dict) and set(live) == set(_LIVE_KEYS)):
+        return f"a dict with the keys {sorted(_LIVE_KEYS)}"
+    for key, kind in _LIVE_KEYS.items():
+        value = live[key]
+        ok = (isinstance(value, (bool, np.bool_)) if kind == "bool" else
+              (value is None and key == "run_start") or (
+                  isinstance(value, (float, int, np.floating)) and not isinstance(value, bool)
+                  and not math.isnan(value)))
+        if not ok:
+            return f"a stream state whose {key!r} is {'a bool' if kind == 'bool' else 'a time'}"
+    return None
+
+
 class AlarmPolicy(BaseEstimator):
     """Threshold, persistence and refractory periods, fitted to a false-alarm rate.
 
@@ -124,6 +143,8 @@ class AlarmPolicy(BaseEstimator):
         "recall_": Fitted("float", finite=False),
         "n_onsets_": Fitted("int", minimum=0),
         "non_moving_minutes_": Fitted("float", finite=False),
+        # a stream's state between update() calls: saved with a policy that streamed
+        "_live": Fitted("object", optional=True, check=lambda v, s: _check_live(v)),
     }
 
     def __init__(self, threshold=0.5, *, persistence=0.0, refractory=2.0,

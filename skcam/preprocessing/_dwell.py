@@ -7,8 +7,8 @@ from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
-from ..utils import validate_sequences
-from ._geometry import CameraGeometry
+from ..utils import SEQUENCE_INPUT, Fitted, validate_sequences
+from ._geometry import CameraGeometry, _derived
 from ._windower import _sequence_tags
 
 _FLOOR = 1e-3  # the log of an integral: drives span orders of magnitude, 0 is common
@@ -24,6 +24,29 @@ def _grid(name, values, *, upper=None):
         bound = f" and at most {upper}" if upper is not None else ""
         raise ValueError(f"{name} must be distinct positive numbers{bound}; got {values!r}.")
     return tuple(float(v) for v in values)
+
+
+def _grids(params):
+    """The dead zones, margins, time constants and travel spans the parameters name."""
+    return {"dead_zones": _grid("dead_zones", params["dead_zones"]),
+            "margins": _grid("margins", params["margins"], upper=1.0),
+            "time_constants": _grid("time_constants", params["time_constants"]),
+            "travel": _grid("travel", params["travel"])}
+
+
+def _feature_names(grids):
+    """The summaries' names, in the order transform computes them."""
+    names = []
+    for r in grids["dead_zones"]:
+        names += [f"offcentre_r{_label(r)}_tau{_label(t)}" for t in grids["time_constants"]]
+        names.append(f"offcentre_r{_label(r)}_time")
+    for m in grids["margins"]:
+        names += [f"edge_m{_label(m)}_tau{_label(t)}" for t in grids["time_constants"]]
+        names.append(f"edge_m{_label(m)}_time")
+    for t in grids["travel"]:
+        names += [f"wp_travel_{_label(t)}s", f"wp_straightness_{_label(t)}s"]
+    names.append("tips_cosine")
+    return names
 
 
 def _lag_steps(seconds, fs, n_steps):
@@ -163,6 +186,17 @@ class DwellFeatures(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None)
         "travel": [tuple, list, Real],
     }
 
+    # What fit derives from the parameters must be what they derive (a model file could
+    # say otherwise).
+    _fitted_attributes = {
+        **SEQUENCE_INPUT,
+        "geometry_": Fitted("estimator", check=lambda v, s: None if type(v) is CameraGeometry
+                            else "a CameraGeometry"),
+        "grids_": Fitted("object", check=lambda v, s: _derived(v, _grids(s), "the grids")),
+        "feature_names_": Fitted("object", check=lambda v, s: _derived(
+            v, _feature_names(_grids(s)), "the grids'")),
+    }
+
     def __init__(self, channel_names="filtered", working_arms=("psm1", "psm2"),
                  field_of_view=(70.0, 55.0), fs=50.0, dead_zones=(0.1, 0.2, 0.3),
                  margins=(0.15, 0.3), time_constants=(1.0, 3.0), travel=(0.5, 1.0, 2.0)):
@@ -195,10 +229,7 @@ class DwellFeatures(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None)
         -------
         self : DwellFeatures
         """
-        grids = {"dead_zones": _grid("dead_zones", self.dead_zones),
-                 "margins": _grid("margins", self.margins, upper=1.0),
-                 "time_constants": _grid("time_constants", self.time_constants),
-                 "travel": _grid("travel", self.travel)}
+        grids = _grids(vars(self))
         if isinstance(self.channel_names, str) and self.channel_names not in ("raw", "filtered"):
             raise ValueError(f"channel_names must be 'raw', 'filtered' or a list of names; "
                              f"got {self.channel_names!r}.")
@@ -207,17 +238,8 @@ class DwellFeatures(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None)
             output="channels", channel_names=self.channel_names,
             working_arms=self.working_arms, field_of_view=self.field_of_view, fs=self.fs,
             keep_input=False).fit(X)
-        self._grids = grids
-        names = []
-        for r in grids["dead_zones"]:
-            names += [f"offcentre_r{_label(r)}_tau{_label(t)}" for t in grids["time_constants"]]
-            names.append(f"offcentre_r{_label(r)}_time")
-        for m in grids["margins"]:
-            names += [f"edge_m{_label(m)}_tau{_label(t)}" for t in grids["time_constants"]]
-            names.append(f"edge_m{_label(m)}_time")
-        for t in grids["travel"]:
-            names += [f"wp_travel_{_label(t)}s", f"wp_straightness_{_label(t)}s"]
-        names.append("tips_cosine")
+        self.grids_ = grids
+        names = _feature_names(grids)
         self.feature_names_ = names
         return self
 
@@ -244,7 +266,7 @@ class DwellFeatures(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None)
         edge = np.minimum(channels[:, :, index[f"{a}_edge_distance"]],
                           channels[:, :, index[f"{b}_edge_distance"]])
         fs, n_steps = float(self.fs), X.shape[1]
-        grids = self._grids
+        grids = self.grids_
         columns = []
         for r in grids["dead_zones"]:
             drive = (np.maximum(radius - r, 0.0) / r) ** 2

@@ -8,7 +8,7 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from ..datasets import raw_channel_names
-from ..utils import validate_sequences
+from ..utils import SEQUENCE_INPUT, Fitted, validate_sequences
 from ._kinematic_filter import KinematicFilter
 from ._windower import _sequence_tags
 
@@ -27,6 +27,24 @@ def _geometry_names(arms):
     names += ["tool_distance", "wp_speed", "wp_centre_distance_rate", "wp_view_radius_rate",
               f"{a}_edge_distance_rate", f"{b}_edge_distance_rate", "tool_distance_rate"]
     return names
+
+
+def _view_scale(fov):
+    """tan(half the field of view), horizontal and vertical: the view's edge at depth 1."""
+    angles = (fov, fov) if isinstance(fov, Real) else tuple(fov)
+    if len(angles) != 2 or not all(isinstance(a, Real) and 0 < a < 180 for a in angles):
+        raise ValueError(
+            f"field_of_view must be an angle or (horizontal, vertical) angles in (0, 180) "
+            f"degrees; got {fov!r}."
+        )
+    return np.tan(np.deg2rad(np.asarray(angles, dtype=np.float64)) / 2.0)
+
+
+def _derived(value, expected, source):
+    """None when a restored attribute equals what the parameters derive, else what it must be."""
+    same = (np.array_equal(value, expected) if isinstance(expected, np.ndarray)
+            else value == expected)
+    return None if same else f"what the parameters derive ({source} {expected!r})"
 
 
 class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None):
@@ -150,6 +168,22 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
         "keep_input": ["boolean"],
     }
 
+    # What fit derives from the parameters must be what they derive (a model file could
+    # say otherwise); the channel indices must index the input.
+    _fitted_attributes = {
+        **SEQUENCE_INPUT,
+        "view_scale_": Fitted("array", dtype="float64", shape=(2,), positive=True,
+                              check=lambda v, s: _derived(v, _view_scale(s["field_of_view"]),
+                                                          "field_of_view's")),
+        "channel_names_in_": Fitted("names", shape=("n_channels_in_",)),
+        "position_channels_": Fitted(
+            "array", dtype="iu", shape=(2, 3), minimum=0,
+            check=lambda v, s: None if (v < s["n_channels_in_"]).all()
+            else "channel indices below n_channels_in_"),
+        "geometry_names_": Fitted("object", check=lambda v, s: _derived(
+            v, _geometry_names(tuple(s["working_arms"])), "working_arms'")),
+    }
+
     def __init__(self, output="channels", channel_names="filtered", working_arms=("psm1", "psm2"),
                  field_of_view=(70.0, 55.0), fs=50.0, keep_input=True):
         self.output = output
@@ -233,14 +267,7 @@ class CameraGeometry(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None
         return self
 
     def _view_scale(self):
-        fov = self.field_of_view
-        angles = (fov, fov) if isinstance(fov, Real) else tuple(fov)
-        if len(angles) != 2 or not all(isinstance(a, Real) and 0 < a < 180 for a in angles):
-            raise ValueError(
-                f"field_of_view must be an angle or (horizontal, vertical) angles in (0, 180) "
-                f"degrees; got {fov!r}."
-            )
-        return np.tan(np.deg2rad(np.asarray(angles, dtype=np.float64)) / 2.0)
+        return _view_scale(self.field_of_view)
 
     def _geometry(self, X):
         """(n, T, C) -> (n, T, 20) geometry channels, float64."""

@@ -9,6 +9,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.model_selection import GroupKFold
 from sklearn.utils import Bunch
+from sklearn.utils._param_validation import HasMethods, Interval
 from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
 
@@ -70,6 +71,18 @@ class CameraModel(BaseEstimator):
     (True, 2)
     """
 
+    # A container: everything it holds is a parameter, checked like any estimator's when
+    # a file restores it (skcam.persistence), and it has no fitted attributes of its own.
+    _parameter_constraints = {
+        "pipeline": [HasMethods(["predict_proba"]), None],
+        "labeller": [dict, None],
+        "calibration": [HasMethods(["transform"]), None],
+        "policy": [HasMethods(["alarms"]), None],
+        "hop": [Interval(Integral, 1, None, closed="left")],
+        "card": [dict, None],
+    }
+    _fitted_attributes = {}
+
     def __init__(self, pipeline=None, *, labeller=None, calibration=None, policy=None, hop=5,
                  card=None):
         self.pipeline = pipeline
@@ -86,6 +99,11 @@ class CameraModel(BaseEstimator):
         if not isinstance(self.labeller, dict):
             raise ValueError(f"CameraModel.labeller must be a dict of HorizonLabeller "
                              f"parameters; got {type(self.labeller).__name__}.")
+        try:  # the task definition as the labeller itself would check it
+            HorizonLabeller(**self.labeller)._validate_params()
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"CameraModel.labeller holds invalid HorizonLabeller "
+                             f"parameters: {exc}") from None
         if not isinstance(self.hop, Integral) or isinstance(self.hop, bool) or self.hop < 1:
             raise ValueError(f"CameraModel.hop must be a positive int; got {self.hop!r}.")
 
@@ -408,7 +426,7 @@ def save_camera_model(model, path, *, key=None):
     >>> model = CameraModel(reference_pipeline("tracking").fit(X, y),
     ...                     labeller=labeller.get_params(), card={"model": "tracking"})
     >>> path = save_camera_model(model, pathlib.Path(tempfile.mkdtemp()) / "m.skcam",
-    ...                          key="secret")
+    ...                          key="lab-secret-2026-camera")
     >>> path.name
     'm.skcam'
     """
@@ -446,8 +464,8 @@ def load_camera_model(path, *, key=None, limits=None):
     >>> model = CameraModel(reference_pipeline("tracking").fit(X, y),
     ...                     labeller=labeller.get_params(), card={"model": "tracking"})
     >>> path = save_camera_model(model, pathlib.Path(tempfile.mkdtemp()) / "m.skcam",
-    ...                          key="secret")
-    >>> load_camera_model(path, key="secret").card
+    ...                          key="lab-secret-2026-camera")
+    >>> load_camera_model(path, key="lab-secret-2026-camera").card
     {'model': 'tracking'}
     """
     model = load_model(path, key=key, limits=limits)
@@ -491,8 +509,8 @@ def camera_model_card(path, *, key=None):
     >>> model = CameraModel(reference_pipeline("tracking").fit(X, y),
     ...                     labeller=labeller.get_params(), card={"model": "tracking"})
     >>> path = save_camera_model(model, pathlib.Path(tempfile.mkdtemp()) / "m.skcam",
-    ...                          key="secret")
-    >>> manifest, card = camera_model_card(path, key="secret")
+    ...                          key="lab-secret-2026-camera")
+    >>> manifest, card = camera_model_card(path, key="lab-secret-2026-camera")
     >>> manifest["model"]["class"], card
     ('skcam.workflow.CameraModel', {'model': 'tracking'})
     """
