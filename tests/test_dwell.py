@@ -123,3 +123,22 @@ def test_missing_position_channels_raise():
 def test_sklearn_compatible(estimator, check):
     check(estimator)
 
+
+
+def test_restored_state_must_be_what_the_parameters_derive():
+    # a model file may hold any attributes: the loader checks them with the declaration
+    from skcam.utils import check_fitted_state
+
+    dwell = DwellFeatures(channel_names="raw", fs=FS).fit(_window())
+    assert check_fitted_state(dwell)
+    dwell.grids_ = {**dwell.grids_, "dead_zones": (5.0,)}
+    with pytest.raises(ValueError, match=r"DwellFeatures.grids_ must be what the parameters"):
+        check_fitted_state(dwell)
+    geometry = DwellFeatures(channel_names="raw", fs=FS).fit(_window()).geometry_
+    geometry.position_channels_ = np.array([[0, 1, 2], [4, 5, 99]])  # 8 channels
+    with pytest.raises(ValueError, match=r"position_channels_ must be channel indices below"):
+        check_fitted_state(geometry)
+    geometry.position_channels_ = np.array([[0, 1, 2], [4, 5, 6]])
+    geometry.view_scale_ = geometry.view_scale_ * 2
+    with pytest.raises(ValueError, match=r"view_scale_ must be what the parameters derive"):
+        check_fitted_state(geometry)
