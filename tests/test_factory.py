@@ -115,8 +115,14 @@ def test_unknown_model_lists_the_valid_names():
         make_camera_pipeline("paper", duration=-1.0)
 
 
-def test_another_module_can_register_a_model():
+def test_another_module_can_register_a_model(monkeypatch):
     from sklearn.dummy import DummyClassifier
+
+    import skcam._factory as factory
+
+    # the registration goes to a copy of the registry, restored after the test: tests
+    # that list every registered model (the dry run's costs) must not see "test-dummy"
+    monkeypatch.setattr(factory, "_MODELS", dict(factory._MODELS))
 
     def build(*, fs, duration, random_state):
         return [("dummy", DummyClassifier(strategy="prior"))]

@@ -234,15 +234,16 @@ def test_a_toy_experiment_registered_once_runs_resumes_and_reports(tmp_path, mon
     assert len(calls) == 6  # resumed: nothing re-run
     assert "## 1. Toy levels\n\n6 rows" in (tmp_path / "report.md").read_text()
     # rows computed under another precision or device are not mixed in by a resume
-    for change in ({"precision": "bfloat16"}, {"device": "auto"},
+    # ("auto" is a valid precision on every machine; bfloat16 is refused on a CPU without it)
+    for change in ({"precision": "auto"}, {"device": "auto"},
                    {"member_training": "batched"}):
         with pytest.raises(ValueError, match=f"computed with {next(iter(change))}="):
             run_study([], config=cfg.replace(**change), out_dir=tmp_path, verbose=0,
                       experiments=["toy"])
     assert len(calls) == 6
-    rows = run_study([], config=cfg.replace(precision="bfloat16"), out_dir=tmp_path,
+    rows = run_study([], config=cfg.replace(precision="auto"), out_dir=tmp_path,
                      verbose=0, experiments=["toy"], resume=False)  # a fresh start may
-    assert len(calls) == 12 and "precision `bfloat16`" in (tmp_path / "report.md").read_text()
+    assert len(calls) == 12 and "precision `auto`" in (tmp_path / "report.md").read_text()
 
 
 def test_unknown_experiment_names_are_refused_before_any_work(tmp_path):
