@@ -1,7 +1,14 @@
-"""Shared measurements of the benchmark scripts: the matmul peak and LSTM FLOP counts."""
+"""Shared code of the benchmark scripts: the results writer, the matmul peak, LSTM FLOP counts."""
 
+import csv
+import datetime
+import json
 import math
+import os
+import shlex
+import sys
 import time
+from pathlib import Path
 
 import torch
 
@@ -30,3 +37,132 @@ def forward_flops(n_channels, hidden_sizes, n_timesteps, n_classes=2):
         flops += 2 * 4 * h * (width + h) * n_timesteps
         width = h
     return flops + 2 * width * n_classes
+
+
+# -- results files: every measured figure is written once, here, by the script that measured it
+
+#: The repository's results folder: the docs' results pages and the README's headline
+#: table are rendered from the files in it (DESIGN.md section 9, "Figures are data").
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def add_out_argument(parser, name):
+    """``--out PATH``: the CSV a script writes (default ``benchmarks/results/<name>.csv``)."""
+    parser.add_argument("--out", type=Path, default=RESULTS / f"{name}.csv",
+                        help=f"results CSV, beside a JSON sidecar of the same name "
+                             f"(default: benchmarks/results/{name}.csv)")
+
+
+def provenance():
+    """Command, versions, machine and date of this run, as plain data."""
+    import platform
+
+    import numpy as np
+    import sklearn
+
+    import skcam
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        load = [round(v, 2) for v in os.getloadavg()]
+    except OSError:
+        load = None
+    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
+    script = Path(sys.argv[0])
+    try:
+        script = script.resolve().relative_to(Path.cwd())
+    except ValueError:
+        pass
+    return {
+        "command": shlex.join(["python", str(script), *sys.argv[1:]]),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "versions": {"skcam": skcam.__version__, "torch": torch.__version__,
+                     "sklearn": sklearn.__version__, "numpy": np.__version__,
+                     "python": platform.python_version()},
+        "machine": {"cpu": cpu, "cores": os.cpu_count(), "load_average_1_5_15": load,
+                    "gpu": gpu, "platform": platform.platform()},
+    }
+
+
+def write_results(path, rows, *, notes=None, **meta):
+    """Write ``rows`` (dicts with the same keys) to the CSV ``path`` and its JSON sidecar.
+
+    The CSV holds the table as the docs render it (its header is the first row); the
+    sidecar ``path.with_suffix(".json")`` holds :func:`provenance`, the columns,
+    ``notes`` (what the rows are, in words) and any other keyword as plain data.
+    Returns the CSV's path.
+    """
+    path = Path(path)
+    if not rows:
+        raise ValueError(f"no rows to write to {path}")
+    columns = list(rows[0])
+    for row in rows:
+        if list(row) != columns:
+            raise ValueError(f"rows for {path} have different columns: {list(row)} vs {columns}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows({k: _cell(v) for k, v in row.items()} for row in rows)
+    sidecar = {**provenance(), "columns": columns, "notes": notes, **meta}
+    path.with_suffix(".json").write_text(json.dumps(sidecar, indent=2, default=_plain) + "\n")
+    print(f"results: {path} (+ {path.with_suffix('.json').name})", flush=True)
+    return path
+
+
+def fmt(value, digits=3):
+    """A figure as the tables show it: ``digits`` decimals, '' for None or NaN."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    return f"{value:.{digits}f}"
+
+
+def msd(values, digits=3):
+    """``'mean ± sd'`` of ``values`` (sample sd), as the tables show it."""
+    import numpy as np
+
+    values = np.asarray(values, dtype=float)
+    if values.size < 2:
+        return fmt(float(values.mean()) if values.size else None, digits)
+    return f"{values.mean():.{digits}f} ± {values.std(ddof=1):.{digits}f}"
+
+
+def _cell(value):
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    return "" if value is None else value
+
+
+def _plain(value):
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return str(value)
+
+
+class LongTable:
+    """A results table in long form, one measured figure a row: part, measurement, value, unit.
+
+    For scripts whose figures do not form one rectangle (per-part timings, ratios): each
+    ``add`` sits beside the ``print`` of the same figure, and ``write`` hands the rows to
+    :func:`write_results`.
+    """
+
+    def __init__(self):
+        self.rows = []
+
+    def add(self, part, measurement, value, unit="", digits=3):
+        """Record ``value`` (a float: ``digits`` decimals; else as given)."""
+        text = fmt(value, digits) if isinstance(value, float) else str(value)
+        self.rows.append({"part": part, "measurement": measurement, "value": text,
+                          "unit": unit})
+
+    def write(self, path, **meta):
+        """Write the rows (see :func:`write_results`); nothing when no row was added."""
+        return write_results(path, self.rows, **meta) if self.rows else None

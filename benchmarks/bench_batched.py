@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 import torch
-from _common import forward_flops  # benchmarks/ is on sys.path
+from _common import LongTable, add_out_argument, forward_flops  # benchmarks/ is on sys.path
 from sklearn.metrics import balanced_accuracy_score
 from sklearn.pipeline import make_pipeline
 
@@ -49,6 +49,10 @@ from skcam.study import PRESETS, calibrate, dry_run
 
 K = 15  # members, as the paper
 FS = 50.0
+
+
+#: The figures of this run, written to the results file at the end.
+TABLE = LongTable()
 
 
 def device_peak(device, dtype=torch.float32, n=4096, repeat=10):
@@ -114,6 +118,13 @@ def member_epoch(name, params, X, y, epochs, peak, rounds):
               f"{gflop / t / peak:6.1%} of the float32 matmul peak")
     print(f"  batched / sequential speed: {times['sequential'] / times['batched']:.2f}x  "
           f"({gflop:.3f} GFLOP per member-epoch)")
+    part = f"{name}, k = {K}, {windows} windows per member"
+    for mode, t in times.items():
+        TABLE.add(part, f"{mode}, per member-epoch", t * 1e3, "ms", 1)
+        TABLE.add(part, f"{mode}, share of the float32 matmul peak", gflop / t / peak,
+                  "fraction")
+    TABLE.add(part, "batched / sequential speed", times["sequential"] / times["batched"],
+              "ratio", 2)
     return times
 
 
@@ -133,6 +144,9 @@ def mixed_precision(params, X, y, X_test, y_test, epochs, precisions, rounds):
         p_ref = ref.predict_proba(X_test)[:, 1]
         acc_ref = balanced_accuracy_score(y_test, ref.predict(X_test))
         print(f"  {mode:10s} float32   {t_ref:7.2f} s  balanced accuracy {acc_ref:.3f}")
+        part = f"mixed precision, default network, {mode} members"
+        TABLE.add(part, "float32 fit", t_ref, "s", 2)
+        TABLE.add(part, "float32 balanced accuracy", acc_ref)
         for precision in precisions:
             ens, t = fits[precision], best[precision]
             acc = balanced_accuracy_score(y_test, ens.predict(X_test))
@@ -144,6 +158,8 @@ def mixed_precision(params, X, y, X_test, y_test, epochs, precisions, rounds):
             print(f"  {mode:10s} {precision:9s} {t:7.2f} s  speed-up {t_ref / t:5.2f}x  "
                   f"balanced accuracy {acc:.3f} ({acc - acc_ref:+.3f})  "
                   f"member max|dp| {member_p:.4f}  vote-fraction max|d| {votes:.3f}")
+            TABLE.add(part, f"{precision} speed-up over float32", t_ref / t, "ratio", 2)
+            TABLE.add(part, f"{precision} balanced accuracy change", acc - acc_ref)
 
 
 def _cell_loop(x, w_ih, w_hh, b_ih, b_hh):
@@ -253,6 +269,9 @@ def projection(device, peaks, budget):
         print(f"  {mode:10s} total {total / 3600:.1f} h = {total / 86400:.2f} days (upper "
               f"bound); {at30 / 3600:.1f} h if early stopping ends the cells' fits at 30 "
               "epochs")
+        part = f"paper preset projection on {device}, {mode} members"
+        TABLE.add(part, "all epochs run (upper bound)", total / 3600, "h", 1)
+        TABLE.add(part, "fits end at 30 epochs", at30 / 3600, "h", 1)
 
 
 def main(argv=None):
@@ -272,6 +291,7 @@ def main(argv=None):
     parser.add_argument("--calibration-seconds", type=float, default=None,
                         help="seconds of calibration per training mode for the projection "
                              "(default: 30 CUDA, 10 CPU)")
+    add_out_argument(parser, "bench_batched")
     args = parser.parse_args(argv)
     device = "cuda" if args.device == "auto" and torch.cuda.is_available() else (
         "cpu" if args.device == "auto" else args.device)
@@ -316,6 +336,9 @@ def main(argv=None):
                     args.rounds)
     if not args.no_projection:
         projection(device, peaks, args.calibration_seconds or (30.0 if cuda else 10.0))
+    TABLE.write(args.out, device=device, device_name=name, peaks_gflops=peaks,
+                settings={k: v for k, v in vars(args).items() if k != "out"},
+                notes="best of the alternated rounds; read ratios within the run")
 
 
 if __name__ == "__main__":

@@ -66,7 +66,9 @@ time / 20 ms) and the ratio of per-tick costs.
 """
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -104,6 +106,11 @@ from skcam.online import (
 from skcam.preprocessing import KinematicFilter, Windower, ZScore
 from skcam.study import online_split
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import RESULTS, add_out_argument, fmt, write_results  # noqa: E402
+
+#: The rows each part appends, written to the results files at the end of a run.
+TABLES = {"events": [], "ticks": []}
 FS = 50.0
 HOP = 5
 LEAD = (0.25, 1.0)
@@ -377,6 +384,13 @@ def event_table(coupling, args):
     print(f"  {'ceiling':20s} {cells}  {ceiling.area:7.3f}  {'':8s}  "
           f"{recall_at(ceiling, 1.0):6.1%}  (best plan given the true intensity)")
     results = {"ceiling": recall_at(ceiling, 1.0), "per_seed": per_seed}
+    table = TABLES["events"]
+    table.append({"coupling": f"{coupling:g}", "row": "event-level ceiling",
+                  **{f"recall @ {r:g} FA/min": fmt(recall_at(ceiling, r)) for r in RATES},
+                  "area up to 2 FA/min": fmt(ceiling.area),
+                  "hull @ 1": fmt(recall_at(ceiling, 1.0)),
+                  "hull @ 1 / ceiling per seed": "", "policy @ 1/min: recall": "",
+                  "policy: FA/min": ""})
     for name in (*REFERENCES, "reactive rule", *args.models):
         curve, rearmed, hull = hull_at(test[name], 1.0)
         cells = "  ".join(f"{recall_at(curve, r):7.1%}" for r in RATES)
@@ -391,13 +405,36 @@ def event_table(coupling, args):
               f"{hull:6.1%}  {policy}  {line}")
         results[name] = recall_at(curve, 1.0)
         results[name + " hull"] = hull
+        ratio = np.array([r[name] / r["ceiling"] for r in per_seed if r["ceiling"]])
+        rearm = pool_event_scores(deployed[(name, "re-arm")])
+        table.append({"coupling": f"{coupling:g}", "row": name,
+                      **{f"recall @ {r:g} FA/min": fmt(recall_at(curve, r)) for r in RATES},
+                      "area up to 2 FA/min": fmt(curve.area), "hull @ 1": fmt(hull),
+                      "hull @ 1 / ceiling per seed": _mean_se(ratio),
+                      "policy @ 1/min: recall": fmt(rearm.detection_rate),
+                      "policy: FA/min": fmt(rearm.false_alarms_per_minute, 2)})
     cells = "  ".join(f"{random_alarm_recall(r, LEAD):7.1%}" for r in RATES)
     print(f"  {'random alarms':20s} {cells}")
+    blank = {"area up to 2 FA/min": "", "hull @ 1": "", "hull @ 1 / ceiling per seed": "",
+             "policy @ 1/min: recall": "", "policy: FA/min": ""}
+    table.append({"coupling": f"{coupling:g}", "row": "random alarms",
+                  **{f"recall @ {r:g} FA/min": fmt(random_alarm_recall(r, LEAD))
+                     for r in RATES}, **blank})
+    table.append({"coupling": f"{coupling:g}", "row": "random alarms, rate-matched",
+                  **{f"recall @ {r:g} FA/min":
+                     fmt(rate_matched_alarm_recall(test["reactive rule"], r, LEAD))
+                     for r in RATES}, **blank})
     cells = "  ".join(f"{rate_matched_alarm_recall(test['reactive rule'], r, LEAD):7.1%}"
                       for r in RATES)
     print(f"  {'random, rate-matched':20s} {cells}  (alarm rate per recording proportional to "
           "its movement rate)")
     return results
+
+
+def _mean_se(values):
+    if values.size < 2:
+        return fmt(float(values.mean())) if values.size else ""
+    return f"{values.mean():.3f} ± {values.std(ddof=1) / np.sqrt(values.size):.3f}"
 
 
 def per_tick(fn, n):
@@ -442,6 +479,9 @@ def tick_costs(args):
                 c = costs[(label, runtime)]
                 print(f"  {'streaming net ' + label + ' ' + str(sizes):44s} {runtime:8s} "
                       f"{c * 1e3:8.3f} {c * FS:8.4f} {1 / (c * FS):11.0f}x")
+                TABLES["ticks"].append({"model": f"streaming-native net {sizes}",
+                                        "runtime": runtime, "ms / tick": fmt(c * 1e3),
+                                        "x real time at 50 Hz": fmt(1 / (c * FS), 1)})
 
     # The window ensemble's members are identical networks run one after the other on
     # one core: its per-tick cost is n_members x one member's (one member is timed; the
@@ -472,6 +512,9 @@ def tick_costs(args):
                 ratio = c / costs[(label, runtime)]
                 print(f"  {name:44s} {runtime:8s} {c * 1e3:8.3f} {c * FS:8.4f} "
                       f"{1 / (c * FS):11.2f}x  ({ratio:.0f}x the streaming net's tick)")
+                TABLES["ticks"].append({"model": name, "runtime": runtime,
+                                        "ms / tick": fmt(c * 1e3),
+                                        "x real time at 50 Hz": fmt(1 / (c * FS), 2)})
     return costs
 
 
@@ -509,6 +552,10 @@ def main():
                         help="the learned online models")
     parser.add_argument("--no-control", action="store_true",
                         help="skip the coupling-0 negative control")
+    add_out_argument(parser, "bench_online_events")
+    parser.add_argument("--out-ticks", type=Path, default=RESULTS / "bench_online_ticks.csv",
+                        help="results CSV of the per-tick costs "
+                             "(default: benchmarks/results/bench_online_ticks.csv)")
     args = parser.parse_args()
     args.sim = {}
     args.epochs, args.members, args.net_epochs = (8, 5, 6) if args.quick else (15, 15, 15)
@@ -526,7 +573,24 @@ def main():
         print(f"Targets per tick: paper-size streaming net {1 / paper:.0f} Hz = "
               f"{1 / (paper * FS):.0f}x headroom at 50 Hz (target >= 50 Hz with >= 2x); default "
               f"{1 / (default * FS):.0f}x real time (target >= 100x)")
-    print(f"total {time.perf_counter() - start:.0f} s")
+    wall = time.perf_counter() - start
+    print(f"total {wall:.0f} s")
+    settings = {"quick": args.quick, "seeds": args.seeds, "models": args.models,
+                "epochs": args.epochs, "members": args.members, "net_epochs": args.net_epochs}
+    if TABLES["events"]:
+        write_results(args.out, TABLES["events"], settings=settings, wall_seconds=wall,
+                      notes=("simulator v2 per data seed: 4 surgeons train, 1 validates, 2 "
+                             "are held out; the held-out recordings of every seed pooled into "
+                             "one operating curve per row; lead window [0.25, 1.0] s; recall "
+                             "as a fraction of the movements; hull = best mix of the alarm "
+                             "rules; per seed = hull @ 1 over the ceiling, mean ± standard "
+                             "error over the seeds; policy = AlarmPolicy fitted on each "
+                             "seed's validation surgeon at 1/min, re-arming, pooled"))
+    if TABLES["ticks"]:
+        write_results(args.out_ticks, TABLES["ticks"], settings=settings, wall_seconds=wall,
+                      notes=("median time per tick, one sample per call, one torch thread "
+                             "and one ONNX Runtime thread; a window ensemble's tick is its "
+                             "member count times one member's"))
 
 
 if __name__ == "__main__":

@@ -19,14 +19,22 @@ Measured in the same run:
 
 import argparse
 import dataclasses
+import sys
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 
 from skcam.datasets import simulate_recordings
 from skcam.labelling import HorizonLabeller
 from skcam.preprocessing import KinematicFilter
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import LongTable, add_out_argument  # noqa: E402
+
+#: The figures of this run, written to the results file at the end.
+TABLE = LongTable()
 
 MiB = 2**20
 
@@ -61,6 +69,8 @@ def default_data(recordings):
         t_label, (X, y, _) = timed(lambda lab=labeller: lab.fit_resample(recordings))
         print(f"  history {history:g} s: fit_resample {t_label:.2f} s -> X {X.shape} "
               f"({X.nbytes / MiB:.0f} MiB)")
+        part = f"default data, {history:g} s histories"
+        TABLE.add(part, f"HorizonLabeller.fit_resample, X {X.shape}", t_label, "s", 2)
         for mode in ("zero-phase", "causal"):
             kf = KinematicFilter(mode=mode).fit(X[:4])
             t_all, out_all = timed(lambda kf=kf, X=X: kf.transform(X))
@@ -69,6 +79,10 @@ def default_data(recordings):
             print(f"    KinematicFilter({mode!r}): all at once {t_all:.2f} s, blocks of 256 "
                   f"{t_blk:.2f} s ({t_all / t_blk:.1f}x); label + filter {t_label + t_all:.2f} s "
                   f"(all at once), {t_label + t_blk:.2f} s (blocks)")
+            TABLE.add(part, f"KinematicFilter({mode!r}), all windows at once", t_all, "s", 2)
+            TABLE.add(part, f"KinematicFilter({mode!r}), blocks of 256 windows", t_blk, "s", 2)
+            TABLE.add(part, f"label + KinematicFilter({mode!r}) in blocks", t_label + t_blk,
+                      "s", 2)
 
 
 def scaled(recordings, n_copies):
@@ -105,6 +119,9 @@ def at_scale(recordings, n_copies, history, one_shot):
     n_anchors = sum(s["positives"] + s["negatives"] for s in labeller.summary_)
     print(f"  fit (anchors only): {t_fit:.1f} s, {n_anchors} anchors chosen, peak traced memory "
           f"{peak_fit / MiB:.0f} MiB")
+    part = f"{n_copies}x the default data, {hours:.0f} h, {history:g} s histories"
+    TABLE.add(part, f"HorizonLabeller.fit (anchors only: {n_anchors})", t_fit, "s", 1)
+    TABLE.add(part, "HorizonLabeller.fit, peak traced memory", f"{peak_fit / MiB:.0f}", "MiB")
     block = len(recordings)
     t_blk, (n_windows, n_pos) = timed(lambda: label_and_filter_in_blocks(many, block, history))
     peak_blk = traced_peak(lambda: label_and_filter_in_blocks(many[:3 * block], block, history))
@@ -112,6 +129,10 @@ def at_scale(recordings, n_copies, history, one_shot):
     print(f"  label + filter in blocks of {block} recordings: {t_blk:.1f} s for {n_windows} "
           f"windows ({n_pos} positives; all their histories would be {size / MiB:.0f} MiB), "
           f"peak traced memory {peak_blk / MiB:.0f} MiB ({n_windows / t_blk:.0f} windows/s)")
+    TABLE.add(part, f"label + filter, {block} recordings at a time ({n_windows} windows)",
+              t_blk, "s", 1)
+    TABLE.add(part, "label + filter in blocks, peak traced memory", f"{peak_blk / MiB:.0f}",
+              "MiB")
     if one_shot:
         lab = HorizonLabeller(history=history, random_state=0)
         holder = {}
@@ -119,6 +140,8 @@ def at_scale(recordings, n_copies, history, one_shot):
         X = holder.pop("X")
         print(f"  one fit_resample: X {X.shape} = {X.nbytes / MiB:.0f} MiB, peak traced memory "
               f"{peak / MiB:.0f} MiB ({peak / X.nbytes:.2f}x X: only the chosen histories)")
+        TABLE.add(part, f"one fit_resample, X = {X.nbytes / MiB:.0f} MiB, peak traced memory",
+                  f"{peak / MiB:.0f}", "MiB")
 
 
 def main(argv=None):
@@ -129,12 +152,15 @@ def main(argv=None):
     parser.add_argument("--one-shot", action="store_true",
                         help="also one fit_resample over all N x 14 recordings (default with "
                              "--quick)")
+    add_out_argument(parser, "bench_preprocessing")
     args = parser.parse_args(argv)
     n_copies = args.copies or (10 if args.quick else 100)
     t_sim, recordings = timed(lambda: simulate_recordings(random_state=0))
     print(f"simulate_recordings(random_state=0): {t_sim:.2f} s (not part of the budget)")
     default_data(recordings)
     at_scale(recordings, n_copies, args.history, args.one_shot or args.quick)
+    TABLE.write(args.out, notes="wall times of one run; simulate_recordings not counted",
+                settings={"copies": n_copies, "history": args.history, "quick": args.quick})
 
 
 if __name__ == "__main__":

@@ -28,7 +28,12 @@ import time
 
 import numpy as np
 import torch
-from _common import forward_flops, matmul_peak  # benchmarks/ is on sys.path
+from _common import (  # benchmarks/ is on sys.path
+    LongTable,
+    add_out_argument,
+    forward_flops,
+    matmul_peak,
+)
 from sklearn.pipeline import make_pipeline
 from torch import nn
 
@@ -38,6 +43,9 @@ from skcam.labelling import HorizonLabeller
 from skcam.nn import LSTMClassifier, LSTMNetwork
 from skcam.preprocessing import KinematicFilter, Windower, ZScore
 from skcam.utils import validate_sequences
+
+#: The figures of this run, written to the results file at the end.
+TABLE = LongTable()
 
 
 def member_data(quick):
@@ -107,6 +115,11 @@ def compare_skorch_bare(name, params, X, y, epochs, rounds, n_threads, peak):
     print(f"  bare PyTorch loop          {bare:8.3f} s per member-epoch  "
           f"{gflop / bare:6.1f} GFLOP/s = {gflop / bare / peak:5.1%}")
     print(f"  skorch / bare = {sk / bare:.2f}x   ({gflop:.2f} GFLOP per member-epoch)")
+    part = f"{name}, {len(X)} windows, {n_threads} thread(s)"
+    TABLE.add(part, "skorch LSTMClassifier.fit per member-epoch", sk, "s")
+    TABLE.add(part, "bare PyTorch loop per member-epoch", bare, "s")
+    TABLE.add(part, "skorch share of the matmul peak", gflop / sk / peak, "fraction")
+    TABLE.add(part, "skorch / bare", sk / bare, "ratio", 2)
     return sk, bare
 
 
@@ -134,6 +147,9 @@ def ensemble_fits(X, y, idx_pool, n_members, epochs):
     for name, t in times.items():
         print(f"  {name:32s} {t * 1e3:7.1f} ms per member-epoch  ({base / t:.2f}x vs "
               "sequential 1 thread)")
+        part = f"default ensemble, {n_members} members x {epochs} epochs"
+        TABLE.add(part, f"{name}, per member-epoch", t * 1e3, "ms", 1)
+        TABLE.add(part, f"{name}, speed vs sequential 1 thread", base / t, "ratio", 2)
     return times
 
 
@@ -220,6 +236,8 @@ def batched_vs_sequential(X, y, n_members, epochs, batch_size=64, hidden=32):
     print(f"Batched-ensemble LSTM ({n_members} members x {hidden} units, 1 thread): "
           f"sequential nn.LSTM {seq * 1e3:.1f} ms, batched bmm {bat * 1e3:.1f} ms per "
           f"member-epoch -> batched is {seq / bat:.2f}x the speed of sequential")
+    part = f"batched-ensemble LSTM prototype, {n_members} members x {hidden} units, 1 thread"
+    TABLE.add(part, "batched speed vs sequential nn.LSTM", seq / bat, "ratio", 2)
     return seq, bat
 
 
@@ -233,6 +251,7 @@ def main(argv=None):
     parser.add_argument("--paper-threads", type=str, default="2",
                         help="torch threads of the paper network, e.g. 1,2 for both")
     parser.add_argument("--no-paper", action="store_true", help="skip the paper network")
+    add_out_argument(parser, "bench_training")
     args = parser.parse_args(argv)
     quick = args.quick
     epochs = args.epochs or (3 if quick else 5)
@@ -243,6 +262,8 @@ def main(argv=None):
 
     peak1, peak2 = matmul_peak(1), matmul_peak(2)
     print(f"matmul peak (float32 2048^2): {peak1:.0f} GFLOP/s at 1 thread, {peak2:.0f} at 2")
+    TABLE.add("matmul peak, float32 2048^2", "1 thread", peak1, "GFLOP/s", 0)
+    TABLE.add("matmul peak, float32 2048^2", "2 threads", peak2, "GFLOP/s", 0)
     X, y, idx = member_data(quick)
     Xm, ym = X[idx], y[idx]
     prep = data_preparation(X, y, idx)
@@ -263,6 +284,10 @@ def main(argv=None):
     ensemble_fits(X, y, np.sort(np.concatenate([np.flatnonzero(y == 1), pool])), members,
                   epochs)
     batched_vs_sequential(Xm, ym, members, epochs)
+    TABLE.write(args.out, notes="medians over alternated rounds; read ratios within the run",
+                settings={"quick": quick, "epochs": epochs, "rounds": rounds,
+                          "members": members, "paper_threads": args.paper_threads,
+                          "paper": not args.no_paper})
 
 
 if __name__ == "__main__":

@@ -38,10 +38,15 @@ rows are comparable with each other and with the models there:
 The reframe drive is recovered exactly as ``(lambda - sum of the other rates x drives) /
 r_reframe`` from the recorded intensity; the recomputed intensity's agreement with the
 recorded one is printed first (a check that the drives here are the simulator's).
+
+Writes the table to ``--out`` (default ``benchmarks/results/ceiling_gap.csv``) and its
+JSON sidecar (command, versions, machine, date, every fold's scores).
 """
 
 import argparse
 import os
+import sys
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -55,6 +60,9 @@ from sklearn.preprocessing import StandardScaler  # noqa: E402
 
 from skcam.datasets import edge_distance, simulate_recordings, view_coordinates  # noqa: E402
 from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import add_out_argument, msd, write_results  # noqa: E402
 
 LAGS_S = (0.1, 0.4, 0.8)
 TYPICAL = {"dead_zone": 0.2, "margin": 0.225, "dwell_s": 3.0}
@@ -198,6 +206,7 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--folds", type=int, default=7)
     parser.add_argument("--history", type=float, default=2.0)
+    add_out_argument(parser, "ceiling_gap")
     args = parser.parse_args()
 
     recs = simulate_recordings(coupling=args.coupling, random_state=args.seed)
@@ -265,9 +274,17 @@ def main():
 
     print("\n| information | balanced accuracy | ROC AUC |")
     print("|---|---|---|")
-    for label, r in table:
-        print(f"| {label.strip()} | {r[:, 0].mean():.3f} +- {r[:, 0].std(ddof=1):.3f} | "
-              f"{np.nanmean(r[:, 1]):.3f} |")
+    rows = [{"information": label.strip(), "balanced accuracy": msd(r[:, 0]),
+             "ROC AUC": msd(r[~np.isnan(r[:, 1]), 1])} for label, r in table]
+    for row in rows:
+        print("| " + " | ".join(row.values()) + " |")
+    write_results(args.out, rows,
+                  notes=(f"balanced logistic regressions on the simulator's mechanism drives, "
+                         f"{args.folds} folds by surgeon, the anchors of compare_models.py "
+                         f"(coupling {args.coupling:g}, seed {args.seed}, history "
+                         f"{args.history:g} s); mean ± sd over folds"),
+                  settings=vars(args) | {"out": str(args.out)},
+                  folds={label.strip(): r for label, r in table})
 
 
 def segment_starts_since(recs, anchors, fs):

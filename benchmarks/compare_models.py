@@ -21,11 +21,16 @@ true probability of each anchor's event) on the same test folds.
 
 Reference rows: logistic regression on the camera-frame geometry summaries alone
 (``CameraGeometry(output="summary")``), and ``TrackingRule`` (the dead-zone rule).
+
+Writes the table to ``--out`` (default ``benchmarks/results/compare_models.csv``) and a
+JSON sidecar with the command, versions, machine, date and every fold's scores.
 """
 
 import argparse
 import os
+import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -42,6 +47,9 @@ from skcam.baselines import TrackingRule  # noqa: E402
 from skcam.datasets import simulate_recordings  # noqa: E402
 from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores  # noqa: E402
 from skcam.preprocessing import CameraGeometry, KinematicFilter, Windower  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import add_out_argument, fmt, msd, write_results  # noqa: E402
 
 FAST = ["dwell-logreg", "dwell-hgb", "geometry-logreg", "features-logreg", "features-hgb",
         "minirocket", "lstm-ensemble"]
@@ -124,11 +132,13 @@ def main():
                         help="labeller history, s (the anchors depend on it)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--sim-duration", type=float, default=600.0)
+    add_out_argument(parser, "compare_models")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
     results = {name: [] for name in args.models}
     ceilings = []
+    data = []
     for seed in args.seeds:
         recs = simulate_recordings(duration=args.sim_duration, coupling=args.coupling,
                                    random_state=seed)
@@ -137,6 +147,7 @@ def main():
         X, y, groups = labeller.fit_resample(recs)
         oracle = oracle_scores(labeller)
         splits = list(GroupKFold(n_splits=args.folds).split(X, y, groups))
+        data.append({"seed": seed, "anchors": len(y), "positives": int(y.sum())})
         print(f"seed {seed}: {len(y)} anchors, {int(y.sum())} positives, "
               f"{len(set(groups))} surgeons, {args.folds} grouped folds, coupling {args.coupling}, "
               f"history {args.history} s")
@@ -150,16 +161,29 @@ def main():
                   f"AUC {r[:, 1].mean():.3f}  ({time.perf_counter() - t0:.0f} s)", flush=True)
 
     ceilings = np.array(ceilings)
-    print("\n| model | balanced accuracy | ROC AUC | fit s / fold | predict s / fold |")
-    print("|---|---|---|---|---|")
-    print(f"| Bayes ceiling (oracle) | {ceilings[:, 0].mean():.3f} +- "
-          f"{ceilings[:, 0].std(ddof=1):.3f} | {np.nanmean(ceilings[:, 1]):.3f} | | |")
+    rows = [{"model": "Bayes ceiling (oracle)",
+             "balanced accuracy": msd(ceilings[:, 0]), "ROC AUC": msd(ceilings[:, 1]),
+             "fit s / fold": "", "predict s / fold": "", "folds": len(ceilings)}]
     for name, runs in results.items():
         r = np.concatenate(runs)
-        print(f"| {name} | {r[:, 0].mean():.3f} +- {r[:, 0].std(ddof=1):.3f} | "
-              f"{r[:, 1].mean():.3f} +- {r[:, 1].std(ddof=1):.3f} | {r[:, 2].mean():.1f} | "
-              f"{r[:, 3].mean():.2f} |")
-
+        rows.append({"model": name, "balanced accuracy": msd(r[:, 0]), "ROC AUC": msd(r[:, 1]),
+                     "fit s / fold": fmt(r[:, 2].mean(), 1),
+                     "predict s / fold": fmt(r[:, 3].mean(), 2), "folds": len(r)})
+    print("\n| " + " | ".join(rows[0]) + " |")
+    print("|" + "---|" * len(rows[0]))
+    for row in rows:
+        print("| " + " | ".join(str(v) for v in row.values()) + " |")
+    write_results(
+        args.out, rows,
+        notes=(f"simulate_recordings(coupling={args.coupling:g}), HorizonLabeller(horizon=0, "
+               f"history={args.history:g} s, true onsets); {args.folds} folds grouped by "
+               f"surgeon per data seed; mean ± sd over folds (and seeds); fit and predict "
+               f"seconds per fold on one thread"),
+        settings={"coupling": args.coupling, "history": args.history, "folds": args.folds,
+                  "seeds": args.seeds, "duration": args.duration},
+        data=data,
+        folds={"Bayes ceiling (oracle)": ceilings[:, :2],
+               **{name: np.concatenate(runs)[:, :2] for name, runs in results.items()}})
 
 if __name__ == "__main__":
     main()

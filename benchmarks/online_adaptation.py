@@ -32,8 +32,10 @@ model that has found the cues' exact form; the learned models sit below "drives,
 """
 
 import argparse
+import sys
 import time
 from bisect import bisect_left, insort
+from pathlib import Path
 
 import bench_online as B
 import numpy as np
@@ -43,6 +45,9 @@ from sklearn.linear_model import LogisticRegression
 from skcam.datasets import simulate_recordings
 from skcam.metrics import event_ceiling, recall_at
 from skcam.study import online_split
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import add_out_argument, write_results  # noqa: E402
 
 WARM_TICKS = 120  # 12 s of ticks before the running rank alarms
 REFIT_S, FIRST_REFIT_S = 30.0, 120.0
@@ -82,6 +87,7 @@ def online_refit(model, X, t, y, keep):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=list(range(10)))
+    add_out_argument(parser, "online_adaptation")
     args = parser.parse_args()
     start = time.perf_counter()
     names = ("drives, true rates LR", "drives, LR", "running rank", "running-mean drives",
@@ -115,11 +121,20 @@ def main():
         print(f"data seed {seed}: ceiling {ceiling:.1%}; hull@1 / ceiling: " + ", ".join(
             f"{n} {ratios[n][-1]:.0%}" for n in names), flush=True)
     print(f"\nhull@1 / ceiling at 1 false alarm/min, coupling 1, data seeds {args.seeds}:")
+    rows = []
     for name in names:
         r = np.array(ratios[name])
         se = r.std(ddof=1) / np.sqrt(r.size) if r.size > 1 else float("nan")
         print(f"  {name:22s} {r.mean():5.0%} +- {se:.0%}")
-    print(f"total {time.perf_counter() - start:.0f} s")
+        rows.append({"adaptation": name, "hull @ 1 / ceiling, mean": f"{r.mean():.3f}",
+                     "standard error over seeds": "" if np.isnan(se) else f"{se:.3f}",
+                     "seeds": r.size})
+    wall = time.perf_counter() - start
+    print(f"total {wall:.0f} s")
+    write_results(args.out, rows, wall_seconds=wall, seeds=args.seeds, per_seed=ratios,
+                  notes=("coupling 1; the data, split, ticks and alarm rules of "
+                         "bench_online.py; recall at 1 false alarm per minute on the hull "
+                         "of both alarm rules over the event-level ceiling, per data seed"))
 
 
 if __name__ == "__main__":

@@ -43,11 +43,17 @@ fitted leave-one-surgeon-out on ``--eval-seeds`` (the anchors, folds and
 with the chosen one's, paired (mean difference, its sd and standard error over folds,
 folds ahead). The runners-up are a check of the choice, not a second selection: picking
 among them on these folds would be selection on the reported folds.
+
+Writes the ranking to ``--out`` (default ``benchmarks/results/search_lstm.csv``; with
+``--stopping`` ``search_lstm_stopping.csv``) and the held-out check beside it
+(``..._held_out.csv``), each with its JSON sidecar.
 """
 
 import argparse
 import os
+import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -59,6 +65,12 @@ from sklearn.model_selection import GridSearchCV, GroupKFold, cross_val_score  #
 from skcam import make_camera_pipeline  # noqa: E402
 from skcam.datasets import simulate_recordings  # noqa: E402
 from skcam.labelling import HorizonLabeller  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import RESULTS, fmt, msd, write_results  # noqa: E402
+
+#: The tables of this run, written to the results files at the end.
+TABLES = {"search": [], "held_out": []}
 
 #: The factory's current settings, in the grid's terms.
 DEFAULT = {"units": 32, "lr": 3e-3, "max_epochs": 30, "patience": 4, "duration": 1.0,
@@ -128,6 +140,8 @@ def stopping(args):
                                 cv=GroupKFold(args.cv), scoring="balanced_accuracy",
                                 params={"classifier__groups": groups})
         print(f"| {text(cand)} | {score.mean():.3f} +- {score.std():.3f} |", flush=True)
+        TABLES["search"].append({"rank": "", "candidate": text(cand),
+                                 "search balanced accuracy": msd(score), "fit s": ""})
     return STOPPING
 
 
@@ -164,6 +178,9 @@ def search(args):
     for rank, (c, m, s, t) in enumerate(rows, start=1):
         mark = " (current default)" if c == DEFAULT else ""
         print(f"| {rank} | {text(c)}{mark} | {m:.3f} +- {s:.3f} | {t:.0f} |")
+        TABLES["search"].append({"rank": rank, "candidate": text(c) + mark,
+                                 "search balanced accuracy": f"{m:.3f} ± {s:.3f}",
+                                 "fit s": fmt(t, 0)})
     return [c for c, *_ in rows]
 
 
@@ -195,6 +212,18 @@ def held_out(candidates, args):
               f"| {r[:, 2].mean():.1f} |")
     first, *others = scores
     a = np.array(scores[first])
+    for name in scores:
+        b = np.array(scores[name])
+        row = {"model": f"{name}: {text(candidates[name])}",
+               "balanced accuracy": msd(b[:, 0]), "ROC AUC": msd(b[:, 1]),
+               "fit s / fold": fmt(b[:, 2].mean(), 1), "paired − first, balanced accuracy": "",
+               "its standard error": "", "folds ahead": ""}
+        if name != first:
+            d = b[:, 0] - a[:, 0]
+            row.update({"paired − first, balanced accuracy": f"{d.mean():+.3f}",
+                        "its standard error": fmt(d.std(ddof=1) / np.sqrt(len(d))),
+                        "folds ahead": f"{int((d > 0).sum())} of {len(d)}"})
+        TABLES["held_out"].append(row)
     for name in others:
         b = np.array(scores[name])
         for j, metric in enumerate(["balanced accuracy", "ROC AUC"]):
@@ -222,7 +251,12 @@ def main():
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: 3-min recordings, 16 units only, 2 folds, "
                              "seed 0, one runner-up (figures meaningless)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="results CSV of the ranking (default: benchmarks/results/"
+                             "search_lstm.csv, or search_lstm_stopping.csv with --stopping)")
     args = parser.parse_args()
+    args.out = args.out or RESULTS / ("search_lstm_stopping.csv" if args.stopping
+                                      else "search_lstm.csv")
     if args.quick:
         args.sim_duration, args.cv, args.eval_seeds, args.compare = 180.0, 2, [0], 1
     torch.set_num_threads(1)
@@ -240,6 +274,16 @@ def main():
             name = "default" if cand == DEFAULT else ("variant" if args.stopping else "rank")
             candidates.setdefault(name if name == "default" else f"{name} {rank}", cand)
         held_out(candidates, args)
+    settings = {k: v for k, v in vars(args).items() if k != "out"}
+    write_results(args.out, TABLES["search"], settings=settings,
+                  notes=(f"GridSearchCV, GroupKFold({args.cv}) by surgeon, data seed "
+                         f"{args.search_seed}; balanced accuracy mean ± sd over folds"))
+    if TABLES["held_out"]:
+        write_results(args.out.with_name(args.out.stem + "_held_out.csv"), TABLES["held_out"],
+                      settings=settings,
+                      notes=(f"leave-one-surgeon-out on data seeds {args.eval_seeds} (the "
+                             "anchors and folds of compare_models.py); mean ± sd over folds; "
+                             "paired differences against the first row, per fold"))
 
 
 if __name__ == "__main__":

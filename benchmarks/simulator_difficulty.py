@@ -11,11 +11,17 @@ negatives per positive). At ``--model-horizons`` it also fits one cheap referenc
 cross-validation grouped by surgeon, on the same anchors, and prints its balanced
 accuracy and its share of the ceiling, ``(model - 0.5) / (ceiling - 0.5)``. About 3-4
 minutes on 2 shared cores (``--model-horizons`` with no value: about 30 s).
+
+Writes one row per coupling and horizon to ``--out`` (default
+``benchmarks/results/simulator_difficulty.csv``) and its JSON sidecar (command, versions,
+machine, date, the cards' chance intervals and directions).
 """
 
 import argparse
+import sys
 import time
 import warnings
+from pathlib import Path
 
 from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import balanced_accuracy_score
@@ -32,6 +38,9 @@ from skcam import (
 )
 from skcam.baselines import WindowFeatures
 from skcam.labelling import bayes_ceiling, difficulty_card, oracle_scores
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import add_out_argument, fmt, write_results  # noqa: E402
 
 
 def _reference_model():
@@ -57,7 +66,9 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--model-horizons", type=float, nargs="*", default=[0.0],
                         help="horizons at which to fit the reference model (none: skip it)")
+    add_out_argument(parser, "simulator_difficulty")
     args = parser.parse_args(argv)
+    rows, cards = [], []
     warnings.filterwarnings("ignore", message=".*rounded to whole samples.*")
     for coupling in args.couplings:
         start = time.perf_counter()
@@ -65,6 +76,16 @@ def main(argv=None):
         for horizon in args.horizons:
             card = difficulty_card(recs, horizon=horizon, random_state=args.seed)
             print(card, flush=True)
+            row = {"coupling": f"{coupling:g}", "horizon, s": f"{horizon:g}",
+                   "ceiling balanced accuracy": fmt(card.ceiling_balanced_accuracy),
+                   "ceiling AUC": fmt(card.ceiling_auc),
+                   **{f"{cue} AUC": fmt(auc) for cue, auc in card.cue_auc.items()},
+                   "reference model": "", "reference share of ceiling": ""}
+            cards.append({"coupling": coupling, "horizon": horizon,
+                          "n_positives": card.n_positives, "n_negatives": card.n_negatives,
+                          "chance_interval_ba": card.chance_interval_ba,
+                          "chance_interval_auc": card.chance_interval_auc,
+                          "cue_direction": card.cue_direction})
             if horizon in args.model_horizons:
                 score, ceiling = _reference_score(recs, horizon, args.seed)
                 # A share of a ceiling at chance is meaningless (negative control).
@@ -74,8 +95,17 @@ def main(argv=None):
                       f"negatives per positive): balanced accuracy {score:.3f}, ceiling on "
                       f"the same anchors {ceiling:.3f}, share of the ceiling {share}",
                       flush=True)
+                row["reference model"] = fmt(score)
+                row["reference share of ceiling"] = share if "n/a" not in share else "n/a"
+            rows.append(row)
             print(flush=True)
         print(f"(coupling {coupling:g}: {time.perf_counter() - start:.0f} s)\n", flush=True)
+    write_results(args.out, rows,
+                  notes=(f"difficulty_card(simulate_recordings(coupling, random_state="
+                         f"{args.seed}), horizon): true onsets, 2 s histories, 20 negatives "
+                         "per positive; cue AUCs two-sided; reference model: 5 balanced "
+                         "logistic regressions on 1-s window summaries, 7 folds by surgeon"),
+                  seed=args.seed, cards=cards)
 
 
 if __name__ == "__main__":

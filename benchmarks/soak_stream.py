@@ -16,11 +16,16 @@ counts, update latency, peak RSS.
 
     nice -n 10 python benchmarks/soak_stream.py            # 1 hour of stream
     python benchmarks/soak_stream.py --hours 0.05          # a quick run
+
+Writes one row per client to ``--out`` (default ``benchmarks/results/soak_stream.csv``)
+and its JSON sidecar (command, versions, machine, date, the fault counts).
 """
 
 import argparse
 import resource
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -35,6 +40,9 @@ from skcam import (
     simulate_recordings,
 )
 from skcam.online import StreamingPredictor
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import add_out_argument, fmt, write_results  # noqa: E402
 
 FS = 50.0
 CHUNK = 25  # 0.5 s
@@ -158,6 +166,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hours", type=float, default=1.0, help="hours of 50 Hz stream")
     parser.add_argument("--seed", type=int, default=0)
+    add_out_argument(parser, "soak_stream")
     args = parser.parse_args()
     torch.set_num_threads(1)
     n_samples = int(args.hours * 3600 * FS)
@@ -190,6 +199,13 @@ def main():
     print(f"        RSS {rss_start:.0f} MiB at start, {rss[0]:.0f} MiB at 10 %, {rss[1]:.0f} "
           f"MiB at 100 % (growth {rss[1] - rss[0]:+.1f} MiB)")
     assert rss[1] - rss[0] < 20, "memory grows with the stream"
+    results = [{"client": 'glitch="hold", timestamps', "hours of stream": f"{args.hours:g}",
+                "wall s": fmt(wall, 1), "x real time": fmt(args.hours * 3600 / wall, 0),
+                "samples used": stream.n_samples_seen_, "probabilities": len(anchors),
+                "update p50 ms": fmt(np.median(lat) * 1e3, 2),
+                "update p99 ms": fmt(np.percentile(lat, 99) * 1e3, 2),
+                "RSS growth 10 % to 100 %, MiB": fmt(rss[1] - rss[0], 1),
+                "chunks refused": ""}]
 
     stream = StreamingPredictor(pipe, hop=5, backend="torch")
     rejected, lat = soak_reject(stream, rows, good)
@@ -198,6 +214,19 @@ def main():
           f"{stream.n_samples_seen_} samples used = every row sent; update p50 "
           f"{np.median(lat) * 1e3:.2f} ms")
     print(f"peak RSS of the process: {peak_rss_mib():.0f} MiB")
+    results.append({"client": 'glitch="reject", client repairs', "hours of stream":
+                    f"{args.hours:g}", "wall s": "", "x real time": "",
+                    "samples used": stream.n_samples_seen_, "probabilities": "",
+                    "update p50 ms": fmt(np.median(lat) * 1e3, 2), "update p99 ms":
+                    fmt(np.percentile(lat, 99) * 1e3, 2), "RSS growth 10 % to 100 %, MiB": "",
+                    "chunks refused": rejected})
+    write_results(args.out, results, faults=events, glitches=g,
+                  peak_rss_mib=peak_rss_mib(), settings={"hours": args.hours, "seed": args.seed},
+                  notes=("simulated 50 Hz kinematics in 0.5 s chunks with NaN bursts, "
+                         "out-of-range values, dropped and repeated samples and clock jumps, "
+                         "through StreamingPredictor(hop=5, backend='torch'), one thread; "
+                         "the asserts (nothing wedged, every good sample used, every "
+                         "probability finite, flat memory) passed"))
 
 
 if __name__ == "__main__":

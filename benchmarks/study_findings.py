@@ -1,0 +1,81 @@
+"""The study's findings as results files: one table per experiment, from its ``runs.csv``.
+
+Run: ``python benchmarks/study_findings.py --experiments models online`` (the quick
+preset; ``--preset paper`` for the paper's, days on a CPU). It runs
+:func:`skcam.study.run_study` into ``--study-dir`` (resumable: cells already in its
+``runs.csv`` are skipped, so the report and these tables come from the same rows), then
+summarises each experiment's rows: one row per condition (the columns of
+:data:`skcam.study.COLUMNS` that vary within the experiment, the seed excepted), with
+the mean ± sd over seeds and folds of accuracy (the mean of TPR and TNR: balanced
+accuracy), TPR, TNR and the simulator's Bayes ceiling on the same test sets.
+
+Writes ``benchmarks/results/study_<experiment>.csv`` for each experiment (``--results``
+folder), each with its JSON sidecar (command, versions, machine, date, the preset).
+``--summarise-only`` re-reads an existing ``runs.csv`` without running a cell.
+"""
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from skcam.study import COLUMNS, EXPERIMENTS, run_study
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import RESULTS, msd, write_results  # noqa: E402
+
+METRICS = ("accuracy", "tpr", "tnr", "ceiling")
+NOT_CONDITIONS = {"experiment", "seed", *METRICS, "n_test_pos", "n_test_neg", "fit_seconds",
+                  "detail"}
+
+
+def summarise(runs, experiment):
+    """One row per condition of ``experiment``: mean ± sd of the metrics over its rows."""
+    df = runs[runs["experiment"] == experiment]
+    conditions = [c for c in COLUMNS if c not in NOT_CONDITIONS
+                  and df[c].fillna("").astype(str).nunique() > 1]
+    rows = []
+    groups = df.groupby(conditions, sort=False, dropna=False) if conditions else [((), df)]
+    for key, part in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        row = {c: "" if pd.isna(v) else str(v) for c, v in zip(conditions, key, strict=True)}
+        for metric in METRICS:
+            values = pd.to_numeric(part[metric], errors="coerce").dropna()
+            row[metric if metric != "accuracy" else "balanced accuracy"] = (
+                msd(values) if len(values) else "")
+        row["rows"] = len(part)
+        rows.append(row)
+    return rows
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--experiments", nargs="+", default=None, choices=list(EXPERIMENTS),
+                        help="experiments to run and summarise (default: all)")
+    parser.add_argument("--preset", default="quick")
+    parser.add_argument("--study-dir", type=Path, default=Path("skcam-report"))
+    parser.add_argument("--n-jobs", type=int, default=1)
+    parser.add_argument("--results", type=Path, default=RESULTS,
+                        help="folder of the results files (default: benchmarks/results)")
+    parser.add_argument("--summarise-only", action="store_true")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    if not args.summarise_only:
+        run_study(preset=args.preset, out_dir=args.study_dir, n_jobs=args.n_jobs,
+                  experiments=args.experiments)
+    wall = time.perf_counter() - start
+    runs = pd.read_csv(args.study_dir / "runs.csv", dtype=str)
+    for experiment in args.experiments or list(EXPERIMENTS):
+        rows = summarise(runs, experiment)
+        if rows and not (len(rows) == 1 and rows[0]["rows"] == 0):
+            write_results(args.results / f"study_{experiment}.csv", rows,
+                          preset=args.preset, experiment=experiment, wall_seconds=wall,
+                          notes=(f"skcam study --preset {args.preset}, experiment "
+                                 f"{experiment!r}: mean ± sd over seeds and folds of the "
+                                 "rows of runs.csv; accuracy = (TPR + TNR) / 2"))
+
+
+if __name__ == "__main__":
+    main()
