@@ -82,6 +82,7 @@ def provenance():
         pass
     return {
         "command": shlex.join(["python", str(script), *sys.argv[1:]]),
+        "source": _source(Path(skcam.__file__).resolve().parents[1]),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "versions": {"skcam": skcam.__version__, "torch": torch.__version__,
                      "sklearn": sklearn.__version__, "numpy": np.__version__,
@@ -89,6 +90,21 @@ def provenance():
         "machine": {"cpu": cpu, "cores": os.cpu_count(), "load_average_1_5_15": load,
                     "gpu": gpu, "platform": platform.platform()},
     }
+
+
+def _source(repo):
+    """The git commit of the skcam that ran (and whether its tree had local changes)."""
+    import subprocess
+
+    try:
+        commit = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], check=True,
+                                capture_output=True, text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(repo), "status", "--porcelain", "--",
+                                "skcam"], check=True, capture_output=True, text=True,
+                               timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return {"skcam_path": str(repo), "commit": None, "local_changes": None}
+    return {"skcam_path": str(repo), "commit": commit, "local_changes": bool(dirty)}
 
 
 def write_results(path, rows, *, notes=None, **meta):

@@ -161,12 +161,19 @@ def main():
                   f"AUC {r[:, 1].mean():.3f}  ({time.perf_counter() - t0:.0f} s)", flush=True)
 
     ceilings = np.array(ceilings)
+    ceiling = ceilings[:, 0].mean()
+
+    def share(ba):  # of the gain above chance the ceiling reaches; none at chance
+        return fmt((ba - 0.5) / (ceiling - 0.5), 2) if ceiling > 0.55 else "n/a"
+
     rows = [{"model": "Bayes ceiling (oracle)",
              "balanced accuracy": msd(ceilings[:, 0]), "ROC AUC": msd(ceilings[:, 1]),
-             "fit s / fold": "", "predict s / fold": "", "folds": len(ceilings)}]
+             "share of the ceiling": share(ceiling), "fit s / fold": "",
+             "predict s / fold": "", "folds": len(ceilings)}]
     for name, runs in results.items():
         r = np.concatenate(runs)
         rows.append({"model": name, "balanced accuracy": msd(r[:, 0]), "ROC AUC": msd(r[:, 1]),
+                     "share of the ceiling": share(r[:, 0].mean()),
                      "fit s / fold": fmt(r[:, 2].mean(), 1),
                      "predict s / fold": fmt(r[:, 3].mean(), 2), "folds": len(r)})
     print("\n| " + " | ".join(rows[0]) + " |")
@@ -177,8 +184,9 @@ def main():
         args.out, rows,
         notes=(f"simulate_recordings(coupling={args.coupling:g}), HorizonLabeller(horizon=0, "
                f"history={args.history:g} s, true onsets); {args.folds} folds grouped by "
-               f"surgeon per data seed; mean ± sd over folds (and seeds); fit and predict "
-               f"seconds per fold on one thread"),
+               f"surgeon per data seed; mean ± sd over folds (and seeds); share of the "
+               f"ceiling = (balanced accuracy - 0.5) / (ceiling - 0.5), of the means; fit and "
+               f"predict seconds per fold on one thread"),
         settings={"coupling": args.coupling, "history": args.history, "folds": args.folds,
                   "seeds": args.seeds, "duration": args.duration},
         data=data,

@@ -15,6 +15,7 @@ folder), each with its JSON sidecar (command, versions, machine, date, the prese
 """
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -27,13 +28,40 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, msd, write_results  # noqa: E402
 
 METRICS = ("accuracy", "tpr", "tnr", "ceiling")
+#: Numbers in a row's ``detail`` that describe the run rather than score it.
+NOT_SCORES = {"stream_seconds", "non_moving_minutes", "n_onsets", "policy.target_rate",
+              "predict_seconds"}
 NOT_CONDITIONS = {"experiment", "seed", *METRICS, "n_test_pos", "n_test_neg", "fit_seconds",
                   "detail"}
 
 
+def flat_detail(text):
+    """The numbers of a row's JSON ``detail`` (two levels deep), keyed ``a`` or ``a.b``."""
+    try:
+        detail = json.loads(text) if isinstance(text, str) and text else {}
+    except ValueError:
+        return {}
+    out = {}
+    for key, value in detail.items() if isinstance(detail, dict) else ():
+        items = value.items() if isinstance(value, dict) else [(None, value)]
+        for sub, v in items:
+            name = key if sub is None else f"{key}.{sub}"
+            if isinstance(v, int | float) and not isinstance(v, bool) and name not in NOT_SCORES:
+                out[name] = float(v)
+    return out
+
+
 def summarise(runs, experiment):
-    """One row per condition of ``experiment``: mean ± sd of the metrics over its rows."""
-    df = runs[runs["experiment"] == experiment]
+    """One row per condition of ``experiment``: mean ± sd of the metrics over its rows.
+
+    The scores are the columns of :data:`METRICS` and the numbers of each row's ``detail``
+    (ROC AUC, event-level recall, ...); a score no row of the experiment has is left out.
+    """
+    df = runs[runs["experiment"] == experiment].copy()
+    details = [flat_detail(t) for t in df["detail"]]
+    extra = sorted({k for d in details for k in d})
+    for key in extra:
+        df[key] = [d.get(key) for d in details]
     conditions = [c for c in COLUMNS if c not in NOT_CONDITIONS
                   and df[c].fillna("").astype(str).nunique() > 1]
     rows = []
@@ -41,13 +69,14 @@ def summarise(runs, experiment):
     for key, part in groups:
         key = key if isinstance(key, tuple) else (key,)
         row = {c: "" if pd.isna(v) else str(v) for c, v in zip(conditions, key, strict=True)}
-        for metric in METRICS:
+        for metric in (*METRICS, *extra):
             values = pd.to_numeric(part[metric], errors="coerce").dropna()
             row[metric if metric != "accuracy" else "balanced accuracy"] = (
                 msd(values) if len(values) else "")
         row["rows"] = len(part)
         rows.append(row)
-    return rows
+    empty = [c for c in rows[0] if all(r[c] == "" for r in rows)] if rows else []
+    return [{k: v for k, v in r.items() if k not in empty} for r in rows]
 
 
 def main(argv=None):

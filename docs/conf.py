@@ -42,6 +42,7 @@ extensions = [
     "sphinx_gallery.gen_gallery",
     "myst_parser",
     "sphinxarg.ext",
+    "results",  # docs/_ext/results.py: tables rendered from benchmarks/results/
 ]
 
 exclude_patterns = ["_build", "generated/api_sections.rst", "**.ipynb_checkpoints",

@@ -1,0 +1,99 @@
+"""Write the README's headline table from ``benchmarks/results/compare_models.csv``.
+
+Run: ``python benchmarks/readme_table.py`` after ``benchmarks/compare_models.py`` has
+written its results file; ``--check`` only compares, and exits 1 when the README's block
+differs from what the file gives (``tests/test_figures_are_data.py`` checks the same).
+
+The block between ``<!-- results:headline -->`` and ``<!-- /results:headline -->`` in
+README.md is replaced by a Markdown table of four rows of the results file — the model
+``make_camera_pipeline("best")`` stands for, the paper's method (``"lstm-ensemble"``: the
+paper's balanced LSTM ensemble at a size a CPU trains in seconds), the reactive rule
+(``ref:tracking-rule``) and the Bayes ceiling — and a line with the command, machine and
+date recorded beside the file. GitHub renders the README as plain Markdown, so the
+table is written into it rather than included at build time.
+"""
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+BEGIN, END = "<!-- results:headline -->", "<!-- /results:headline -->"
+COLUMNS = ("balanced accuracy", "ROC AUC", "share of the ceiling")
+
+
+def best_name(names):
+    """The name among ``names`` whose pipeline is the one ``"best"`` builds."""
+    from skcam import make_camera_pipeline
+
+    best = repr(make_camera_pipeline("best", random_state=0))
+    for name in names:
+        try:
+            if repr(make_camera_pipeline(name, random_state=0)) == best:
+                return name
+        except ValueError:  # a reference row, not a factory name
+            continue
+    raise ValueError(f"no row of the results file is the model 'best' builds: {names}")
+
+
+def headline_block(results=RESULTS):
+    """The README block (markers included) rendered from ``compare_models.csv``."""
+    path = Path(results) / "compare_models.csv"
+    if not path.exists():
+        body = ("*Not yet measured: run `python benchmarks/compare_models.py`, then "
+                "`python benchmarks/readme_table.py`.*")
+        return f"{BEGIN}\n{body}\n{END}"
+    with path.open(newline="") as fh:
+        rows = {r["model"]: r for r in csv.DictReader(fh)}
+    meta = json.loads(path.with_suffix(".json").read_text())
+    best = best_name([n for n in rows if n != "Bayes ceiling (oracle)"])
+    shown = [(f'`"best"` (currently `{best}`)', best),
+             ("the paper's method, small (`\"lstm-ensemble\"`)", "lstm-ensemble"),
+             ("the reactive dead-zone rule (`TrackingRule`)", "ref:tracking-rule"),
+             ("**Bayes ceiling** (the simulator's oracle)", "Bayes ceiling (oracle)")]
+    columns = [c for c in COLUMNS if c in rows[best]]
+    lines = ["| model | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
+    for label, name in shown:
+        if name in rows:
+            lines.append(f"| {label} | " + " | ".join(rows[name][c] for c in columns) + " |")
+    machine = meta.get("machine", {})
+    load = machine.get("load_average_1_5_15")
+    lines += ["", f"Leave-one-surgeon-out on simulator v2's default data (mean ± sd over "
+                  f"{rows[best]['folds']} folds), measured by `{meta['command']}` on "
+                  f"{meta['date'][:10]} ({machine.get('cpu', '?')}, {machine.get('cores', '?')}"
+                  f" cores" + (f", load {load[0]:g}" if load else "") + "). Every model: "
+                  "[Results → Model comparison](docs/results/models.rst)."]
+    return "\n".join([BEGIN, *lines, END])
+
+
+def replace_block(text, block):
+    """``text`` with its headline block replaced by ``block``."""
+    if text.count(BEGIN) != 1 or text.count(END) != 1:
+        raise ValueError(f"README.md must hold exactly one {BEGIN} ... {END} block")
+    start, end = text.index(BEGIN), text.index(END) + len(END)
+    return text[:start] + block + text[end:]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true",
+                        help="exit 1 when README.md's block differs from the results file")
+    parser.add_argument("--readme", type=Path, default=ROOT / "README.md")
+    args = parser.parse_args(argv)
+    text = args.readme.read_text(encoding="utf-8")
+    new = replace_block(text, headline_block())
+    if args.check:
+        if new != text:
+            print(f"{args.readme} is stale: run python benchmarks/readme_table.py")
+            return 1
+        return 0
+    args.readme.write_text(new, encoding="utf-8")
+    print(f"{args.readme}: headline table written")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,127 @@
+"""``results-table``: a table rendered at build time from a file in ``benchmarks/results/``.
+
+Every measured figure in the documentation comes from a results file written by a
+benchmark script (DESIGN.md section 9). The directive is docutils' own ``csv-table``
+with ``:file:`` and a header row, plus two things it lacks:
+
+* the provenance recorded beside the file (the JSON sidecar's command, date, versions
+  and machine), printed under the table, so a reader sees how to reproduce it;
+* a missing file is not an error: a checkout where the benchmark has not been run yet
+  gets a note saying so and the command that writes it (``:command:``), so the docs
+  build without every expensive benchmark having run.
+
+Usage::
+
+    .. results-table:: compare_models.csv
+       :command: python benchmarks/compare_models.py
+       :caption: Every factory model, leave-one-surgeon-out
+
+(``:pending:`` instead of ``:command:``: a sentence saying what will write the file.)
+
+A ``.json`` results file with a ``"rows"`` list of objects renders the same way.
+"""
+
+import json
+from pathlib import Path
+
+from docutils import nodes
+from docutils.parsers.rst import directives
+from docutils.parsers.rst.directives.tables import CSVTable
+from docutils.statemachine import StringList
+
+RESULTS = Path(__file__).resolve().parents[2] / "benchmarks" / "results"
+
+
+def sidecar(path):
+    """The JSON sidecar of a results CSV (the file itself for a .json), or {}."""
+    side = path if path.suffix == ".json" else path.with_suffix(".json")
+    try:
+        return json.loads(side.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def provenance_text(meta):
+    """One line of reStructuredText: command, date, versions, machine."""
+    if not meta:
+        return "*No provenance recorded beside this file.*"
+    versions = meta.get("versions", {})
+    machine = meta.get("machine", {})
+    load = machine.get("load_average_1_5_15")
+    parts = [f"Written by ``{meta.get('command', '?')}`` on {meta.get('date', '?')[:10]}",
+             ", ".join(f"{k} {v}" for k, v in versions.items() if k != "python"),
+             f"{machine.get('cpu', '?')}, {machine.get('cores', '?')} cores"
+             + (f", load average {load[0]:g} / {load[1]:g} / {load[2]:g} (1 / 5 / 15 min)"
+                if load else "")
+             + (f", GPU {machine['gpu']}" if machine.get("gpu") else "")]
+    text = "; ".join(p for p in parts if p) + "."
+    if meta.get("notes"):
+        text += f" {meta['notes']}."
+    return text
+
+
+class ResultsTable(CSVTable):
+    """``csv-table`` over ``benchmarks/results/<argument>``; a note when it does not exist."""
+
+    required_arguments = 1
+    optional_arguments = 0
+    final_argument_whitespace = False
+    option_spec = {**CSVTable.option_spec, "command": directives.unchanged_required,
+                   "pending": directives.unchanged_required, "caption": directives.unchanged}
+
+    def run(self):
+        name = self.arguments[0]
+        path = (RESULTS / name).resolve()
+        if RESULTS.resolve() not in path.parents:
+            raise self.error(f"results-table: {name!r} is not inside benchmarks/results/")
+        env = self.state.document.settings.env
+        env.note_dependency(str(path))
+        env.note_dependency(str(path.with_suffix(".json")))
+        command = self.options.pop("command", None)
+        pending = self.options.pop("pending", None)
+        caption = self.options.pop("caption", None)
+        if not path.exists():
+            if pending:
+                return self._parse([".. admonition:: Not yet measured", "   :class: note", "",
+                                    f"   ``benchmarks/results/{name}`` is not in this "
+                                    f"checkout. {pending}"])
+            if not command:
+                raise self.error(f"results-table: {name!r} is missing and no :command: "
+                                 "says how to write it")
+            return self._parse(
+                [".. admonition:: Not yet measured", "   :class: note", "",
+                 f"   ``benchmarks/results/{name}`` is not in this checkout: run",
+                 "", "   .. code-block:: bash", "", f"      {command}", "",
+                 "   from the repository root to write it; this table is then rendered "
+                 "from it."])
+        meta = sidecar(path)
+        self.arguments = [caption] if caption else []
+        self.options.setdefault("header-rows", 1)
+        if path.suffix == ".json":
+            rows = meta.get("rows")
+            if not rows:
+                raise self.error(f"results-table: {name} has no 'rows' list to render")
+            columns = list(rows[0])
+            self.options.pop("file", None)
+            self.content = StringList(
+                [",".join(_quote(c) for c in columns)]
+                + [",".join(_quote(r.get(c, "")) for c in columns) for r in rows])
+        else:
+            self.options["file"] = str(path)
+        table = super().run()
+        return table + self._parse([provenance_text(meta)], classes=["results-provenance"])
+
+    def _parse(self, lines, classes=()):
+        container = nodes.container(classes=list(classes))
+        self.state.nested_parse(StringList(lines, source="results-table"), self.content_offset,
+                                container)
+        return [container]
+
+
+def _quote(value):
+    return '"' + str(value).replace('"', '""') + '"'
+
+
+def setup(app):
+    app.add_directive("results-table", ResultsTable)
+    return {"parallel_read_safe": True, "version": "1"}
