@@ -68,15 +68,18 @@ def main(argv=None):
 
     lo, hi = args.window
     shown = (scored.time >= lo) & (scored.time < hi)
-    fig, ax = plt.subplots(figsize=(9, 2.6))
+    fig, ax = plt.subplots(figsize=(9, 3.0))
     plot_probability_trace(scored.time[shown], scored.proba[shown],
                            moves[(moves[:, 0] >= lo) & (moves[:, 0] < hi)],
                            threshold=policy.threshold_,
                            alarms=scored.time[shown][scored.alarm[shown]], ax=ax)
     ax.set(xlabel="time [s]", ylabel="P(movement within 1 s)",
            title=f'make_camera_pipeline("best") streamed over a held-out surgeon ({rec.name})')
-    ax.set_ylim(-0.02, max(0.3, float(scored.proba[shown].max()) * 1.1))
-    ax.legend(loc="upper left", fontsize=7, ncols=4, frameon=False)
+    ax.title.set_fontsize(10)
+    ax.set_ylim(-0.02, 1.3)  # the alarm marks sit at 1.02, the legend above them
+    ax.set_yticks([0, 0.25, 0.5, 0.75, 1.0])
+    ax.legend(loc="upper left", fontsize=7, ncols=4, frameon=False,
+              bbox_to_anchor=(0.0, 1.0))
     fig.tight_layout()
     args.figure.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.figure, dpi=110)

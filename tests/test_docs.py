@@ -150,6 +150,25 @@ def test_online_page_saves_and_loads_a_model():
     _run_page("user_guide/online.rst")
 
 
+def test_readme_example_runs_and_compares_with_the_reactive_rule(monkeypatch):
+    """The README's workflow example (its one ``python`` block) runs as written."""
+    import re
+
+    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    assert len(blocks) == 1, "the README holds one Python example"
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    namespace = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)
+    search, reactive = namespace["search"], namespace["reactive"]
+    # a fold's balanced accuracy has an sd of about 0.05 over these 7 folds
+    # (benchmarks/results/compare_models.csv), the mean's about 0.02: both means lie
+    # 3-4 such errors above the bounds below, which are well above chance (0.5)
+    assert search.best_params_["windower__duration"] in (0.5, 1.0, 2.0)
+    assert len(search.cv_results_["mean_test_score"]) == 3
+    assert 0.58 < search.best_score_ < 0.9
+    assert len(reactive) == 7 and 0.55 < reactive.mean() < 0.9
+
+
 # -- the gallery -------------------------------------------------------------------------
 
 SCRIPTS = sorted(EXAMPLES.rglob("plot_*.py"))

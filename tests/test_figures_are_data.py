@@ -42,7 +42,7 @@ PARAMETER_HEADERS = ("seed", "seeds", "n", "horizon", "duration", "history", "co
                      "k", "rank", "members", "units", "folds", "epochs", "threads", "fs",
                      "hz", "step", "default", "parameter", "option", "version", "extra",
                      "window", "hop", "lead", "rate", "setting", "value range", "shape",
-                     "arms", "channels", "size", "sizes")
+                     "arms", "channels", "size", "sizes", "weight")
 #: Keys of a JSON sidecar that describe the run, not what it measured.
 PROVENANCE = {"command", "date", "versions", "machine", "source", "columns", "notes"}
 #: Column headers whose cells quote the literature (each cell names its source).
@@ -51,6 +51,7 @@ QUOTED_HEADERS = ("paper", "published", "the paper", "source")
 _NUMBER = re.compile(r"(?<![\w.])[-−]?\d+(?:[  ]\d{3})*(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])"
                      r"(\s*%)?")
 _CODE = re.compile(r"``[^`]*``|`[^`]*`")
+_YEAR = re.compile(r"(?<![\d.])(?:19|20)\d{2}(?![\d.])")  # a citation's year, not a figure
 _VERSION = re.compile(r"(?:python|torch|numpy|scikit-learn|sklearn|sphinx|pytorch|cuda|"
                       r"[<>=]=?|≥|≤|v)\s*\d+(?:\.\d+)*", re.IGNORECASE)
 
@@ -312,7 +313,7 @@ def hand_typed_figures(path, values):
                 name = header[col] if col < len(header) else ""
                 if col == 0 or _exempt_column(name):
                     continue
-                text = _VERSION.sub(" ", _CODE.sub(" ", cell))
+                text = _YEAR.sub(" ", _VERSION.sub(" ", _CODE.sub(" ", cell)))
                 if not is_numeric_cell(text):
                     continue
                 for m in _NUMBER.finditer(text):
@@ -393,3 +394,32 @@ def test_the_scan_reads_every_table_kind():
     assert len(md) == 1 and len(md[0][2]) == 3
     assert len(rst) == 3  # a simple table, a list-table, an inline csv-table
     assert sum(len(rows) for _, _, rows in rst) == 4
+
+
+def test_the_readme_headline_table_is_the_results_file():
+    """README.md's generated block equals what benchmarks/readme_table.py renders now."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import readme_table
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert readme_table.replace_block(text, readme_table.headline_block()) == text, (
+        "README.md's headline table differs from benchmarks/results/compare_models.csv: "
+        "run python benchmarks/readme_table.py")
+
+
+def test_the_readme_block_is_replaced_and_its_markers_required(tmp_path):
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import readme_table
+
+    text = f"intro\n{readme_table.BEGIN}\n| old | 0.1 |\n{readme_table.END}\noutro\n"
+    new = readme_table.replace_block(text, f"{readme_table.BEGIN}\nnew\n{readme_table.END}")
+    assert new == f"intro\n{readme_table.BEGIN}\nnew\n{readme_table.END}\noutro\n"
+    with pytest.raises(ValueError, match="exactly one"):
+        readme_table.replace_block("no markers", "x")
+    # without a results file the block says how to measure, with no figure in it
+    block = readme_table.headline_block(tmp_path)
+    assert "Not yet measured" in block and not re.search(r"\d\.\d", block)
