@@ -423,3 +423,31 @@ def test_the_readme_block_is_replaced_and_its_markers_required(tmp_path):
     # without a results file the block says how to measure, with no figure in it
     block = readme_table.headline_block(tmp_path)
     assert "Not yet measured" in block and not re.search(r"\d\.\d", block)
+
+
+def test_results_table_renders_the_file_or_says_it_is_not_yet_measured(tmp_path, monkeypatch):
+    """docs/_ext/results.py: the table and its provenance; a note naming the command."""
+    import sys
+
+    docutils = pytest.importorskip("docutils")
+    from docutils.core import publish_doctree
+    from docutils.parsers.rst import directives
+
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import results
+    from _common import write_results
+
+    monkeypatch.setattr(results, "RESULTS", tmp_path)
+    directives.register_directive("results-table", results.ResultsTable)
+    write_results(tmp_path / "here.csv", [{"model": "m", "balanced accuracy": "0.695"}])
+    page = (".. results-table:: here.csv\n   :command: python x.py\n\n"
+            ".. results-table:: missing.csv\n   :command: python benchmarks/y.py --fast\n")
+    tree = publish_doctree(page, settings_overrides={"report_level": 5})
+    text = tree.astext()
+    assert len(list(tree.findall(docutils.nodes.table))) == 1
+    assert "0.695" in text and "Written by" in text  # the file's cells and its provenance
+    assert "Not yet measured" in text and "python benchmarks/y.py --fast" in text
+    with pytest.raises(Exception, match="inside benchmarks/results"):
+        publish_doctree(".. results-table:: ../outside.csv\n   :command: x\n",
+                        settings_overrides={"halt_level": 3, "report_level": 5})

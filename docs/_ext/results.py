@@ -18,7 +18,8 @@ Usage::
 
 (``:pending:`` instead of ``:command:``: a sentence saying what will write the file.)
 
-A ``.json`` results file with a ``"rows"`` list of objects renders the same way.
+A ``.json`` results file with a ``"rows"`` list of objects renders the same way; one
+without renders its figures (every other non-provenance value) as "what, value" rows.
 """
 
 import json
@@ -71,12 +72,14 @@ class ResultsTable(CSVTable):
 
     def run(self):
         name = self.arguments[0]
-        path = (RESULTS / name).resolve()
-        if RESULTS.resolve() not in path.parents:
+        results = Path(RESULTS)
+        path = (results / name).resolve()
+        if results.resolve() not in path.parents:
             raise self.error(f"results-table: {name!r} is not inside benchmarks/results/")
-        env = self.state.document.settings.env
-        env.note_dependency(str(path))
-        env.note_dependency(str(path.with_suffix(".json")))
+        env = getattr(self.state.document.settings, "env", None)  # None outside Sphinx
+        if env is not None:  # rebuild the page when the results change
+            env.note_dependency(str(path))
+            env.note_dependency(str(path.with_suffix(".json")))
         command = self.options.pop("command", None)
         pending = self.options.pop("pending", None)
         caption = self.options.pop("caption", None)
@@ -98,9 +101,10 @@ class ResultsTable(CSVTable):
         self.arguments = [caption] if caption else []
         self.options.setdefault("header-rows", 1)
         if path.suffix == ".json":
-            rows = meta.get("rows")
+            rows = meta.get("rows") or _items(meta)
             if not rows:
-                raise self.error(f"results-table: {name} has no 'rows' list to render")
+                raise self.error(f"results-table: {name} has neither a 'rows' list nor "
+                                 "figures to render")
             columns = list(rows[0])
             self.options.pop("file", None)
             self.content = StringList(
@@ -116,6 +120,23 @@ class ResultsTable(CSVTable):
         self.state.nested_parse(StringList(lines, source="results-table"), self.content_offset,
                                 container)
         return [container]
+
+
+#: Keys of a results file that describe the run (shown under the table, not in it).
+PROVENANCE = ("command", "date", "versions", "machine", "source", "columns", "notes", "rows")
+
+
+def _items(meta, prefix=""):
+    """A JSON results file without ``rows``: its figures as (what, value) rows."""
+    rows = []
+    for key, value in meta.items():
+        if not prefix and key in PROVENANCE:
+            continue
+        if isinstance(value, dict):
+            rows += _items(value, f"{prefix}{key}, ")
+        elif not isinstance(value, list):
+            rows.append({"what": f"{prefix}{key}", "value": value})
+    return rows
 
 
 def _quote(value):
