@@ -42,23 +42,31 @@ def sidecar(path):
         return {}
 
 
-def provenance_text(meta):
-    """One line of reStructuredText: command, date, versions, machine."""
+def provenance_nodes(meta):
+    """A paragraph under the table: the command (literal), date, versions, machine, notes.
+
+    Built as nodes, not parsed: a results file's text is data, never markup.
+    """
+    para = nodes.paragraph(classes=["results-provenance"])
     if not meta:
-        return "*No provenance recorded beside this file.*"
+        para += nodes.emphasis(text="No provenance recorded beside this file.")
+        return para
     versions = meta.get("versions", {})
     machine = meta.get("machine", {})
     load = machine.get("load_average_1_5_15")
-    parts = [f"Written by ``{meta.get('command', '?')}`` on {meta.get('date', '?')[:10]}",
-             ", ".join(f"{k} {v}" for k, v in versions.items() if k != "python"),
-             f"{machine.get('cpu', '?')}, {machine.get('cores', '?')} cores"
-             + (f", load average {load[0]:g} / {load[1]:g} / {load[2]:g} (1 / 5 / 15 min)"
-                if load else "")
-             + (f", GPU {machine['gpu']}" if machine.get("gpu") else "")]
-    text = "; ".join(p for p in parts if p) + "."
+    para += nodes.Text("Written by ")
+    para += nodes.literal(text=str(meta.get("command", "?")))
+    rest = [f" on {str(meta.get('date', '?'))[:10]}",
+            ", ".join(f"{k} {v}" for k, v in versions.items() if k != "python"),
+            f"{machine.get('cpu', '?')}, {machine.get('cores', '?')} cores"
+            + (f", load average {load[0]:g} / {load[1]:g} / {load[2]:g} (1 / 5 / 15 min)"
+               if load else "")
+            + (f", GPU {machine['gpu']}" if machine.get("gpu") else "")]
+    text = "; ".join(p for p in rest if p) + "."
     if meta.get("notes"):
         text += f" {meta['notes']}."
-    return text
+    para += nodes.Text(text)
+    return para
 
 
 class ResultsTable(CSVTable):
@@ -100,6 +108,7 @@ class ResultsTable(CSVTable):
         meta = sidecar(path)
         self.arguments = [caption] if caption else []
         self.options.setdefault("header-rows", 1)
+        self.options.setdefault("class", ["results-table"])
         if path.suffix == ".json":
             rows = meta.get("rows") or _items(meta)
             if not rows:
@@ -112,8 +121,7 @@ class ResultsTable(CSVTable):
                 + [",".join(_quote(r.get(c, "")) for c in columns) for r in rows])
         else:
             self.options["file"] = str(path)
-        table = super().run()
-        return table + self._parse([provenance_text(meta)], classes=["results-provenance"])
+        return [*super().run(), provenance_nodes(meta)]
 
     def _parse(self, lines, classes=()):
         container = nodes.container(classes=list(classes))
