@@ -141,13 +141,16 @@ def fmt(value, digits=3):
 
 
 def msd(values, digits=3):
-    """``'mean ± sd'`` of ``values`` (sample sd), as the tables show it."""
+    """``'mean ± sd'`` of ``values`` (sample sd), as the tables show it.
+
+    No-break spaces around ``±``, so that a rendered table never splits the pair.
+    """
     import numpy as np
 
     values = np.asarray(values, dtype=float)
     if values.size < 2:
         return fmt(float(values.mean()) if values.size else None, digits)
-    return f"{values.mean():.{digits}f} ± {values.std(ddof=1):.{digits}f}"
+    return f"{values.mean():.{digits}f}\u00a0±\u00a0{values.std(ddof=1):.{digits}f}"
 
 
 def _cell(value):

@@ -434,7 +434,7 @@ def event_table(coupling, args):
 def _mean_se(values):
     if values.size < 2:
         return fmt(float(values.mean())) if values.size else ""
-    return f"{values.mean():.3f} ± {values.std(ddof=1) / np.sqrt(values.size):.3f}"
+    return f"{values.mean():.3f}\u00a0±\u00a0{values.std(ddof=1) / np.sqrt(values.size):.3f}"
 
 
 def per_tick(fn, n):

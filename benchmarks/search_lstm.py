@@ -179,7 +179,7 @@ def search(args):
         mark = " (current default)" if c == DEFAULT else ""
         print(f"| {rank} | {text(c)}{mark} | {m:.3f} +- {s:.3f} | {t:.0f} |")
         TABLES["search"].append({"rank": rank, "candidate": text(c) + mark,
-                                 "search balanced accuracy": f"{m:.3f} ± {s:.3f}",
+                                 "search balanced accuracy": f"{m:.3f}\u00a0±\u00a0{s:.3f}",
                                  "fit s": fmt(t, 0)})
     return [c for c, *_ in rows]
 

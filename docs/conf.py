@@ -168,6 +168,8 @@ html_theme_options = {
     "show_toc_level": 2,
     "header_links_before_dropdown": 5,
     "use_edit_page_button": False,
+    # the results pages' tables are wide: give them the page's width
+    "secondary_sidebar_items": {"**": ["page-toc"], "results/*": []},
 }
 html_sidebars = {"index": [], "install": [], "quickstart": []}
 html_show_sourcelink = False
