@@ -328,7 +328,8 @@ def _pages():
     skip = {"_build", "auto_examples", "generated"}
     pages = [ROOT / "README.md", ROOT / "benchmarks" / "README.md"]
     pages += sorted(p for p in docs.rglob("*") if p.suffix in (".rst", ".md")
-                    and not skip & set(p.relative_to(docs).parts))
+                    and not skip & set(p.relative_to(docs).parts)
+                    and p.name != "sg_execution_times.rst")  # sphinx-gallery's, generated
     return [p for p in pages if p.exists()]
 
 
