@@ -169,7 +169,9 @@ html_theme_options = {
     "header_links_before_dropdown": 5,
     "use_edit_page_button": False,
     # the results pages' tables are wide: give them the page's width
-    "secondary_sidebar_items": {"**": ["page-toc"], "results/*": []},
+    "secondary_sidebar_items": {"**": ["page-toc"], **{
+        f"results/{page}": [] for page in
+        ("index", "models", "simulator", "study", "online", "performance")}},
 }
 html_sidebars = {"index": [], "install": [], "quickstart": []}
 html_show_sourcelink = False
