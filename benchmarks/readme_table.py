@@ -1,11 +1,13 @@
-"""Write the README's headline table from ``benchmarks/results/compare_models.csv``.
+"""Write the README's headline table from the model comparison's results file.
 
 Run: ``python benchmarks/readme_table.py`` after ``benchmarks/compare_models.py`` has
 written its results file; ``--check`` only compares, and exits 1 when the README's block
 differs from what the file gives (``tests/test_figures_are_data.py`` checks the same).
 
-The block between ``<!-- results:headline -->`` and ``<!-- /results:headline -->`` in
-README.md is replaced by a Markdown table of four rows of the results file — the model
+The source is the first of :data:`SOURCES` in ``benchmarks/results/``: the comparison
+over three data seeds (21 folds) when it has been run, else the one-seed run. The block
+between ``<!-- results:headline -->`` and ``<!-- /results:headline -->`` in README.md is
+replaced by a Markdown table of four rows of that file — the model
 ``make_camera_pipeline("best")`` stands for, the paper's method (``"lstm-ensemble"``: the
 paper's balanced LSTM ensemble at a size a CPU trains in seconds), the reactive rule
 (``ref:tracking-rule``) and the Bayes ceiling — and a line with the command, machine and
@@ -23,6 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 BEGIN, END = "<!-- results:headline -->", "<!-- /results:headline -->"
 COLUMNS = ("balanced accuracy", "ROC AUC", "share of the ceiling")
+#: The results files the headline may come from, in order of preference.
+SOURCES = ("compare_models_seeds012.csv", "compare_models.csv")
 
 
 def best_name(names):
@@ -40,9 +44,10 @@ def best_name(names):
 
 
 def headline_block(results=RESULTS):
-    """The README block (markers included) rendered from ``compare_models.csv``."""
-    path = Path(results) / "compare_models.csv"
-    if not path.exists():
+    """The README block (markers included) rendered from the first of :data:`SOURCES`."""
+    found = [Path(results) / name for name in SOURCES if (Path(results) / name).exists()]
+    path = found[0] if found else None
+    if path is None:
         body = ("*Not yet measured: run `python benchmarks/compare_models.py`, then "
                 "`python benchmarks/readme_table.py`.*")
         return f"{BEGIN}\n{body}\n{END}"
@@ -61,7 +66,9 @@ def headline_block(results=RESULTS):
             lines.append(f"| {label} | " + " | ".join(rows[name][c] for c in columns) + " |")
     machine = meta.get("machine", {})
     load = machine.get("load_average_1_5_15")
-    lines += ["", f"Leave-one-surgeon-out on simulator v2's default data (mean ± sd over "
+    seeds = meta.get("settings", {}).get("seeds", [0])
+    lines += ["", f"Leave-one-surgeon-out on simulator v2's default data, {len(seeds)} data "
+                  f"seed{'s' if len(seeds) > 1 else ''} (mean ± sd over "
                   f"{rows[best]['folds']} folds), measured by `{meta['command']}` on "
                   f"{meta['date'][:10]} ({machine.get('cpu', '?')}, {machine.get('cores', '?')}"
                   f" cores" + (f", load {load[0]:g}" if load else "") + "). Every model: "
