@@ -42,6 +42,7 @@ extensions = [
     "sphinx_gallery.gen_gallery",
     "myst_parser",
     "sphinxarg.ext",
+    "results",  # docs/_ext/results.py: tables rendered from benchmarks/results/
 ]
 
 exclude_patterns = ["_build", "generated/api_sections.rst", "**.ipynb_checkpoints",
@@ -167,6 +168,10 @@ html_theme_options = {
     "show_toc_level": 2,
     "header_links_before_dropdown": 5,
     "use_edit_page_button": False,
+    # the results pages' tables are wide: give them the page's width
+    "secondary_sidebar_items": {"**": ["page-toc"], **{
+        f"results/{page}": [] for page in
+        ("index", "models", "simulator", "study", "online", "performance")}},
 }
 html_sidebars = {"index": [], "install": [], "quickstart": []}
 html_show_sourcelink = False
