@@ -126,7 +126,9 @@ def demo(seed=0, model=None, n_estimators=None, duration=None, quick=False,
 
     say(format_confusion_table(np.asarray(first["confusion"]), decimals=0))
     total = time.perf_counter() - t0
-    say(f"\nTotal {total:.0f} s.")
+    say(f"\nTotal {total:.0f} s on {_cpu_description()}. Figures from training differ "
+        "slightly between CPUs (another instruction set rounds the networks' sums in "
+        "another order).")
     return {"comparison": comparison, "rows": {r["model"]: r for r in comparison.rows},
             "accuracy": first["accuracy"], "tpr": first["tpr"], "tnr": first["tnr"],
             "confusion": np.asarray(first["confusion"]), "ceiling": ceiling["accuracy"],
@@ -302,6 +304,24 @@ def _check_fit_args(args):
     column_map = _column_map(args.column_map)
     kinds = _check_data(args, need_surgeons=args.groups == "surgeon")
     return column_map, kinds
+
+
+def _cpu_description():
+    """This CPU as the demo names it: model, cores and torch's instruction set."""
+    import os
+    import platform
+
+    import torch
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as lines:
+            cpu = next((line.split(":", 1)[1].strip() for line in lines
+                        if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return f"{cpu} ({cores} cores, torch CPU capability {torch.backends.cpu.get_cpu_capability()})"
 
 
 def _results_header(argv):

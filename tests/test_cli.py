@@ -60,6 +60,10 @@ def test_demo_fits_any_factory_model_and_shows_the_ceiling(tmp_path):
     assert set(res["rows"]) == {"geometry-logreg", "reactive tracking rule", "stratified guess",
                                 "Bayes ceiling (oracle)"}
     assert "Bayes ceiling" in out.getvalue() and "lstm-ensemble" not in out.getvalue()
+    # the demo names the CPU its figures come from
+    import torch
+
+    assert f"torch CPU capability {torch.backends.cpu.get_cpu_capability()}" in out.getvalue()
     assert 0.0 <= res["accuracy"] <= 1.0
 
 
