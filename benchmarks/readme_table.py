@@ -1,4 +1,4 @@
-"""Write the README's headline table from the model comparison's results file.
+"""Write the README's headline and timing tables from their results files.
 
 Run: ``python benchmarks/readme_table.py`` after ``benchmarks/compare_models.py`` has
 written its results file; ``--check`` only compares, and exits 1 when the README's block
@@ -24,6 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 BEGIN, END = "<!-- results:headline -->", "<!-- /results:headline -->"
+TIMING_BEGIN, TIMING_END = "<!-- results:timing -->", "<!-- /results:timing -->"
 COLUMNS = ("balanced accuracy", "ROC AUC", "share of the ceiling")
 #: The results files the headline may come from, in order of preference.
 SOURCES = ("compare_models_seeds012.csv", "compare_models.csv")
@@ -76,12 +77,62 @@ def headline_block(results=RESULTS):
     return "\n".join([BEGIN, *lines, END])
 
 
-def replace_block(text, block):
-    """``text`` with its headline block replaced by ``block``."""
-    if text.count(BEGIN) != 1 or text.count(END) != 1:
-        raise ValueError(f"README.md must hold exactly one {BEGIN} ... {END} block")
-    start, end = text.index(BEGIN), text.index(END) + len(END)
-    return text[:start] + block + text[end:]
+def _load(machine):
+    load = machine.get("loadavg") or machine.get("load_average_1_5_15")
+    return f"{load[0]:.1f}" if load else "?"
+
+
+def timing_block(results=RESULTS):
+    """The README's timing block: the test suite and the quick study, beside the dry run.
+
+    From ``suite_timing.csv`` (``benchmarks/time_suite.py``) and
+    ``time_study_quick_run.json`` / ``time_study_standard_dry_run.json``
+    (``benchmarks/time_study.py``).
+    """
+    results = Path(results)
+    lines = ["| what | wall time | estimate | cores, load | measured by |", "|---|---|---|---|---|"]
+    suite = results / "suite_timing.csv"
+    if suite.exists():
+        with suite.open(newline="") as fh:
+            row = next(csv.DictReader(fh))
+        meta = json.loads(suite.with_suffix(".json").read_text())
+        lines.append(f"| the test suite (`{row['command']}`) | {row['wall, min']} min | — | "
+                     f"{row['cores']}, {row['load before (1/5/15 min)'].split(' / ')[0]} | "
+                     f"`{meta['command']}`, {meta['date'][:10]} |")
+    for name, what in (("time_study_quick_run.json", "`skcam study --preset quick --n-jobs 2`"),
+                       ("time_study_standard_dry_run.json",
+                        "`skcam study --preset standard --n-jobs 2`")):
+        path = results / name
+        if not path.exists():
+            continue
+        meta = json.loads(path.read_text())
+        estimate = meta["estimate_calibrated"]["wall_seconds"] / 60
+        measured = meta.get("measured", {}).get("wall_seconds")
+        wall = f"{measured / 60:.1f} min" if measured is not None else "not run"
+        machine = meta["machine_before"]
+        lines.append(f"| {what} | {wall} | {estimate:.1f} min (dry run) | "
+                     f"{machine['cores']}, {_load(machine)} | `{meta['command']}`, "
+                     f"{meta['date'][:10]} |")
+    if len(lines) == 2:
+        return (f"{TIMING_BEGIN}\n*Not yet measured: run `python benchmarks/time_suite.py` and "
+                f"`python benchmarks/time_study.py --preset quick --n-jobs 2`.*\n{TIMING_END}")
+    lines += ["", "Load: the 1-minute load average when the run started (2 cores: 2.0 is "
+                  "both busy)."]
+    return "\n".join([TIMING_BEGIN, *lines, TIMING_END])
+
+
+def replace_block(text, block, begin=BEGIN, end=END):
+    """``text`` with its block between ``begin`` and ``end`` replaced by ``block``."""
+    if text.count(begin) != 1 or text.count(end) != 1:
+        raise ValueError(f"README.md must hold exactly one {begin} ... {end} block")
+    start, stop = text.index(begin), text.index(end) + len(end)
+    return text[:start] + block + text[stop:]
+
+
+def render(text, results=RESULTS):
+    """The README with both generated blocks rendered from the results files."""
+    text = replace_block(text, headline_block(results))
+    return replace_block(text, timing_block(results), TIMING_BEGIN, TIMING_END)
 
 
 def main(argv=None):
@@ -91,14 +142,14 @@ def main(argv=None):
     parser.add_argument("--readme", type=Path, default=ROOT / "README.md")
     args = parser.parse_args(argv)
     text = args.readme.read_text(encoding="utf-8")
-    new = replace_block(text, headline_block())
+    new = render(text)
     if args.check:
         if new != text:
             print(f"{args.readme} is stale: run python benchmarks/readme_table.py")
             return 1
         return 0
     args.readme.write_text(new, encoding="utf-8")
-    print(f"{args.readme}: headline table written")
+    print(f"{args.readme}: headline and timing tables written")
     return 0
 
 

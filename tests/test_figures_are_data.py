@@ -405,8 +405,8 @@ def test_the_readme_headline_table_is_the_results_file():
     import readme_table
 
     text = (ROOT / "README.md").read_text(encoding="utf-8")
-    assert readme_table.replace_block(text, readme_table.headline_block()) == text, (
-        "README.md's headline table differs from benchmarks/results/compare_models.csv: "
+    assert readme_table.render(text) == text, (
+        "README.md's headline or timing table differs from its results files: "
         "run python benchmarks/readme_table.py")
 
 
