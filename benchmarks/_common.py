@@ -88,6 +88,9 @@ def provenance():
                      "sklearn": sklearn.__version__, "numpy": np.__version__,
                      "python": platform.python_version()},
         "machine": {"cpu": cpu, "cores": os.cpu_count(), "load_average_1_5_15": load,
+                    # the instruction set torch's kernels run (AVX2, AVX512...): figures
+                    # from training differ slightly between them
+                    "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
                     "gpu": gpu, "platform": platform.platform()},
     }
 

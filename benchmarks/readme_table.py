@@ -116,8 +116,12 @@ def timing_block(results=RESULTS):
     if len(lines) == 2:
         return (f"{TIMING_BEGIN}\n*Not yet measured: run `python benchmarks/time_suite.py` and "
                 f"`python benchmarks/time_study.py --preset quick --n-jobs 2`.*\n{TIMING_END}")
-    lines += ["", "Load: the 1-minute load average when the run started (2 cores: 2.0 is "
-                  "both busy)."]
+    machine = json.loads(suite.with_suffix(".json").read_text())["machine"] \
+        if suite.exists() else {}
+    isa = machine.get("torch_cpu_capability")
+    lines += ["", f"On {machine.get('cpu', 'the development CPU')}"
+                  + (f" (torch kernels: {isa})" if isa else "") + ", no GPU; load: the "
+                  "1-minute load average when the run started (2 cores: 2.0 is both busy)."]
     return "\n".join([TIMING_BEGIN, *lines, TIMING_END])
 
 
