@@ -96,9 +96,10 @@ def timing_block(results=RESULTS):
         with suite.open(newline="") as fh:
             row = next(csv.DictReader(fh))
         meta = json.loads(suite.with_suffix(".json").read_text())
-        lines.append(f"| the test suite (`{row['command']}`) | {row['wall, min']} min | — | "
+        lines.append(f"| the test suite (`{row['command']}`) | {meta['seconds']:.1f} s | — | "
                      f"{row['cores']}, {row['load before (1/5/15 min)'].split(' / ')[0]} | "
-                     f"`{meta['command']}`, {meta['date'][:10]} |")
+                     f"`{meta['command']}` |")
+    dates = [meta["date"][:10]] if suite.exists() else []
     for name, what in (("time_study_quick_run.json", "`skcam study --preset quick --n-jobs 2`"),
                        ("time_study_standard_dry_run.json",
                         "`skcam study --preset standard --n-jobs 2`")):
@@ -106,13 +107,13 @@ def timing_block(results=RESULTS):
         if not path.exists():
             continue
         meta = json.loads(path.read_text())
-        estimate = meta["estimate_calibrated"]["wall_seconds"] / 60
+        estimate = meta["estimate_calibrated"]["wall_seconds"]
         measured = meta.get("measured", {}).get("wall_seconds")
-        wall = f"{measured / 60:.1f} min" if measured is not None else "not run"
+        wall = f"{measured:.1f} s" if measured is not None else "not run"
         machine = meta["machine_before"]
-        lines.append(f"| {what} | {wall} | {estimate:.1f} min (dry run) | "
-                     f"{machine['cores']}, {_load(machine)} | `{meta['command']}`, "
-                     f"{meta['date'][:10]} |")
+        lines.append(f"| {what} | {wall} | {estimate:.1f} s (dry run) | "
+                     f"{machine['cores']}, {_load(machine)} | `{meta['command']}` |")
+        dates.append(meta["date"][:10])
     if len(lines) == 2:
         return (f"{TIMING_BEGIN}\n*Not yet measured: run `python benchmarks/time_suite.py` and "
                 f"`python benchmarks/time_study.py --preset quick --n-jobs 2`.*\n{TIMING_END}")
@@ -121,7 +122,8 @@ def timing_block(results=RESULTS):
     isa = machine.get("torch_cpu_capability")
     lines += ["", f"On {machine.get('cpu', 'the development CPU')}"
                   + (f" (torch kernels: {isa})" if isa else "") + ", no GPU; load: the "
-                  "1-minute load average when the run started (2 cores: 2.0 is both busy)."]
+                  "1-minute load average when the run started (2 cores: 2.0 is both busy); "
+                  f"measured {', '.join(sorted(set(dates)))}."]
     return "\n".join([TIMING_BEGIN, *lines, TIMING_END])
 
 
