@@ -746,16 +746,7 @@ def _add_data_options(parser, *, many=True):
     own.add_argument("--manifest", metavar="FILE", default="manifest.csv",
                      help="manifest of a folder, relative to it or absolute (default "
                           "manifest.csv)")
-    own.add_argument("--column-map", metavar="JSON",
-                     help='file column -> channel, e.g. \'{"PSM1_X": "psm1_x"}\'')
-    own.add_argument("--length-unit", choices=("m", "cm", "mm"), default="m",
-                     help="unit of the position columns (default m)")
-    own.add_argument("--angle-unit", choices=("rad", "deg"), default="rad",
-                     help="unit of the gripper angle (default rad)")
-    own.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), default="s",
-                     help="unit of the time column (default s)")
-    own.add_argument("--fs", type=float, default=None,
-                     help="sampling rate in Hz (default: the manifest's or each file's)")
+    _add_table_options(own)
     own.add_argument("--arms", nargs="+", default=None, metavar="ARM",
                      help="instrument arms of ROS bags (default PSM1 PSM2 for fit; the "
                           "model's arms PSM1 ... PSMn for predict and stream)")
@@ -765,6 +756,21 @@ def _add_key(parser):
     parser.add_argument("--key", default=None,
                         help=f"HMAC key to sign or verify the model file (default: the "
                              f"environment variable {KEY_ENV})")
+
+
+def _add_table_options(group):
+    """How recording tables are read (skcam.io.read_folder / read_table): the options
+    ``skcam study --data`` and ``skcam fit/predict --data`` share."""
+    group.add_argument("--column-map", metavar="JSON",
+                       help='file column -> channel, e.g. \'{"PSM1_X": "psm1_x"}\'')
+    group.add_argument("--length-unit", choices=("m", "cm", "mm"), default="m",
+                       help="unit of the position columns (default m)")
+    group.add_argument("--angle-unit", choices=("rad", "deg"), default="rad",
+                       help="unit of the gripper angle (default rad)")
+    group.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), default="s",
+                       help="unit of the time column (default s)")
+    group.add_argument("--fs", type=float, default=None,
+                       help="sampling rate in Hz (default: the manifest's or each file's)")
 
 
 def build_parser():
@@ -849,16 +855,7 @@ def build_parser():
     own.add_argument("--data", metavar="FOLDER", help="folder of recording tables")
     own.add_argument("--manifest", metavar="FILE", default="manifest.csv",
                      help="manifest, relative to FOLDER or absolute (default manifest.csv)")
-    own.add_argument("--column-map", metavar="JSON",
-                     help='file column -> channel, e.g. \'{"PSM1_X": "psm1_x"}\'')
-    own.add_argument("--length-unit", choices=("m", "cm", "mm"), default="m",
-                     help="unit of the position columns (default m)")
-    own.add_argument("--angle-unit", choices=("rad", "deg"), default="rad",
-                     help="unit of the gripper angle (default rad)")
-    own.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), default="s",
-                     help="unit of the time column (default s)")
-    own.add_argument("--fs", type=float, default=None,
-                     help="sampling rate in Hz (default: the manifest's or each file's)")
+    _add_table_options(own)
 
     p_fit = sub.add_parser(
         "fit", help="evaluate a model on your recordings beside the references, save it",
