@@ -29,8 +29,12 @@ def _cpu_has_native_bfloat16():
     The same check torch's own tests and inductor use (oneDNN's ``mayiuse`` of an
     ISA with bfloat16 support, capped by ``ONEDNN_MAX_CPU_ISA``).
     """
-    return bool(torch.backends.mkldnn.is_available()
-                and torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    if not torch.backends.mkldnn.is_available():
+        return False
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):  # a build without the op: no oneDNN bfloat16
+        return False
 
 
 def _cuda_has_native_bfloat16(device):
