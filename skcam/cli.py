@@ -982,16 +982,7 @@ def _check_study_args(args):
                          f"{args.calibration_seconds}.")
     if args.fs is not None and not 0 < args.fs <= 1e5:
         raise ValueError(f"--fs must be a sampling rate in Hz; got {args.fs}.")
-    column_map = None
-    if args.column_map is not None:
-        try:
-            column_map = json.loads(args.column_map)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"--column-map is not valid JSON ({exc.msg}).") from None
-        if not isinstance(column_map, dict) or not all(
-                isinstance(k, str) and isinstance(v, str) for k, v in column_map.items()):
-            raise ValueError("--column-map must be a JSON object of file column names to "
-                             'channel names, e.g. \'{"PSM1_X": "psm1_x"}\'.')
+    column_map = _column_map(args.column_map)
     if args.data is None:
         own = [f"--{n.replace('_', '-')}" for n in ("column_map",) if getattr(args, n)]
         if own:
