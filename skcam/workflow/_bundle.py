@@ -99,6 +99,9 @@ class CameraModel(BaseEstimator):
         if not isinstance(self.labeller, dict):
             raise ValueError(f"CameraModel.labeller must be a dict of HorizonLabeller "
                              f"parameters; got {type(self.labeller).__name__}.")
+        unknown = sorted(set(self.labeller) - set(HorizonLabeller().get_params()))
+        if unknown:
+            raise ValueError(f"CameraModel.labeller holds unknown parameters {unknown}.")
         try:  # the task definition as the labeller itself would check it
             HorizonLabeller(**self.labeller)._validate_params()
         except (TypeError, ValueError) as exc:
@@ -110,10 +113,6 @@ class CameraModel(BaseEstimator):
     def make_labeller(self):
         """The :class:`~skcam.labelling.HorizonLabeller` of the training labels (unfitted)."""
         self._check()
-        known = HorizonLabeller().get_params()
-        unknown = sorted(set(self.labeller) - set(known))
-        if unknown:
-            raise ValueError(f"CameraModel.labeller holds unknown parameters {unknown}.")
         return HorizonLabeller(**self.labeller)
 
     def movements(self, recording):
