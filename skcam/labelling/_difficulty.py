@@ -24,6 +24,21 @@ anchor. With an opt-in preparatory mechanism (slowdown, pedal freeze) the kinema
 reveal a pending decision that the intensity does not, and the oracle is no longer an
 upper bound (``metadata["ceiling_exact"]`` is False; :func:`difficulty_card` warns).
 
+Two ceilings. The **oracle** ceiling (``ceiling="oracle"``) scores with
+``metadata["onset_probability"]``: the individual surgeon's traits (sensitivities,
+thresholds, dwell times, reaction delay) and the simulator's hidden state known. The
+**population** ceiling (``ceiling="population"``) scores with
+``metadata["population_onset_probability"]``: what the best model trained on *other*
+surgeons can reach in expectation. It knows the mechanisms and the population
+distributions of the traits per expertise level, but not the held-out surgeon's own
+traits: the simulator marginalises the onset probability over the trait prior. A
+model fitted on other surgeons cannot know the held-out one's traits, so the
+population ceiling is the one its score is read against ("share of the ceiling"); it
+is at most the oracle in expectation (the oracle conditions on more), and equal to it
+when the traits do not vary between surgeons. Simulator version 2 records (the
+default of :func:`~skcam.datasets.simulate_recordings`) calibrate rates per recording
+and carry only the oracle; version 3 (``simulate_recordings(version=3)``) carries both.
+
 The decision rule (derivation). Let ``h`` be the event probability of an anchor and
 ``pi`` the base rate of its recording's population of valid anchors (the mean of ``h``
 over them). Positives are the anchors whose event happened, negatives are drawn
@@ -81,11 +96,27 @@ def _detection_lags(detected, true, fs):
     return nearest[np.abs(nearest) <= 0.5 * fs].astype(int)
 
 
+# The two ceilings: the ground-truth key each reads from a simulated recording's metadata.
+_CEILING_KEYS = {"oracle": "onset_probability", "population": "population_onset_probability"}
+
+
+def _population_missing(names, what):
+    """The ValueError for recordings without the population ground truth."""
+    return ValueError(
+        f"{what} with ceiling='population' needs "
+        f"metadata['population_onset_probability']; recordings {sorted(names)} have none. "
+        "Simulator version 2 recordings (simulate_recordings' default) carry only the "
+        "oracle's ground truth; simulate_recordings(version=3) records the population "
+        "ceiling's too."
+    )
+
+
 @validate_params(
-    {"labeller": [HorizonLabeller], "kind": [StrOptions({"sample", "event"})]},
+    {"labeller": [HorizonLabeller], "kind": [StrOptions({"sample", "event"})],
+     "ceiling": [StrOptions(set(_CEILING_KEYS))]},
     prefer_skip_nested_validation=True,
 )
-def oracle_scores(labeller, *, kind="sample"):
+def oracle_scores(labeller, *, kind="sample", ceiling="oracle"):
     """The true probability of each labelled anchor's event: the Bayes-optimal score.
 
     Parameters
@@ -101,6 +132,14 @@ def oracle_scores(labeller, *, kind="sample"):
         odds re-weighted by the recording's sampling of negatives (module docstring);
         with ``negatives_per_positive="all"`` the two agree up to the base rate.
         :func:`bayes_ceiling` needs ``"sample"``.
+    ceiling : {"oracle", "population"}, default="oracle"
+        Whose probability: the oracle's (``metadata["onset_probability"]``: the
+        surgeon's own traits and the hidden state known) or the population's
+        (``metadata["population_onset_probability"]``: the mechanisms and the
+        population distributions of the traits known, the surgeon's own traits not,
+        i.e. the best a model trained on other surgeons can do in expectation; module
+        docstring). Only simulator version 3 recordings carry the population's
+        (``simulate_recordings(version=3)``); asking it of others raises.
 
     Returns
     -------
@@ -132,6 +171,13 @@ def oracle_scores(labeller, *, kind="sample"):
     >>> ba, auc = bayes_ceiling(y, scores)
     >>> 0.5 < auc <= 1.0
     True
+
+    Version 2 recordings (the default) carry only the oracle:
+
+    >>> oracle_scores(lab, ceiling="population")
+    Traceback (most recent call last):
+    ...
+    ValueError: oracle_scores with ceiling='population' needs ...
     """
     check_is_fitted(labeller, "anchors_")
     truth = getattr(labeller, "ground_truth_", {})
@@ -143,6 +189,10 @@ def oracle_scores(labeller, *, kind="sample"):
             f"(metadata['onset_probability']); recordings {missing} have none. It exists "
             "only for recordings of skcam.datasets.simulate_recordings."
         )
+    key = _CEILING_KEYS[ceiling]
+    lacking = {name for name in anchors.recording if key not in truth[name]}
+    if lacking:
+        raise _population_missing(lacking, "oracle_scores")
     scores = np.full(anchors.label.size, np.nan)
     n_hist, n_horizon = labeller.n_history_, labeller.n_horizon_
     names = np.unique(anchors.recording)
@@ -162,7 +212,13 @@ def oracle_scores(labeller, *, kind="sample"):
             weights = counts / counts.sum()
     for name in names:
         rows = np.flatnonzero(anchors.recording == name)
-        h = np.asarray(truth[name]["onset_probability"], dtype=float)
+        h = np.asarray(truth[name][key], dtype=float)
+        if ceiling == "population" and (h.shape != np.shape(
+                truth[name]["onset_probability"]) or not (np.all(h >= 0.0) and np.all(h <= 1.0))):
+            raise ValueError(
+                f"Recording {name!r}: metadata[{key!r}] must be probabilities in [0, 1], "
+                "one per sample (the shape of metadata['onset_probability']); got shape "
+                f"{h.shape}.")
         movements = labeller.movements_[name]
 
         def event(a, h=h):
@@ -297,6 +353,9 @@ class DifficultyCard(Bunch):
     ...                       ceiling_exact=True)
     >>> print(str(card).splitlines()[2])
     Bayes ceiling (oracle)     0.800  0.880
+    >>> card.update(population_ceiling_balanced_accuracy=0.7, population_ceiling_auc=0.77)
+    >>> print(str(card).splitlines()[3])
+    Bayes ceiling (population)   0.700  0.770
     """
 
     def to_frame(self):
@@ -317,9 +376,18 @@ class DifficultyCard(Bunch):
                                                    "direction", "description"]
                             ).set_index("name")
 
+    def _has_population(self):
+        return self.get("population_ceiling_auc") is not None
+
     def _rows(self):
         rows = [("Bayes ceiling (oracle)", self.ceiling_balanced_accuracy, self.ceiling_auc,
                  "", "true onset probability, positive when LR > 1")]
+        if self._has_population():
+            rows.append(("Bayes ceiling (population)",
+                         self.population_ceiling_balanced_accuracy,
+                         self.population_ceiling_auc, "",
+                         "onset probability marginalised over the surgeon trait prior, "
+                         "positive when LR > 1"))
         for cue, auc in self.cue_auc.items():
             rows.append((cue, np.nan, auc, self.cue_direction[cue], CUES[cue]))
         return rows
@@ -328,12 +396,17 @@ class DifficultyCard(Bunch):
         head = (f"difficulty card: horizon {self.horizon:g} s, history {self.history:g} s, "
                 f"coupling {self.coupling}, {self.n_positives} positives / "
                 f"{self.n_negatives} negatives")
-        lines = [head, f"{'':24s} {'bal.acc':>7s} {'AUC':>6s}  direction"]
-        for name, ba, auc, direction, _ in self._rows():
+        rows = self._rows()
+        width = max(24, *(len(r[0]) for r in rows))
+        lines = [head, f"{'':{width}s} {'bal.acc':>7s} {'AUC':>6s}  direction"]
+        for name, ba, auc, direction, _ in rows:
             ba_s = "" if np.isnan(ba) else f"{ba:.3f}"
-            lines.append(f"{name:24s} {ba_s:>7s} {auc:6.3f}  {direction}")
+            lines.append(f"{name:{width}s} {ba_s:>7s} {auc:6.3f}  {direction}")
         lines.append(f"chance (99.9 %): balanced accuracy 0.5 +- {self.chance_interval_ba:.3f}, "
                      f"AUC 0.5 +- {self.chance_interval_auc:.3f}")
+        if not self._has_population():
+            lines.append("population ceiling: not recorded (simulator version 2 data carry "
+                         "only the oracle; simulate_recordings(version=3) records both)")
         if not self.ceiling_exact:
             lines.append("warning: a preparatory mechanism is on; the oracle is not an upper "
                          "bound (the kinematics reveal pending decisions).")
@@ -363,6 +436,15 @@ def difficulty_card(recordings, *, horizon=0.0, history=2.0, negatives_per_posit
     oracle (:func:`oracle_scores`: the true probability that a camera movement begins
     ``horizon`` s after it) and with each interpretable cue of :data:`CUES` alone.
 
+    Two ceilings: the **oracle** knows the surgeon's own traits and the simulator's
+    hidden state; the **population** ceiling knows the mechanisms and the population
+    distributions of the traits but not the held-out surgeon's own (the onset
+    probability marginalised over the trait prior): what the best model trained on
+    other surgeons can reach in expectation, the one a model's share is read against.
+    Version 3 recordings (``simulate_recordings(version=3)``) carry both and the card
+    shows both; version 2 recordings (the default) carry only the oracle, and the card
+    says so.
+
     The ceiling's balanced accuracy thresholds the oracle at likelihood ratio 1 (its
     calibrated probability above the base rate), the rule that maximises balanced
     accuracy; no model beats it in expectation (module docstring). A cue's AUC is
@@ -385,7 +467,11 @@ def difficulty_card(recordings, *, horizon=0.0, history=2.0, negatives_per_posit
     Returns
     -------
     card : DifficultyCard
-        A Bunch with ``ceiling_balanced_accuracy``, ``ceiling_auc``, ``cue_auc`` (dict
+        A Bunch with ``ceiling_balanced_accuracy``, ``ceiling_auc`` (the oracle
+        ceiling), ``population_ceiling_balanced_accuracy``, ``population_ceiling_auc``
+        and ``population_oracle_scores`` (the population ceiling, when every recording
+        carries ``metadata["population_onset_probability"]``, simulator version 3; None
+        otherwise, and the table says so), ``cue_auc`` (dict
         cue -> two-sided AUC), ``cue_direction`` (dict cue -> "higher"/"lower" predicts
         a movement), ``n_positives``, ``n_negatives``, ``chance_interval_ba`` and
         ``chance_interval_auc`` (half-widths of the two-sided 99.9 % chance intervals:
@@ -445,6 +531,13 @@ def difficulty_card(recordings, *, horizon=0.0, history=2.0, negatives_per_posit
         X, y, _ = labeller.fit_resample(recordings)
     scores = oracle_scores(labeller)
     ba, auc = bayes_ceiling(y, scores)
+    population = {"population_ceiling_balanced_accuracy": None,
+                  "population_ceiling_auc": None, "population_oracle_scores": None}
+    if all(_CEILING_KEYS["population"] in truth for truth in labeller.ground_truth_.values()):
+        p_scores = oracle_scores(labeller, ceiling="population")
+        p_ba, p_auc = bayes_ceiling(y, p_scores)
+        population = {"population_ceiling_balanced_accuracy": p_ba,
+                      "population_ceiling_auc": p_auc, "population_oracle_scores": p_scores}
     cue_auc, cue_direction = {}, {}
     for name, values in _cue_values(X, labeller, labeller.fs_).items():
         raw = float(roc_auc_score(y, values))
@@ -473,4 +566,5 @@ def difficulty_card(recordings, *, horizon=0.0, history=2.0, negatives_per_posit
         ceiling_exact=exact,
         oracle_scores=scores,
         y=y,
+        **population,
     )

@@ -137,8 +137,10 @@ class HorizonLabeller(BaseEstimator):
     ground_truth_ : dict of str to dict
         For recordings that carry the simulator's ground truth
         (``metadata["onset_probability"]``), per recording name: its
-        ``onset_probability`` and ``true_onsets`` (references, not copies). Read by
-        :func:`~skcam.labelling.oracle_scores`; empty for real recordings.
+        ``onset_probability``, ``true_onsets`` and, where the recording carries it
+        (simulator version 3), ``population_onset_probability`` (references, not
+        copies). Read by :func:`~skcam.labelling.oracle_scores`; empty for real
+        recordings.
 
     See Also
     --------
@@ -344,7 +346,10 @@ class HorizonLabeller(BaseEstimator):
         self.movements_, self.summary_, chosen = {}, [], []
         self.ground_truth_ = {
             rec.name: {"onset_probability": rec.metadata["onset_probability"],
-                       "true_onsets": np.asarray(rec.metadata.get("true_onsets", []), int)}
+                       "true_onsets": np.asarray(rec.metadata.get("true_onsets", []), int),
+                       **({"population_onset_probability":
+                           rec.metadata["population_onset_probability"]}
+                          if "population_onset_probability" in rec.metadata else {})}
             for rec in recordings if "onset_probability" in rec.metadata
         }
         for rec in recordings:

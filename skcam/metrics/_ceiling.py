@@ -41,6 +41,20 @@ of all the points (a controller may alternate between two operating points in an
 proportion, so any mixture of two reachable points is reachable): the **share of
 movements predictable at all** at a false-alarm rate. It is exact only with
 ``metadata["ceiling_exact"]`` (no preparatory mechanism).
+
+Two ceilings (``event_ceiling(..., ceiling=...)``). The **oracle** ceiling plans with
+the individual surgeon's intensity and delays (``decision_intensity``,
+``reaction_delay_pmf``): the surgeon's traits and the hidden state known. The
+**population** ceiling plans with ``population_decision_intensity`` and
+``population_reaction_delay_pmf``: the mechanisms and the population distributions of
+the traits known, the held-out surgeon's own traits not (the simulator marginalises
+over the trait prior), i.e. what the best model trained on *other* surgeons can reach
+in expectation. Both plans are scored against the **true** movements: a plan made
+from the population's quantities is a policy like any model's, and its recall is what
+such a policy achieves on this surgeon. It is therefore at most the oracle's in
+expectation (the oracle's plan is the best of all policies), and equal to it when the
+traits do not vary. Only simulator version 3 recordings
+(``simulate_recordings(version=3)``) carry the population's quantities.
 """
 
 from numbers import Integral, Real
@@ -358,8 +372,14 @@ def _plans(lam, m, fs, pmf, first, last, costs, start, hop, horizon):
     return [np.sort(np.asarray(a, dtype=np.float64)) for a in out]
 
 
-def event_ceiling(truths, *, lead_window=(0.25, 1.0), start=0, hop=1, costs=None,
-                  max_rate=2.0, resolution=0.01, horizon=5.0):
+# Per ceiling: the metadata keys of the intensity and the delay pmf its plans use.
+_TRUTH_KEYS = {"oracle": ("decision_intensity", "reaction_delay_pmf"),
+               "population": ("population_decision_intensity",
+                              "population_reaction_delay_pmf")}
+
+
+def event_ceiling(truths, *, ceiling="oracle", lead_window=(0.25, 1.0), start=0, hop=1,
+                  costs=None, max_rate=2.0, resolution=0.01, horizon=5.0):
     """The event-level ceiling: the best recall at each false-alarm rate.
 
     For each cost of a false alarm, the best plan of :func:`ceiling_alarms` on every
@@ -377,7 +397,14 @@ def event_ceiling(truths, *, lead_window=(0.25, 1.0), start=0, hop=1, costs=None
     truths : iterable of mapping
         Per recording: ``decision_intensity``, ``camera_movements`` (onset, end sample
         indices), ``reaction_delay_pmf`` (a simulated recording's ``metadata``) and
-        ``fs``; e.g. ``dict(rec.metadata, fs=rec.fs)``.
+        ``fs``; e.g. ``dict(rec.metadata, fs=rec.fs)``. With
+        ``ceiling="population"``: ``population_decision_intensity`` and
+        ``population_reaction_delay_pmf`` in their place (simulator version 3).
+    ceiling : {"oracle", "population"}, default="oracle"
+        Whose quantities the alarms are planned from: the surgeon's own (the oracle)
+        or the population's (the trait prior, not the surgeon's traits: the best a
+        model trained on other surgeons can reach; module docstring). Either plan is
+        scored against the true ``camera_movements``.
     lead_window : tuple of 2 float, default=(0.25, 1.0)
     start, hop : int, default=0, 1
         Anchors (samples seen) at which alarms may be raised, and the span scored
@@ -414,7 +441,22 @@ def event_ceiling(truths, *, lead_window=(0.25, 1.0), start=0, hop=1, costs=None
     >>> curve = event_ceiling([dict(r.metadata, fs=r.fs) for r in recs], start=100, hop=5)
     >>> bool(recall_at(curve, 1.0) < 3 * random_alarm_recall(1.0))
     True
+
+    The population ceiling plans from the population's quantities and scores against
+    the same movements; with them equal to the surgeon's (no trait spread) it is the
+    oracle's:
+
+    >>> same = [dict(r.metadata, fs=r.fs,
+    ...              population_decision_intensity=r.metadata["decision_intensity"],
+    ...              population_reaction_delay_pmf=r.metadata["reaction_delay_pmf"])
+    ...         for r in recs]
+    >>> pop = event_ceiling(same, ceiling="population", start=100, hop=5)
+    >>> bool(recall_at(pop, 1.0) == recall_at(curve, 1.0))
+    True
     """
+    if ceiling not in _TRUTH_KEYS:
+        raise ValueError(f"ceiling must be 'oracle' or 'population'; got {ceiling!r}.")
+    intensity_key, pmf_key = _TRUTH_KEYS[ceiling]
     lead_window = _check_lead_window(lead_window, 0.0, 0.0)
     for name, v in (("max_rate", max_rate), ("resolution", resolution), ("horizon", horizon)):
         if not isinstance(v, Real) or not v > 0:
@@ -426,12 +468,20 @@ def event_ceiling(truths, *, lead_window=(0.25, 1.0), start=0, hop=1, costs=None
     per_cost = [[] for _ in costs]
     n_rec = 0
     for truth in truths:
+        if ceiling == "population" and hasattr(truth, "keys") and (
+                intensity_key not in truth or pmf_key not in truth):
+            raise ValueError(
+                "event_ceiling with ceiling='population' needs "
+                f"{intensity_key} and {pmf_key} in each truth; one has none. Simulator "
+                "version 2 recordings (simulate_recordings' default) carry only the "
+                "oracle's ground truth; simulate_recordings(version=3) records the "
+                "population ceiling's too.")
         try:
-            lam, movements = truth["decision_intensity"], truth["camera_movements"]
-            pmf, fs = truth["reaction_delay_pmf"], truth["fs"]
+            lam, movements = truth[intensity_key], truth["camera_movements"]
+            pmf, fs = truth[pmf_key], truth["fs"]
         except (KeyError, TypeError) as exc:
-            raise ValueError("Each truth must be a mapping with decision_intensity, "
-                             "camera_movements, reaction_delay_pmf and fs (a simulated "
+            raise ValueError(f"Each truth must be a mapping with {intensity_key}, "
+                             f"camera_movements, {pmf_key} and fs (a simulated "
                              f"recording's metadata plus fs); missing {exc}.") from exc
         lam, m, fs, pmf, first, last = _check_truth(lam, movements, fs, pmf, lead_window)
         if not 0 <= start < lam.size or not (isinstance(hop, Integral) and hop >= 1):
