@@ -17,7 +17,12 @@ each training fold (grouped by surgeon: ``--folds 7`` is leave-one-surgeon-out) 
 scored on the held-out surgeon's anchors: balanced accuracy of ``predict`` and ROC AUC
 of ``predict_proba``, mean +- sd over folds (and seeds), with fit and predict seconds
 per fold. The ceiling is the oracle (``skcam.labelling.oracle_scores``: the simulator's
-true probability of each anchor's event) on the same test folds.
+true probability of each anchor's event, the surgeon's own traits known) on the same
+test folds. On data that carry the population ceiling too (``--version 3``: the trait
+prior known, not the held-out surgeon's traits; what a model trained on other surgeons
+can reach) both ceilings are rows, "share of the ceiling" is read against the
+population ceiling and "share of the oracle" against the oracle; on version 2 data
+(the default) the table is the oracle's alone, as before.
 
 Reference rows: logistic regression on the camera-frame geometry summaries alone
 (``CameraGeometry(output="summary")``), and ``TrackingRule`` (the dead-zone rule).
@@ -132,20 +137,26 @@ def main():
                         help="labeller history, s (the anchors depend on it)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--sim-duration", type=float, default=600.0)
+    parser.add_argument("--version", type=int, default=None,
+                        help="simulator version (default: simulate_recordings' own, 2; "
+                             "3 records the population ceiling)")
     add_out_argument(parser, "compare_models")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
     results = {name: [] for name in args.models}
-    ceilings = []
+    ceilings, population_ceilings = [], []
     data = []
     for seed in args.seeds:
+        version = {} if args.version is None else {"version": args.version}
         recs = simulate_recordings(duration=args.sim_duration, coupling=args.coupling,
-                                   random_state=seed)
+                                   random_state=seed, **version)
         labeller = HorizonLabeller(history=args.history, movements="metadata",
                                    random_state=seed)
         X, y, groups = labeller.fit_resample(recs)
         oracle = oracle_scores(labeller)
+        population = (oracle_scores(labeller, ceiling="population") if all(
+            "population_onset_probability" in r.metadata for r in recs) else None)
         splits = list(GroupKFold(n_splits=args.folds).split(X, y, groups))
         data.append({"seed": seed, "anchors": len(y), "positives": int(y.sum())})
         print(f"seed {seed}: {len(y)} anchors, {int(y.sum())} positives, "
@@ -153,6 +164,9 @@ def main():
               f"history {args.history} s")
         for _, test in splits:
             ceilings.append(bayes_ceiling(y[test], oracle[test], base_rate=y.mean()))
+            if population is not None:
+                population_ceilings.append(bayes_ceiling(y[test], population[test],
+                                                         base_rate=y.mean()))
         for name in args.models:
             t0 = time.perf_counter()
             results[name].append(evaluate(name, X, y, groups, splits, args.duration, seed))
@@ -161,19 +175,28 @@ def main():
                   f"AUC {r[:, 1].mean():.3f}  ({time.perf_counter() - t0:.0f} s)", flush=True)
 
     ceilings = np.array(ceilings)
-    ceiling = ceilings[:, 0].mean()
+    both = len(population_ceilings) == len(ceilings)  # every seed's data carry both
+    population_ceilings = np.array(population_ceilings) if both else None
+    # "share of the ceiling" is read against the population ceiling where there is one
+    ceiling = (population_ceilings if both else ceilings)[:, 0].mean()
+    oracle_mean = ceilings[:, 0].mean()
 
-    def share(ba):  # of the gain above chance the ceiling reaches; none at chance
-        return fmt((ba - 0.5) / (ceiling - 0.5), 2) if ceiling > 0.55 else "n/a"
+    def share(ba, against=ceiling):  # of the gain above chance; none at chance
+        return fmt((ba - 0.5) / (against - 0.5), 2) if against > 0.55 else "n/a"
 
-    rows = [{"model": "Bayes ceiling (oracle)",
-             "balanced accuracy": msd(ceilings[:, 0]), "ROC AUC": msd(ceilings[:, 1]),
-             "share of the ceiling": share(ceiling), "fit s / fold": "",
-             "predict s / fold": "", "folds": len(ceilings)}]
+    def shares(ba):
+        return {"share of the ceiling": share(ba),
+                **({"share of the oracle": share(ba, oracle_mean)} if both else {})}
+
+    ceiling_rows = [("Bayes ceiling (oracle)", ceilings)] + (
+        [("Bayes ceiling (population)", population_ceilings)] if both else [])
+    rows = [{"model": label, "balanced accuracy": msd(c[:, 0]), "ROC AUC": msd(c[:, 1]),
+             **shares(c[:, 0].mean()), "fit s / fold": "", "predict s / fold": "",
+             "folds": len(c)} for label, c in ceiling_rows]
     for name, runs in results.items():
         r = np.concatenate(runs)
         rows.append({"model": name, "balanced accuracy": msd(r[:, 0]), "ROC AUC": msd(r[:, 1]),
-                     "share of the ceiling": share(r[:, 0].mean()),
+                     **shares(r[:, 0].mean()),
                      "fit s / fold": fmt(r[:, 2].mean(), 1),
                      "predict s / fold": fmt(r[:, 3].mean(), 2), "folds": len(r)})
     print("\n| " + " | ".join(rows[0]) + " |")
@@ -185,12 +208,15 @@ def main():
         notes=(f"simulate_recordings(coupling={args.coupling:g}), HorizonLabeller(horizon=0, "
                f"history={args.history:g} s, true onsets); {args.folds} folds grouped by "
                f"surgeon per data seed; mean ± sd over folds (and seeds); share of the "
-               f"ceiling = (balanced accuracy - 0.5) / (ceiling - 0.5), of the means; fit and "
-               f"predict seconds per fold on one thread"),
+               f"ceiling = (balanced accuracy - 0.5) / (ceiling - 0.5), of the means"
+               + (", the ceiling being the population ceiling (share of the oracle: the "
+                  "same against the oracle)" if both else "")
+               + "; fit and predict seconds per fold on one thread"),
         settings={"coupling": args.coupling, "history": args.history, "folds": args.folds,
-                  "seeds": args.seeds, "duration": args.duration},
+                  "seeds": args.seeds, "duration": args.duration,
+                  **({} if args.version is None else {"version": args.version})},
         data=data,
-        folds={"Bayes ceiling (oracle)": ceilings[:, :2],
+        folds={**{label: c[:, :2] for label, c in ceiling_rows},
                **{name: np.concatenate(runs)[:, :2] for name, runs in results.items()}})
 
 if __name__ == "__main__":

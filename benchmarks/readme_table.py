@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 BEGIN, END = "<!-- results:headline -->", "<!-- /results:headline -->"
 TIMING_BEGIN, TIMING_END = "<!-- results:timing -->", "<!-- /results:timing -->"
-COLUMNS = ("balanced accuracy", "ROC AUC", "share of the ceiling")
+COLUMNS = ("balanced accuracy", "ROC AUC", "share of the ceiling", "share of the oracle")
 #: The results files the headline may come from, in order of preference.
 SOURCES = ("compare_models_seeds012.csv", "compare_models.csv")
 
@@ -55,11 +55,13 @@ def headline_block(results=RESULTS):
     with path.open(newline="") as fh:
         rows = {r["model"]: r for r in csv.DictReader(fh)}
     meta = json.loads(path.with_suffix(".json").read_text())
-    best = best_name([n for n in rows if n != "Bayes ceiling (oracle)"])
+    best = best_name([n for n in rows if not n.startswith("Bayes ceiling")])
     shown = [(f'`"best"` (currently `{best}`)', best),
              ("the paper's method, small (`\"lstm-ensemble\"`)", "lstm-ensemble"),
              ("the reactive dead-zone rule (`TrackingRule`)", "ref:tracking-rule"),
-             ("**Bayes ceiling** (the simulator's oracle)", "Bayes ceiling (oracle)")]
+             ("**Bayes ceiling** (the simulator's oracle)", "Bayes ceiling (oracle)"),
+             ("**population ceiling** (the surgeon's traits unknown)",
+              "Bayes ceiling (population)")]  # version 3 data only
     columns = [c for c in COLUMNS if c in rows[best]]
     lines = ["| model | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
     for label, name in shown:
@@ -68,8 +70,9 @@ def headline_block(results=RESULTS):
     machine = meta.get("machine", {})
     load = machine.get("load_average_1_5_15")
     seeds = meta.get("settings", {}).get("seeds", [0])
-    lines += ["", f"Leave-one-surgeon-out on simulator v2's default data, {len(seeds)} data "
-                  f"seed{'s' if len(seeds) > 1 else ''} (mean ± sd over "
+    version = meta.get("settings", {}).get("version", 2)
+    lines += ["", f"Leave-one-surgeon-out on simulator v{version}'s default data, "
+                  f"{len(seeds)} data seed{'s' if len(seeds) > 1 else ''} (mean ± sd over "
                   f"{rows[best]['folds']} folds), measured by `{meta['command']}` on "
                   f"{meta['date'][:10]} ({machine.get('cpu', '?')}, {machine.get('cores', '?')}"
                   f" cores" + (f", load {load[0]:g}" if load else "") + "). Every model: "

@@ -61,7 +61,10 @@ def demo(seed=0, model=None, n_estimators=None, duration=None, quick=False,
         ``comparison`` (the :class:`~skcam.workflow.ModelComparison`), ``rows`` (label
         to row), and for the first model ``accuracy``, ``tpr``, ``tnr``, ``confusion``
         (on the balanced held-out set), ``ceiling`` and ``ceiling_auc`` (the oracle on
-        the same windows), ``fit_seconds`` and ``total_seconds``.
+        the same windows), ``population_ceiling`` and ``population_ceiling_auc`` (the
+        population ceiling, None on simulator version 2 data, which carry only the
+        oracle), ``fit_seconds`` and ``total_seconds``. The shares printed are read
+        against the population ceiling where the data carry it, else the oracle.
     """
     import numpy as np
     from sklearn.model_selection import GroupShuffleSplit
@@ -112,11 +115,14 @@ def demo(seed=0, model=None, n_estimators=None, duration=None, quick=False,
     say(f"Held-out surgeons: {', '.join(comparison.folds[0])}.\n")
     say(comparison.format(confusion=False))
     ceiling = comparison.row("Bayes ceiling (oracle)")
+    population = next((r for r in comparison.rows if r["model"] == "Bayes ceiling (population)"),
+                      {"accuracy": None, "auc": None})
     say("")
     for label, _ in pipes:
         row = comparison.row(label)
-        share = (row["accuracy"] - 0.5) / max(ceiling["accuracy"] - 0.5, 1e-12)
-        say(f"{label}: {share:.0%} of the gain above chance that the ceiling allows "
+        share, against = comparison.share(label)
+        which = "" if against == "Bayes ceiling (oracle)" else " population"
+        say(f"{label}: {share:.0%} of the gain above chance that the{which} ceiling allows "
             f"(fit {row['fit_seconds']:.0f} s).")
     say("(paper, real data, test set: accuracy 0.72 +- 0.02, TPR 0.74 +- 0.02, "
         "TNR 0.70 +- 0.04)")
@@ -132,7 +138,8 @@ def demo(seed=0, model=None, n_estimators=None, duration=None, quick=False,
     return {"comparison": comparison, "rows": {r["model"]: r for r in comparison.rows},
             "accuracy": first["accuracy"], "tpr": first["tpr"], "tnr": first["tnr"],
             "confusion": np.asarray(first["confusion"]), "ceiling": ceiling["accuracy"],
-            "ceiling_auc": ceiling["auc"], "fit_seconds": first["fit_seconds"],
+            "ceiling_auc": ceiling["auc"], "population_ceiling": population["accuracy"],
+            "population_ceiling_auc": population["auc"], "fit_seconds": first["fit_seconds"],
             "total_seconds": total}
 
 

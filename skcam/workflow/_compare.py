@@ -40,7 +40,8 @@ __all__ = ["REFERENCES", "ModelComparison", "compare_models", "cross_fitted_poli
 REFERENCES = ("tracking", "stratified", "random")
 
 _LABELS = {"tracking": "reactive tracking rule", "stratified": "stratified guess",
-           "random": "random alarms, rate-matched", "ceiling": "Bayes ceiling (oracle)"}
+           "random": "random alarms, rate-matched", "ceiling": "Bayes ceiling (oracle)",
+           "population ceiling": "Bayes ceiling (population)"}
 
 
 def reference_pipeline(name, *, fs=50.0, random_state=None):
@@ -222,6 +223,43 @@ class ModelComparison(Bunch):
                 return row
         raise KeyError(f"No row {label!r}; rows: {[r['model'] for r in self['rows']]}.")
 
+    def share(self, label):
+        """A model's share of the gain above chance that the ceiling allows.
+
+        ``(accuracy - 0.5) / (ceiling accuracy - 0.5)``, read against the population
+        ceiling where the comparison has one (simulator version 3: what a model trained
+        on other surgeons can reach), else against the oracle.
+
+        Parameters
+        ----------
+        label : str
+            The model's row.
+
+        Returns
+        -------
+        share : float
+        ceiling : str
+            The label of the ceiling row it is read against.
+
+        Examples
+        --------
+        >>> from skcam.workflow import ModelComparison
+        >>> comparison = ModelComparison(rows=[
+        ...     {"model": "best", "accuracy": 0.65},
+        ...     {"model": "Bayes ceiling (oracle)", "accuracy": 0.9},
+        ...     {"model": "Bayes ceiling (population)", "accuracy": 0.8}], folds=[])
+        >>> comparison.share("best")
+        (0.5, 'Bayes ceiling (population)')
+        """
+        labels = [r["model"] for r in self["rows"]]
+        for which in ("population ceiling", "ceiling"):
+            if _LABELS[which] in labels:
+                ceiling = self.row(_LABELS[which])
+                gain = self.row(label)["accuracy"] - 0.5
+                return float(gain / max(ceiling["accuracy"] - 0.5, 1e-12)), _LABELS[which]
+        raise KeyError("The comparison has no ceiling row (compare_models(ceiling=True) on "
+                       "simulated recordings).")
+
     def to_dict(self):
         """JSON-plain summary: rows, folds, counts (no traces, no labeller)."""
         keep = ("rows", "folds", "group_by", "rates", "policy_rate", "n_windows",
@@ -369,6 +407,11 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         Add the Bayes ceiling (window level: :func:`skcam.labelling.bayes_ceiling` on
         the same windows; event level: :func:`skcam.metrics.event_ceiling` on the
         held-out recordings): simulated recordings only (they carry the ground truth).
+        The row ``"Bayes ceiling (oracle)"`` knows each surgeon's own traits; on
+        recordings that also carry the population's ground truth (simulator version
+        3) a row ``"Bayes ceiling (population)"`` follows: the traits unknown, the
+        best a model trained on other surgeons can reach in expectation, the one a
+        model's share is read against (:meth:`ModelComparison.share`).
     n_jobs : int or None, default=None
         (model, fold) cells run in parallel with joblib, each limited to one thread
         (``threadpoolctl``: gradient boosting's OpenMP threads slow down many times over
@@ -523,9 +566,15 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
                                recall_se={k: _binomial_se(v, counts[0])
                                           for k, v in matched.items()}))
     if ceiling:
-        rows.append(_ceiling_row(labeller, recordings, y_windows, by_fold, rates, hop,
-                                 lead_window, event_level and bool(all_traces),
-                                 next(iter(all_traces.values()), None)))
+        if not labeller.ground_truth_:
+            raise ValueError("ceiling=True needs simulated recordings (their ground truth, "
+                             "metadata['onset_probability']).")
+        which_ceilings = ["oracle"] + (["population"] if _has_population(labeller, by_fold)
+                                       else [])
+        for which in which_ceilings:
+            rows.append(_ceiling_row(labeller, y_windows, by_fold, rates, hop, lead_window,
+                                     event_level and bool(all_traces),
+                                     next(iter(all_traces.values()), None), which))
     return ModelComparison(
         rows=rows, folds=[held for held, _, _ in by_fold], group_by=labeller.group_by,
         rates=list(rates), policy_rate=policy_rate if event_level else None,
@@ -630,22 +679,28 @@ def cross_fitted_policy(fold_traces, target_rate=1.0, *, fit_on="other folds",
             "non_moving_minutes": float(pooled.non_moving_minutes)}
 
 
-def _ceiling_row(labeller, recordings, y_windows, by_fold, rates, hop, lead_window,
-                 event, traces):
-    """The oracle on the same windows and, at the event level, on the same ticks."""
-    if not labeller.ground_truth_:
-        raise ValueError("ceiling=True needs simulated recordings (their ground truth, "
-                         "metadata['onset_probability']).")
-    scores = oracle_scores(labeller)
+def _has_population(labeller, by_fold):
+    """Whether every recording carries the population ceiling's ground truth (v3)."""
+    held = [r for _, _, recs in by_fold for r in recs]
+    return all("population_onset_probability" in t for t in labeller.ground_truth_.values()) \
+        and all("population_decision_intensity" in r.metadata
+                and "population_reaction_delay_pmf" in r.metadata for r in held)
+
+
+def _ceiling_row(labeller, y_windows, by_fold, rates, hop, lead_window, event, traces,
+                 which="oracle"):
+    """A ceiling (``which``) on the same windows and, at the event level, the same ticks."""
+    scores = oracle_scores(labeller, ceiling=which)
     y_true = np.concatenate(y_windows)
     s = np.concatenate([scores[tw] for _, tw, _ in by_fold])
     accuracy, auc = bayes_ceiling(y_true, s, base_rate=float(np.mean(labeller.anchors_.label)))
-    row = _empty_row(_LABELS["ceiling"], "ceiling", rates, accuracy=float(accuracy),
+    label = _LABELS["ceiling" if which == "oracle" else "population ceiling"]
+    row = _empty_row(label, "ceiling", rates, accuracy=float(accuracy),
                      accuracy_se=_binomial_se(float(accuracy), y_true.size), auc=float(auc))
     if event:
         held = [r for _, _, recs in by_fold for r in recs]
         start = int(round(traces[0].anchor_index[0]))
-        curve = event_ceiling([dict(r.metadata, fs=r.fs) for r in held],
+        curve = event_ceiling([dict(r.metadata, fs=r.fs) for r in held], ceiling=which,
                               lead_window=lead_window, start=start, hop=hop)
         row["recall"] = {format(r, "g"): recall_at(curve, r) for r in rates}
         row["recall_se"] = {k: _binomial_se(v, curve.n_onsets)
