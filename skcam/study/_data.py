@@ -14,9 +14,12 @@ from ._protocol import whole_recording_windows
 #: ``recording`` of each window, the fitted ``labeller``, the labeller's anchor index
 #: of each row (``rows``) and the Bayes-optimal score of each row (``oracle``, None
 #: when the recordings carry no ground truth or the onsets are detected); ``exact``:
-#: ``(y, recording, oracle)`` of the same recordings labelled with exact onsets, which
-#: gives the ceiling of a scenario with detected onsets.
-Data = namedtuple("Data", "X y groups recording labeller rows oracle exact")
+#: ``(y, recording, oracle, population)`` of the same recordings labelled with exact
+#: onsets, which gives the ceiling of a scenario with detected onsets; ``population``:
+#: the population ceiling's score of each row (the surgeon's traits unknown; None
+#: where the recordings carry only the oracle's ground truth, simulator version 2).
+Data = namedtuple("Data", "X y groups recording labeller rows oracle exact population",
+                  defaults=(None,))
 
 FILTERINGS = ("window", "recording", "causal")
 
@@ -26,14 +29,15 @@ FILTERINGS = ("window", "recording", "causal")
 CACHE_SIZE = 32
 
 
-def _oracle(labeller):
-    """The true probability of each anchor's event, where the simulator recorded it."""
+def _oracle(labeller, ceiling="oracle"):
+    """The true probability of each anchor's event, where the simulator recorded it
+    (``ceiling="population"``: the population's, where it recorded that)."""
     oracle_scores = getattr(labelling, "oracle_scores", None)
     if oracle_scores is None:
         return None
     try:
-        return np.asarray(oracle_scores(labeller), dtype=float)
-    except (ValueError, KeyError):  # recordings without ground truth (real data)
+        return np.asarray(oracle_scores(labeller, ceiling=ceiling), dtype=float)
+    except (ValueError, KeyError):  # recordings without that ground truth (real data, v2)
         return None
 
 
@@ -51,16 +55,18 @@ def held_out_ceiling(data, test):
     return held_out_ceiling_scores(data, test)[0]
 
 
-def held_out_ceiling_scores(data, test):
+def held_out_ceiling_scores(data, test, ceiling="oracle"):
     """``(balanced_accuracy, roc_auc)`` of the Bayes-optimal scores on ``test`` (nans when
-    unknown); see :func:`held_out_ceiling`."""
-    if data.oracle is not None:
-        return ceiling_scores(data.y[test], data.oracle[test],
-                              base_rate=float(np.mean(data.y)))
-    if data.exact is not None and data.exact[2] is not None:
-        y, recording, oracle = data.exact
+    unknown); see :func:`held_out_ceiling`. ``ceiling="population"``: the population
+    ceiling's (nans where the data carry only the oracle's ground truth)."""
+    scores = data.oracle if ceiling == "oracle" else data.population
+    if scores is not None:
+        return ceiling_scores(data.y[test], scores[test], base_rate=float(np.mean(data.y)))
+    if data.exact is not None and data.exact[2 if ceiling == "oracle" else 3] is not None:
+        y, recording = data.exact[:2]
+        exact = data.exact[2 if ceiling == "oracle" else 3]
         keep = np.isin(recording, np.unique(data.recording[test]))
-        return ceiling_scores(y[keep], oracle[keep], base_rate=float(np.mean(y)))
+        return ceiling_scores(y[keep], exact[keep], base_rate=float(np.mean(y)))
     return float("nan"), float("nan")
 
 
@@ -134,6 +140,7 @@ class StudyData:
                                   random_state=self.random_state)
             X, y, groups = lab.fit_resample(recs)
             oracle, exact = (_oracle(lab) if onsets == "exact" else None), None
+            population = _oracle(lab, "population") if onsets == "exact" else None
             if onsets != "exact" and _has_ground_truth(lab):
                 # The simulator's oracle is defined for exact onsets; with detected ones it
                 # measured 0.01 balanced accuracy on the negative control (not a ceiling),
@@ -142,8 +149,8 @@ class StudyData:
                                      negatives_per_positive=cfg.negatives_per_positive,
                                      movements="metadata", random_state=self.random_state)
                 _, ye, _ = ex.fit_resample(recs)
-                exact = (ye, ex.anchors_.recording, _oracle(ex))
-            self._put(key, (recs, lab, X, y, groups, oracle, exact))
+                exact = (ye, ex.anchors_.recording, _oracle(ex), _oracle(ex, "population"))
+            self._put(key, (recs, lab, X, y, groups, oracle, exact, population))
         return self._cache[key]
 
     def get(self, *, horizon=0.0, coupling=None, onsets="detected", camera_start=None,
@@ -162,8 +169,8 @@ class StudyData:
                common_onsets)
         if self._hit(key):
             return self._cache[key]
-        recs, lab, X, y, groups, oracle, exact = self._labelled(horizon, coupling, onsets,
-                                                                camera_start, data_seed)
+        recs, lab, X, y, groups, oracle, exact, population = self._labelled(
+            horizon, coupling, onsets, camera_start, data_seed)
         recording = lab.anchors_.recording
         if filtering != "window":
             mode = "causal" if filtering == "causal" else "zero-phase"
@@ -180,10 +187,11 @@ class StudyData:
                                                                      strict=True)]
             rows = rows[keep]
         if rows.size == y.size:  # no copy of the full scenario
-            out = Data(X, y, groups, recording, lab, rows, oracle, exact)
+            out = Data(X, y, groups, recording, lab, rows, oracle, exact, population)
         else:
             out = Data(X[rows], y[rows], groups[rows], recording[rows], lab, rows,
-                       None if oracle is None else oracle[rows], exact)
+                       None if oracle is None else oracle[rows], exact,
+                       None if population is None else population[rows])
         return self._put(key, out)
 
     def common_onsets(self, horizons):

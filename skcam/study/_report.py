@@ -64,6 +64,17 @@ def stats_block(df, factor, name, nested=None):
     return format_anova_table(res, name)
 
 
+#: The sentence defining the population ceiling, beside the oracle's (version 3 data).
+POPULATION_NOTE = (
+    "*Population ceiling*: the same, scored with the probability marginalised over the "
+    "population's distribution of surgeon traits "
+    "(`skcam.labelling.oracle_scores(..., ceiling=\"population\")`): the mechanisms and "
+    "the population known, the held-out surgeon's own traits not — what the best model "
+    "trained on other surgeons can reach in expectation. The *Bayes ceiling* above (the "
+    "oracle) also knows the surgeon's traits; a model's share of what is reachable is "
+    "read against the population ceiling.")
+
+
 def ceiling_note(df):
     """The sentence stating the Bayes ceiling of the rows' data, or that it is unknown."""
     if has_ceiling(df):

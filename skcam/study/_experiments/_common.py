@@ -192,7 +192,8 @@ def fit_params(pipe, data, train):
 
 def fold_rows(pipe, data, splits, cell):
     """Fit ``pipe`` on each split's training windows; one row per fold, with the ROC AUC
-    of ``predict_proba``, fit and predict seconds and the fold's Bayes ceiling."""
+    of ``predict_proba``, fit and predict seconds and the fold's Bayes ceiling (and its
+    population ceiling, in ``detail``, where the data carry it)."""
     from sklearn.metrics import roc_auc_score
 
     rows = []
@@ -206,6 +207,10 @@ def fold_rows(pipe, data, splits, cell):
         ceil, ceil_auc = held_out_ceiling_scores(data, test)
         detail = {"fold": fold, "auc": float(roc_auc_score(y_test, proba)),
                   "predict_seconds": round(t2 - t1, 3), "ceiling_auc": ceil_auc}
+        population = held_out_ceiling_scores(data, test, ceiling="population")
+        if np.isfinite(population[0]):  # simulator version 3: both ceilings
+            detail.update(population_ceiling=population[0],
+                          population_ceiling_auc=population[1])
         rows.append({**cell, "voting": "", "n_members": "", "fit_seconds": round(t1 - t0, 2),
                      "ceiling": ceil, **scores(y_test, fitted.predict(data.X[test])),
                      "detail": json.dumps(detail)})

@@ -7,7 +7,7 @@ import numpy as np
 from ... import camera_model_names
 from .._figures import label, plot_comparison
 from .._registry import Experiment
-from .._report import ceiling_note, msd
+from .._report import POPULATION_NOTE, ceiling_note, msd
 from ._common import (
     aliased,
     factory_models,
@@ -87,6 +87,10 @@ class Models(Experiment):
             fold=detail.map(lambda d: d["fold"]), auc=detail.map(lambda d: d["auc"]),
             predict_seconds=detail.map(lambda d: d["predict_seconds"]),
             ceiling_auc=detail.map(lambda d: d.get("ceiling_auc", np.nan)).astype(float),
+            population_ceiling=detail.map(
+                lambda d: d.get("population_ceiling", np.nan)).astype(float),
+            population_ceiling_auc=detail.map(
+                lambda d: d.get("population_ceiling_auc", np.nan)).astype(float),
             fit_seconds=pd.to_numeric(frame.fit_seconds, errors="coerce"),
             data=frame.coupling.map(scenario))
         scenarios = list(dict.fromkeys(frame.data))
@@ -108,6 +112,9 @@ class Models(Experiment):
             if np.isfinite(c.ceiling.astype(float)).any():
                 lines.append(f"| {d} | **Bayes ceiling** | {msd(c.ceiling)} | | | "
                              f"{msd(c.ceiling_auc)} | | |")
+            if np.isfinite(c.population_ceiling).any():  # simulator version 3 data
+                lines.append(f"| {d} | **population ceiling** | {msd(c.population_ceiling)} "
+                             f"| | | {msd(c.population_ceiling_auc)} | | |")
             for m in order:
                 r = g[g.model == m]
                 if r.empty:
@@ -139,4 +146,5 @@ class Models(Experiment):
             "seeds; dotted lines: the Bayes ceiling of each data set.",
             f"![model comparison]({fig})", "\n".join(lines),
             f"Models (`skcam.camera_model_names()`; \"best\" is {names['best']}):",
-            described, ceiling_note(frame)])]
+            described, ceiling_note(frame)]
+            + ([POPULATION_NOTE] if np.isfinite(frame.population_ceiling).any() else []))]

@@ -22,6 +22,10 @@ ONLINE_RATES = (0.5, 1.0, 2.0)
 # The operating curves are stored on this grid of false-alarm rates (per minute) for the
 # figure (recall_at of the curve at each point: its envelope).
 _RATE_GRID = np.round(np.arange(0.0, 2.0001, 0.05), 2)
+#: The ceilings' rows (model column) and their labels in the table: the oracle's, and
+#: the population's where the data carry it (simulator version 3).
+_CEILINGS = {"ceiling": "**event-level ceiling**",
+             "population ceiling": "**event-level population ceiling**"}
 # Measured CPU seconds of one cell of the default data set (7 surgeons x 2 tasks x 10
 # min) on one core of the development machine (the standard preset's cell: 28 s in all,
 # shared machine at load 9; benchmarks/time_study.py --preset standard --cells 1):
@@ -195,8 +199,9 @@ class Online(Experiment):
         if len(starts) != 1:  # all models must tick at the same anchors as the ceiling
             raise ValueError(f"The models' histories differ ({sorted(starts)} samples).")
         t0 = time.perf_counter()
-        ceiling = event_ceiling([dict(r.metadata, fs=r.fs) for r in held_out],
-                                lead_window=lead, start=starts.pop(), hop=p["hop"])
+        start = starts.pop()
+        truths = [dict(r.metadata, fs=r.fs) for r in held_out]
+        ceiling = event_ceiling(truths, lead_window=lead, start=start, hop=p["hop"])
         # random alarms placed at each held-out recording's own movement rate: the
         # reference for coupling 0, where tasks and expertise keep different rates
         matched = {_rate_key(r): rate_matched_alarm_recall(ticks, r, lead) for r in rates}
@@ -205,6 +210,15 @@ class Online(Experiment):
                      "fit_seconds": round(time.perf_counter() - t0, 2),
                      "detail": json.dumps({**curve_detail(ceiling),
                                            "rate_matched_random": matched})})
+        if all("population_decision_intensity" in t and "population_reaction_delay_pmf" in t
+               for t in truths):  # simulator version 3: the population ceiling too
+            t0 = time.perf_counter()
+            population = event_ceiling(truths, ceiling="population", lead_window=lead,
+                                       start=start, hop=p["hop"])
+            rows.append({**common, "model": "population ceiling", "duration": "",
+                         "n_test_pos": int(population.n_onsets),
+                         "fit_seconds": round(time.perf_counter() - t0, 2),
+                         "detail": json.dumps(curve_detail(population))})
         return rows
 
     def report(self, frame, ctx):
@@ -218,7 +232,8 @@ class Online(Experiment):
             frame[f"r{_rate_key(r)}"] = detail.map(lambda d, r=r: d["recall"][_rate_key(r)])
         frame["area"] = detail.map(lambda d: d["area"])
         scenarios = list(dict.fromkeys(frame.data))
-        models = [m for m in dict.fromkeys(frame.model) if m != "ceiling"]
+        models = [m for m in dict.fromkeys(frame.model) if m not in _CEILINGS]
+        ceilings = [m for m in _CEILINGS if m in set(frame.model)]
         random = {_rate_key(r): float(random_alarm_recall(r, lead)) for r in rates}
         random_at = float(random_alarm_recall(p["policy_rate"], lead))
         head = " | ".join(f"recall @ {r:g} FA/min" for r in rates)
@@ -228,17 +243,17 @@ class Online(Experiment):
                  f"policy @ {at}: recall, FA/min |", "|---" * (len(rates) + 5) + "|"]
         for d in scenarios:
             g = frame[frame.data == d]
-            for m in ["ceiling", *models]:
+            for m in [*ceilings, *models]:
                 r = g[g.model == m]
                 if r.empty:
                     continue
-                name = "**event-level ceiling**" if m == "ceiling" else _model_label(m)
-                pol, key = "", "recall" if m == "ceiling" else "hull"
+                name = _CEILINGS.get(m) or _model_label(m)
+                pol, key = "", "recall" if m in _CEILINGS else "hull"
                 # the ceiling is its own hull; rows written before the models' hull was
                 # recorded (or a policy rate off the table's rates) leave the cell empty
                 found = detail[r.index].map(lambda x, k=key: x.get(k, {}).get(at))
                 hull = msd(found.astype(float)) if found.notna().all() else ""
-                if m != "ceiling":
+                if m not in _CEILINGS:
                     pd_ = detail[r.index].map(lambda x: x["policy"])
                     pol = (f"{msd(pd_.map(lambda x: x['recall']))}, "
                            f"{msd(pd_.map(lambda x: x['false_alarms_per_minute']))}")
@@ -254,7 +269,7 @@ class Online(Experiment):
                            for k in map(_rate_key, rates)}
                 lines.append(f"| {d} | random alarms, rate-matched | " + " | ".join(
                     matched[_rate_key(x)] for x in rates) + f" | | {matched.get(at, '')} | |")
-        fig = self._figure(frame, detail, scenarios, models, rates, lead, ctx.out)
+        fig = self._figure(frame, detail, scenarios, models, rates, lead, ctx.out, ceilings)
         n_onsets = frame[frame.model == "ceiling"].groupby("data", sort=False).n_test_pos
         counts = "; ".join(f"{d}: {n.mean():.0f}" for d, n in n_onsets)
         seeds = sorted(frame.seed.unique())
@@ -285,6 +300,12 @@ class Online(Experiment):
             "has in expectation given the simulator's true decision intensity, reaction "
             "delays and movement history: the share of movements predictable at all "
             "(models read at their best held-out threshold can exceed it by noise). "
+            + ("The *event-level population ceiling* (`event_ceiling(..., "
+               "ceiling=\"population\")`) plans the alarms from the population's intensity "
+               "and delays (the distribution of surgeon traits known, the held-out "
+               "surgeon's own not) and scores them on the true movements: what the best "
+               "policy trained on other surgeons reaches in expectation, the ceiling a "
+               "model's share is read against. " if len(ceilings) > 1 else "") +
             "*Random alarms*: Poisson alarms at the same rate "
             "(`random_alarm_recall`); *rate-matched*: the same pooled rate spread over the "
             "held-out recordings in proportion to each one's movement rate "
@@ -297,7 +318,7 @@ class Online(Experiment):
             "\n".join(lines)])]
 
     @staticmethod
-    def _figure(frame, detail, scenarios, models, rates, lead, out):
+    def _figure(frame, detail, scenarios, models, rates, lead, out, ceilings=("ceiling",)):
         """Recall against false alarms per minute, one panel per data set: each model's
         envelope (mean over seeds, ± 1 sd at the table's rates), the ceiling, random."""
         from ...metrics import random_alarm_recall
@@ -309,7 +330,7 @@ class Online(Experiment):
             x = _RATE_GRID
             at = [i for i, v in enumerate(x) if any(np.isclose(v, r) for r in rates)]
             for ax, d in zip(axes[0], scenarios, strict=True):
-                for m in [*models, "ceiling"]:
+                for m in [*models, *ceilings]:
                     rows = detail[(frame.data == d) & (frame.model == m)]
                     if rows.empty:
                         continue
@@ -318,6 +339,8 @@ class Online(Experiment):
                     sd = grid.std(0, ddof=1) if len(grid) > 1 else np.zeros_like(mean)
                     kw = dict(color="tab:red", ls=":", lw=1.2,
                               label="event-level ceiling") if m == "ceiling" else dict(
+                        color="tab:purple", ls="-.", lw=1.2,
+                        label="event-level population ceiling") if m in _CEILINGS else dict(
                         lw=1.0, label=_model_label(m))
                     (line,) = ax.plot(x, mean, **kw)
                     ax.errorbar(x[at], mean[at], yerr=sd[at], fmt="o", ms=2.5, lw=0.8,
