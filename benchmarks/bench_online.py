@@ -6,6 +6,12 @@ shared 2-core machine) or without ``--quick`` (more epochs and members). ``--see
 them; ``--models`` picks the learned models (e.g. ``--models dwell-hgb features-hgb``:
 about 30 s per seed and coupling).
 
+``--version 3`` simulates version 3 data, which also carry the population ceiling
+(``event_ceiling(..., ceiling="population")``: alarms planned from the population's
+intensity and delays, the surgeon's own traits unknown, scored on the true movements);
+it is then a row beside the oracle's and every ratio to "the ceiling" is read against
+it. Version 2 (the default) has the oracle's alone, and the output is unchanged.
+
 Part 1, event level (simulator v2, the default data set: 7 surgeons x 2 tasks x 10 min;
 4 surgeons train, 1 validates, 2 are held out, per data seed), for ``coupling=1`` and
 the negative control ``coupling=0``: the fraction of camera movements anticipated with
@@ -355,6 +361,10 @@ def event_table(coupling, args):
         truths += seed_truths
         row = {"ceiling": recall_at(event_ceiling(seed_truths, lead_window=LEAD,
                                                   start=N_HISTORY, hop=HOP), 1.0)}
+        if _has_population(seed_truths):  # simulator version 3: the population ceiling
+            row["population ceiling"] = recall_at(event_ceiling(
+                seed_truths, ceiling="population", lead_window=LEAD, start=N_HISTORY,
+                hop=HOP), 1.0)
         for name, traces in tst.items():
             test.setdefault(name, []).extend(traces)
             row[name] = hull_at(traces, 1.0)[2]
@@ -385,12 +395,23 @@ def event_table(coupling, args):
           f"{recall_at(ceiling, 1.0):6.1%}  (best plan given the true intensity)")
     results = {"ceiling": recall_at(ceiling, 1.0), "per_seed": per_seed}
     table = TABLES["events"]
-    table.append({"coupling": f"{coupling:g}", "row": "event-level ceiling",
-                  **{f"recall @ {r:g} FA/min": fmt(recall_at(ceiling, r)) for r in RATES},
-                  "area up to 2 FA/min": fmt(ceiling.area),
-                  "hull @ 1": fmt(recall_at(ceiling, 1.0)),
-                  "hull @ 1 / ceiling per seed": "", "policy @ 1/min: recall": "",
-                  "policy: FA/min": ""})
+    shown = [("event-level ceiling", ceiling)]
+    if _has_population(truths):
+        population = event_ceiling(truths, ceiling="population", lead_window=LEAD,
+                                   start=N_HISTORY, hop=HOP)
+        cells = "  ".join(f"{recall_at(population, r):7.1%}" for r in RATES)
+        print(f"  {'population ceiling':20s} {cells}  {population.area:7.3f}  {'':8s}  "
+              f"{recall_at(population, 1.0):6.1%}  (best plan given the population's "
+              "intensity and delays, not the surgeon's; the ratios below are to it)")
+        results["population ceiling"] = recall_at(population, 1.0)
+        shown.append(("event-level population ceiling", population))
+    for label, curve in shown:
+        table.append({"coupling": f"{coupling:g}", "row": label,
+                      **{f"recall @ {r:g} FA/min": fmt(recall_at(curve, r)) for r in RATES},
+                      "area up to 2 FA/min": fmt(curve.area),
+                      "hull @ 1": fmt(recall_at(curve, 1.0)),
+                      "hull @ 1 / ceiling per seed": "", "policy @ 1/min: recall": "",
+                      "policy: FA/min": ""})
     for name in (*REFERENCES, "reactive rule", *args.models):
         curve, rearmed, hull = hull_at(test[name], 1.0)
         cells = "  ".join(f"{recall_at(curve, r):7.1%}" for r in RATES)
@@ -405,7 +426,7 @@ def event_table(coupling, args):
               f"{hull:6.1%}  {policy}  {line}")
         results[name] = recall_at(curve, 1.0)
         results[name + " hull"] = hull
-        ratio = np.array([r[name] / r["ceiling"] for r in per_seed if r["ceiling"]])
+        ratio = np.array([r[name] / _reference(r) for r in per_seed if _reference(r)])
         rearm = pool_event_scores(deployed[(name, "re-arm")])
         table.append({"coupling": f"{coupling:g}", "row": name,
                       **{f"recall @ {r:g} FA/min": fmt(recall_at(curve, r)) for r in RATES},
@@ -429,6 +450,17 @@ def event_table(coupling, args):
     print(f"  {'random, rate-matched':20s} {cells}  (alarm rate per recording proportional to "
           "its movement rate)")
     return results
+
+
+def _has_population(truths):
+    """Whether every truth carries the population ceiling's quantities (version 3)."""
+    return all("population_decision_intensity" in t and "population_reaction_delay_pmf" in t
+               for t in truths)
+
+
+def _reference(results):
+    """The ceiling a share is read against: the population's where there is one."""
+    return results.get("population ceiling", results["ceiling"])
 
 
 def _mean_se(values):
@@ -520,7 +552,8 @@ def tick_costs(args):
 
 def targets(results, models):
     """The issue's targets at 1 false alarm/min, pooled, with the spread over data seeds."""
-    ceiling = results["ceiling"]
+    ceiling = _reference(results)
+    which = "population ceiling" if "population ceiling" in results else "ceiling"
     for suffix, what in (("", "fixed rules"), (" hull", "hull of both rules")):
         rule = results["reactive rule" + suffix]
         for name in models:
@@ -528,15 +561,15 @@ def targets(results, models):
             label = f"{name}, the package's best" if name == BEST else name
             print(f"Targets at 1 false alarm/min (coupling 1, {what}): {label} "
                   f"{best:.1%} = {best / ceiling if ceiling else float('nan'):.0%} of "
-                  f"the ceiling ({ceiling:.1%}; target >= 80 %), "
+                  f"the {which} ({ceiling:.1%}; target >= 80 %), "
                   f"{best / rule if rule else float('inf'):.1f}x the reactive rule "
                   f"({rule:.1%}; target >= 2x)")
     rows = results["per_seed"]
     if len(rows) > 1:
         for name in (*REFERENCES[1:], "reactive rule", *models):
-            ratio = np.array([r[name] / r["ceiling"] for r in rows])
+            ratio = np.array([r[name] / _reference(r) for r in rows])
             se = ratio.std(ddof=1) / np.sqrt(ratio.size)
-            print(f"  {name:20s} hull@1 / ceiling per data seed: "
+            print(f"  {name:20s} hull@1 / {which} per data seed: "
                   f"{' '.join(f'{v:.0%}' for v in ratio)}; mean {ratio.mean():.0%} "
                   f"+- {se:.0%} (standard error over {ratio.size} seeds)")
 
@@ -556,8 +589,12 @@ def main():
     parser.add_argument("--out-ticks", type=Path, default=RESULTS / "bench_online_ticks.csv",
                         help="results CSV of the per-tick costs "
                              "(default: benchmarks/results/bench_online_ticks.csv)")
+    parser.add_argument("--version", type=int, default=None,
+                        help="simulator version (default: simulate_recordings' own, 2; 3 "
+                             "records the population ceiling, and the ratios are read "
+                             "against it)")
     args = parser.parse_args()
-    args.sim = {}
+    args.sim = {} if args.version is None else {"version": args.version}
     args.epochs, args.members, args.net_epochs = (8, 5, 6) if args.quick else (15, 15, 15)
     args.ticks = 300 if args.quick else 1000
     torch.set_num_threads(1)
@@ -576,16 +613,21 @@ def main():
     wall = time.perf_counter() - start
     print(f"total {wall:.0f} s")
     settings = {"quick": args.quick, "seeds": args.seeds, "models": args.models,
-                "epochs": args.epochs, "members": args.members, "net_epochs": args.net_epochs}
+                "epochs": args.epochs, "members": args.members, "net_epochs": args.net_epochs,
+                **({} if args.version is None else {"version": args.version})}
+    version = 2 if args.version is None else args.version
+    against = ("the population ceiling (the event-level ceiling row: the oracle's)"
+               if version >= 3 else "the ceiling")
     if TABLES["events"]:
         write_results(args.out, TABLES["events"], settings=settings, wall_seconds=wall,
-                      notes=("simulator v2 per data seed: 4 surgeons train, 1 validates, 2 "
-                             "are held out; the held-out recordings of every seed pooled into "
-                             "one operating curve per row; lead window [0.25, 1.0] s; recall "
-                             "as a fraction of the movements; hull = best mix of the alarm "
-                             "rules; per seed = hull @ 1 over the ceiling, mean ± standard "
-                             "error over the seeds; policy = AlarmPolicy fitted on each "
-                             "seed's validation surgeon at 1/min, re-arming, pooled"))
+                      notes=(f"simulator v{version} per data seed: 4 surgeons train, "
+                             "1 validates, 2 are held out; the held-out recordings of "
+                             "every seed pooled into one operating curve per row; lead "
+                             "window [0.25, 1.0] s; recall as a fraction of the "
+                             "movements; hull = best mix of the alarm rules; per seed = "
+                             f"hull @ 1 over {against}, mean ± standard error over the "
+                             "seeds; policy = AlarmPolicy fitted on each seed's "
+                             "validation surgeon at 1/min, re-arming, pooled"))
     if TABLES["ticks"]:
         write_results(args.out_ticks, TABLES["ticks"], settings=settings, wall_seconds=wall,
                       notes=("median time per tick, one sample per call, one torch thread "
