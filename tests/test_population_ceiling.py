@@ -248,3 +248,60 @@ def test_event_population_asked_of_v2_truths_says_how_to_get_it():
         event_ceiling(truths, ceiling="surgeon", **KW)
     # the oracle needs none of the population's keys
     assert event_ceiling(truths, **KW).n_onsets > 0
+
+
+# -- tables: compare_models ------------------------------------------------------------
+
+def _simulated(population, blur=True):
+    """Short simulated (v2) recordings, with population keys made from the oracle's."""
+    from skcam import simulate_recordings
+
+    recs = simulate_recordings(n_experts=2, n_novices=1, duration=120.0, random_state=0)
+    if population:
+        for rec in recs:
+            m = rec.metadata
+            same = (lambda v: np.asarray(v).copy()) if not blur else _blur
+            m["population_onset_probability"] = same(m["onset_probability"])
+            m["population_decision_intensity"] = same(m["decision_intensity"])
+            m["population_reaction_delay_pmf"] = np.asarray(m["reaction_delay_pmf"]).copy()
+    return recs
+
+
+def _compare(recs):
+    from sklearn.model_selection import GroupShuffleSplit
+
+    from skcam.workflow import compare_models
+
+    return compare_models(
+        recs, "geometry-logreg", labeller=HorizonLabeller(
+            history=2.0, negatives_per_positive=5, movements="metadata", random_state=0),
+        cv=GroupShuffleSplit(n_splits=1, test_size=1, random_state=0), hop=10,
+        references=("tracking",), ceiling=True)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning", "ignore::UserWarning")
+def test_compare_models_shows_both_ceilings_and_reads_the_share_against_the_population():
+    v2 = _compare(_simulated(population=False))
+    labels = [r["model"] for r in v2.rows]
+    assert "Bayes ceiling (oracle)" in labels and "Bayes ceiling (population)" not in labels
+    oracle = v2.row("Bayes ceiling (oracle)")
+    model = v2.row("geometry-logreg")
+    assert v2.share("geometry-logreg") == (
+        pytest.approx((model["accuracy"] - 0.5) / (oracle["accuracy"] - 0.5)),
+        "Bayes ceiling (oracle)")
+    # population quantities equal to the oracle's: the two rows agree exactly
+    same = _compare(_simulated(population=True, blur=False))
+    a, b = same.row("Bayes ceiling (oracle)"), same.row("Bayes ceiling (population)")
+    assert (a["accuracy"], a["auc"], a["recall"], a["area"]) == (
+        b["accuracy"], b["auc"], b["recall"], b["area"])
+    assert a["accuracy"] == oracle["accuracy"]  # the oracle row does not change
+    # blurred: both rows, the share read against the population's
+    blurred = _compare(_simulated(population=True))
+    pop = blurred.row("Bayes ceiling (population)")
+    assert np.isfinite(pop["accuracy"]) and np.isfinite(pop["recall"]["1"])
+    model = blurred.row("geometry-logreg")
+    assert blurred.share("geometry-logreg") == (
+        pytest.approx((model["accuracy"] - 0.5) / (pop["accuracy"] - 0.5)),
+        "Bayes ceiling (population)")
+    text = blurred.format(confusion=False)
+    assert "Bayes ceiling (oracle)" in text and "Bayes ceiling (population)" in text
