@@ -16,6 +16,7 @@ from ._mechanisms import (
 )
 from ._recording import ARM_CHANNELS, Recording, raw_channel_names
 from ._simulator import MOVEMENTS_PER_10_MIN, TASKS, simulate_recordings
+from ._traits import draw_surgeon_traits
 
 __all__ = [
     "ARM_CHANNELS",
@@ -32,6 +33,7 @@ __all__ = [
     "Reframe",
     "Unprompted",
     "default_scenario",
+    "draw_surgeon_traits",
     "edge_distance",
     "raw_channel_names",
     "simulate_recordings",

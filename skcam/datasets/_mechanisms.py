@@ -129,6 +129,25 @@ class CameraMechanism:
     def __init__(self, weight=1.0):
         self.weight = weight
 
+    def parameter_ranges(self, expertise):
+        """The population distribution of this mechanism's surgeon-specific parameters.
+
+        Each parameter is uniform on its range; :meth:`surgeon_parameters` draws from
+        them in this order, and simulator v3 narrows them about their centres
+        (``trait_spread``, :func:`~skcam.datasets.draw_surgeon_traits`).
+
+        Parameters
+        ----------
+        expertise : {"expert", "novice"}
+            The surgeon's level.
+
+        Returns
+        -------
+        ranges : dict of str to (float, float)
+            ``{name: (low, high)}``; empty for a mechanism without parameters.
+        """
+        return {}
+
     def surgeon_parameters(self, rng, expertise):
         """Draw this mechanism's parameters for one surgeon.
 
@@ -142,8 +161,10 @@ class CameraMechanism:
         Returns
         -------
         params : dict
+            One uniform draw per range of :meth:`parameter_ranges`, in its order.
         """
-        return {}
+        return {name: rng.uniform(lo, hi)
+                for name, (lo, hi) in self.parameter_ranges(expertise).items()}
 
     def drive(self, view, params):
         """Non-negative drive per sample (decision mechanisms only).
@@ -211,9 +232,9 @@ class Recentre(CameraMechanism):
     def __init__(self, weight=0.35):
         super().__init__(weight)
 
-    def surgeon_parameters(self, rng, expertise):
-        lo, hi = (0.10, 0.25) if expertise == "expert" else (0.15, 0.35)
-        return {"dead_zone": rng.uniform(lo, hi), "dwell_s": rng.uniform(*_DWELL_S)}
+    def parameter_ranges(self, expertise):
+        dead_zone = (0.10, 0.25) if expertise == "expert" else (0.15, 0.35)
+        return {"dead_zone": dead_zone, "dwell_s": _DWELL_S}
 
     def drive(self, view, params):
         d = np.linalg.norm(view_coordinates(view["working_point"]), axis=-1)
@@ -252,8 +273,8 @@ class EdgeOfView(CameraMechanism):
     def __init__(self, weight=0.2):
         super().__init__(weight)
 
-    def surgeon_parameters(self, rng, expertise):
-        return {"margin": rng.uniform(0.15, 0.30), "dwell_s": rng.uniform(*_DWELL_S)}
+    def parameter_ranges(self, expertise):
+        return {"margin": (0.15, 0.30), "dwell_s": _DWELL_S}
 
     def drive(self, view, params):
         e = edge_distance(view["tools"]).min(axis=-1)
@@ -292,8 +313,8 @@ class Reframe(CameraMechanism):
     def __init__(self, weight=0.4):
         super().__init__(weight)
 
-    def surgeon_parameters(self, rng, expertise):
-        return {"time_constant": rng.uniform(1.0, 4.0)}
+    def parameter_ranges(self, expertise):
+        return {"time_constant": (1.0, 4.0)}
 
     def drive(self, view, params):
         return np.exp(-np.asarray(view["since_subtask"], dtype=float) / params["time_constant"])
@@ -388,8 +409,8 @@ class PedalFreeze(CameraMechanism):
     def __init__(self, weight=1.0):
         super().__init__(weight)
 
-    def surgeon_parameters(self, rng, expertise):
-        return {"press_lag_s": rng.uniform(0.1, 0.3)}
+    def parameter_ranges(self, expertise):
+        return {"press_lag_s": (0.1, 0.3)}
 
 
 #: The mechanisms a scenario dict may name, by name.

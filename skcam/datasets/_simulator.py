@@ -13,8 +13,10 @@ from scipy import signal
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions, validate_params
 
-from ._mechanisms import CameraMechanism, Unprompted, check_scenario
+from . import _population
+from ._mechanisms import MECHANISMS, CameraMechanism, Unprompted, check_scenario
 from ._recording import Recording
+from ._traits import draw_surgeon_traits
 
 #: The paper's two tasks.
 TASKS = ("uterine_horn_dissection", "simulated_cuff_closure")
@@ -45,6 +47,33 @@ _CAMERA_JITTER_M = 2e-5  # 0.02 mm endpoint noise of a resting camera arm
 _MIN_CAMERA_SHIFT_M = 0.006
 _CALIBRATION_PASSES = 4  # passes that calibrate the mechanisms' rates (see _simulate_one)
 _RELAX = 1.5
+
+# -- simulator v3's own constants (v2's above stay as they are) -------------------------
+#: v3's instrument motion: shorter bouts (1.4 s active / 0.65 s idle), a wider velocity
+#: band (2 Hz) and a slightly narrower per-bout amplitude spread (lognormal sigma 0.6),
+#: with the speeds scaled by 1.3 to keep the median and 95th-percentile speed: the
+#: speed's half-power frequency rises from v2's ~0.20 Hz towards the ~0.32 Hz of real
+#: JIGSAWS suturing (the bout-to-bout amplitude changes were what kept v2's speed power
+#: low), with the other grounding figures held (``benchmarks/simulator_grounding.py
+#: --version 3``).
+_MOTION_V3 = {
+    "active_axis_rms": {"expert": 0.0145 * 1.3, "novice": 0.0102 * 1.3},
+    "idle_axis_rms": _IDLE_AXIS_RMS, "active_bout_s": 1.4, "idle_bout_s": 0.65,
+    "cutoff_hz": 2.0, "bout_amplitude_sigma": 0.6, "envelope_hz": 1.5,
+}
+#: v3's work per task: a task changes the work, not the surgeon. Uterine horn dissection
+#: works along the horn, a new working site about every 40 s (v2's cadence); simulated
+#: cuff closure is a sequence of stitches round the cuff, a new stitch site about every
+#: 25 s — 40 / 25 = 1.6, about the ratio of the paper's counts (57 / 35, 24 / 10): the
+#: assumption that the task's structure, not the surgeon, makes closure's extra camera
+#: movements. Sites ~12 mm apart per horizontal axis in both (v2's). The paper gives no
+#: sub-task timing; these keep the per-trial workspace at JIGSAWS's 4-6 cm per axis.
+_WORK_V3 = {
+    TASKS[0]: {"site_dwell_s": 40.0, "site_step_m": 0.012},
+    TASKS[1]: {"site_dwell_s": 25.0, "site_step_m": 0.012},
+}
+#: Trait draws K over which v3's population ceiling marginalises the onset probability.
+_POPULATION_DRAWS = 32
 
 
 def _lowpass_noise(rng, n, fs, cutoff, shape=()):
@@ -79,18 +108,37 @@ def _minimum_jerk(s):
     return s**3 * (10 - 15 * s + 6 * s**2)
 
 
-def _world_kinematics(rng, n, fs, expertise, n_arms):
+#: Simulator v2's instrument motion (the constants above), as :func:`_world_kinematics`
+#: reads it; simulator v3 passes its own (``_MOTION_V3``).
+_MOTION_V2 = {
+    "active_axis_rms": _ACTIVE_AXIS_RMS, "idle_axis_rms": _IDLE_AXIS_RMS,
+    "active_bout_s": _MEAN_ACTIVE_BOUT_S, "idle_bout_s": _MEAN_IDLE_BOUT_S,
+    "cutoff_hz": _MOTION_CUTOFF_HZ, "bout_amplitude_sigma": 0.65, "envelope_hz": 1.5,
+}
+#: Simulator v2's work (the same for both tasks): a new sub-task site about every
+#: ``site_dwell_s`` seconds, site steps of ``site_step_m`` (sd per horizontal axis).
+_WORK_V2 = {"site_dwell_s": _SITE_MEAN_DWELL_S, "site_step_m": 0.012}
+
+
+def _world_kinematics(rng, n, fs, expertise, n_arms, motion=None, work=None):
     """Instrument kinematics in *motion time*, before camera movements are inserted.
+
+    ``motion`` (the surgeon's hands: bout lengths, speeds, velocity band) and ``work``
+    (the task: sub-task cadence and excursion) default to simulator v2's
+    (``_MOTION_V2``, ``_WORK_V2``).
 
     Returns tool-tip positions (n, n_arms, 3) in a world frame, gripper (n, n_arms),
     the working point (n, 3), the midpoint of the first two (working) arms, and the
     seconds since the current sub-task began (n,).
     """
+    motion = _MOTION_V2 if motion is None else motion
+    work = _WORK_V2 if work is None else work
     # Sub-task sites: piecewise constant, smoothly travelled between (new sub-task sites
     # are one reason to move the camera).
-    site_state, site_index = _bouts(rng, n, fs, _SITE_MEAN_DWELL_S, _SITE_MEAN_DWELL_S)
+    dwell = work["site_dwell_s"]
+    site_state, site_index = _bouts(rng, n, fs, dwell, dwell)
     n_sites = site_index.max() + 1
-    steps = rng.normal(0.0, 0.012, size=(n_sites, 3)) * np.array([1.0, 1.0, 0.5])
+    steps = rng.normal(0.0, work["site_step_m"], size=(n_sites, 3)) * np.array([1.0, 1.0, 0.5])
     sites = np.clip(np.cumsum(steps, axis=0), -_SITE_BOX_M, _SITE_BOX_M)
     site = _smooth(sites[site_index], fs, 0.15)
 
@@ -100,13 +148,15 @@ def _world_kinematics(rng, n, fs, expertise, n_arms):
     a = 1.0 - _POSITION_RETURN_RATE * dt
     for arm in range(n_arms):
         working = arm < 2  # arms 1-2 hold the working tools; a third arm mostly retracts
-        active, bout = _bouts(rng, n, fs, _MEAN_ACTIVE_BOUT_S, _MEAN_IDLE_BOUT_S)
+        active, bout = _bouts(rng, n, fs, motion["active_bout_s"], motion["idle_bout_s"])
         if not working:
             active &= rng.random(bout.max() + 1)[bout] < 0.15
-        amp_per_bout = _ACTIVE_AXIS_RMS[expertise] * rng.lognormal(-0.2, 0.65, bout.max() + 1)
-        envelope = np.where(active, amp_per_bout[bout], _IDLE_AXIS_RMS)
-        envelope = np.maximum(_smooth(envelope, fs, 1.5), 0.2 * _IDLE_AXIS_RMS)
-        velocity = envelope[:, None] * _lowpass_noise(rng, n, fs, _MOTION_CUTOFF_HZ, (3,))
+        amp_per_bout = motion["active_axis_rms"][expertise] * rng.lognormal(
+            -0.2, motion["bout_amplitude_sigma"], bout.max() + 1)
+        idle = motion["idle_axis_rms"]
+        envelope = np.where(active, amp_per_bout[bout], idle)
+        envelope = np.maximum(_smooth(envelope, fs, motion["envelope_hz"]), 0.2 * idle)
+        velocity = envelope[:, None] * _lowpass_noise(rng, n, fs, motion["cutoff_hz"], (3,))
         # Working tips sit 2-5 cm either side of the working point (tips 4-10 cm apart);
         # the third arm holds tissue further away.
         side = (-1.0, 1.0, 0.0)[min(arm, 2)]
@@ -329,12 +379,14 @@ def _onset_probability(intensity, onsets, ends, fs, delay_pmf):
         "camera_start": [StrOptions({"smooth", "abrupt"})],
         "scenario": [None, dict, list, tuple, CameraMechanism],
         "random_state": ["random_state"],
+        "version": [StrOptions({"2", "3"}), Interval(Integral, 2, 3, closed="both")],
+        "trait_spread": [Interval(Real, 0.0, None, closed="left")],
     },
     prefer_skip_nested_validation=True,
 )
 def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, fs=50.0,
                         n_arms=3, coupling=1.0, movement_rate="paper", camera_start="smooth",
-                        scenario=None, random_state=None):
+                        scenario=None, random_state=None, version=2, trait_spread=1.0):
     """Simulate da Vinci training recordings with camera movements (the built-in data set).
 
     Each surgeon performs each task once. Kinematics are generated in the world frame,
@@ -486,6 +538,13 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
     n = int(round(duration * fs))
     surgeons = [("E", i + 1, "expert") for i in range(n_experts)]
     surgeons += [("N", i + 1, "novice") for i in range(n_novices)]
+    version = int(version)
+    if version == 3:
+        return _simulate_v3(surgeons, tasks, n, fs, n_arms, coupling, movement_rate,
+                            camera_start, mechanisms, preparation, rng, float(trait_spread))
+    if trait_spread != 1.0:
+        raise ValueError("trait_spread is a setting of simulator v3 (surgeons with traits); "
+                         f"got trait_spread={trait_spread!r} with version=2.")
     recordings = []
     for prefix, number, expertise in surgeons:
         surgeon = {
@@ -508,6 +567,29 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
             recordings.append(
                 _simulate_one(rec_seed, n, fs, n_arms, task, surgeon, per_min, camera_start,
                               decision, params, preparation)
+            )
+    return recordings
+
+
+def _simulate_v3(surgeons, tasks, n, fs, n_arms, coupling, movement_rate, camera_start,
+                 mechanisms, preparation, rng, spread):
+    """simulate_recordings(version=3): each surgeon's traits drawn once, kept across tasks."""
+    if movement_rate != "paper":
+        raise ValueError(
+            "simulate_recordings(version=3) has population-calibrated rates only for the "
+            f"paper's tasks and movement_rate='paper'; got movement_rate={movement_rate!r}. "
+            "Use version=2 for other rates."
+        )
+    decision, all_mechanisms = _v3_mechanisms(mechanisms)
+    recordings = []
+    for prefix, number, expertise in surgeons:
+        traits = draw_surgeon_traits(rng, expertise, all_mechanisms, spread)
+        for task in tasks:
+            rec_seed = rng.randint(np.iinfo(np.int32).max)
+            recordings.append(
+                _simulate_one_v3(rec_seed, n, fs, n_arms, task, traits, f"{prefix}{number}",
+                                 float(coupling), camera_start, decision, all_mechanisms,
+                                 preparation, spread)
             )
     return recordings
 
@@ -556,6 +638,21 @@ def _simulate_one(seed, n, fs, n_arms, task, surgeon, per_min, camera_start, dec
             relax = np.where(rates > 0, _RELAX, 1.0)
             rates = np.where(rates > 0, rates * (wanted / np.maximum(rates, 1e-300)) ** relax,
                              wanted)
+    return _assemble(seed, world, gripper_m, out, rates, surgeon, task, decision, preparation,
+                     fs, {"mechanism_shares": dict(zip([m.name for m in decision],
+                                                       shares.tolist(), strict=True)),
+                          "surgeon_parameters": {k: dict(v) for k, v in params.items()},
+                          "movements_per_min": per_min, "camera_start": camera_start})
+
+
+def _assemble(seed, world, gripper_m, out, rates, surgeon, task, decision, preparation, fs,
+              settings):
+    """The Recording of a laid-out camera schedule, with its ground truth (v2 and v3).
+
+    World kinematics are interpolated at the motion times and expressed in the camera
+    frame (a jittered camera, generator ``seed + 2``); ``settings`` join the metadata.
+    """
+    n_motion = world.shape[0]
     tau, camera, onsets, ends = out["tau"], out["camera"], out["onsets"], out["ends"]
     intensity = rates @ out["drives"]
     delay = _delay_pmf(surgeon["reaction_s"], fs)
@@ -572,35 +669,191 @@ def _simulate_one(seed, n, fs, n_arms, task, surgeon, per_min, camera_start, dec
     position = pos_world - camera[:, None, :]
     names = [m.name for m in decision]
     prepared = any(v > 0 for v in preparation.values()) and surgeon["coupling"] > 0
+    metadata = {
+        "source": "skcam.datasets.simulate_recordings",
+        "true_onsets": onsets,
+        "true_ends": ends,
+        "camera_movements": np.stack([onsets, ends], axis=1),
+        "decision_intensity": intensity,
+        "intensity_by_mechanism": {name: rate * drive for name, rate, drive in zip(
+            names, rates.tolist(), out["drives"], strict=True)},
+        "onset_probability": onset_probability,
+        "movement_causes": np.array([names[i] for i in out["causes"]], dtype=str),
+        "reaction_delay_pmf": delay,
+        "ceiling_exact": not prepared,
+        "mechanism_rates": dict(zip(names, rates.tolist(), strict=True)),
+        "preparation": dict(preparation),
+        "coupling": surgeon["coupling_setting"],
+        "surgeon_coupling_gain": surgeon["coupling_gain"],
+        "surgeon_reaction_s": surgeon["reaction_s"],
+        **settings,
+    }
     return Recording(
         position=position,
         gripper=gripper,
         camera=camera,
         fs=fs,
         surgeon=surgeon["id"],
-        expertise=expertise,
+        expertise=surgeon["expertise"],
         task=task,
         name=f"{surgeon['id']}/{task}",
-        metadata={
-            "source": "skcam.datasets.simulate_recordings",
-            "true_onsets": onsets,
-            "true_ends": ends,
-            "camera_movements": np.stack([onsets, ends], axis=1),
-            "decision_intensity": intensity,
-            "intensity_by_mechanism": {name: rate * drive for name, rate, drive in zip(
-                names, rates.tolist(), out["drives"], strict=True)},
-            "onset_probability": onset_probability,
-            "movement_causes": np.array([names[i] for i in out["causes"]], dtype=str),
-            "reaction_delay_pmf": delay,
-            "ceiling_exact": not prepared,
-            "mechanism_rates": dict(zip(names, rates.tolist(), strict=True)),
-            "mechanism_shares": dict(zip(names, shares.tolist(), strict=True)),
-            "preparation": dict(preparation),
-            "surgeon_parameters": {k: dict(v) for k, v in params.items()},
-            "coupling": surgeon["coupling_setting"],
-            "surgeon_coupling_gain": surgeon["coupling_gain"],
-            "surgeon_reaction_s": surgeon["reaction_s"],
-            "movements_per_min": per_min,
-            "camera_start": camera_start,
-        },
+        metadata=metadata,
     )
+
+
+# -- simulator v3: surgeons with traits, population-calibrated rates --------------------
+
+
+def _v3_mechanisms(mechanisms):
+    """v3's decision mechanisms (with the unprompted one coupling needs) and all mechanisms.
+
+    Base rates exist for the named decision mechanisms of :data:`MECHANISMS` only.
+    """
+    decision = [m for m in mechanisms if m.kind == "decision" and m.weight > 0]
+    unknown = [m.name for m in decision if type(m) is not MECHANISMS.get(m.name)]
+    if unknown:
+        raise ValueError(
+            f"simulate_recordings(version=3) has population base rates only for the "
+            f"mechanisms {sorted(_population.SCENARIO_WEIGHTS)}; got {unknown}. Use "
+            "version=2, whose rates are calibrated per recording."
+        )
+    if not any(isinstance(m, Unprompted) for m in decision):
+        decision.append(Unprompted(0.0))  # takes the share that coupling < 1 removes
+    return decision, decision + [m for m in mechanisms if m.kind == "preparatory"]
+
+
+def _v3_rates(decision, traits, coupling, level, task, population=None):
+    """One surgeon's rate of each decision mechanism, for ``rates @ drives``.
+
+    The intensity is ``sum_m b_m s_m (c g phi_m(t) + (1 - c g) mean_m)`` over the
+    kinematic mechanisms plus ``b_u s_u`` (unprompted): ``b`` the population base rates
+    of (level, task), scaled by the scenario's share of each mechanism over the share
+    it was calibrated at; ``s`` the surgeon's sensitivities; ``c g`` the effective
+    coupling. The kinematic part that coupling removes fires at the mechanism's
+    population mean drive ``mean_m``, as unprompted re-views (as in v2, the removed
+    shares move to unprompted), so a surgeon's expected count does not depend on c.
+    ``population``: ``(base_rates, mean_drive)`` dicts, default the calibrated ones.
+    """
+    base, mean = population or (_population.BASE_RATES[(level, task)],
+                                _population.MEAN_DRIVE[(level, task)])
+    weights = np.array([m.weight for m in decision], dtype=float)
+    weights /= weights.sum()
+    c = coupling * traits["coupling_gain"]
+    unprompted = next(i for i, m in enumerate(decision) if isinstance(m, Unprompted))
+    rates = np.zeros(len(decision))
+    for i, m in enumerate(decision):
+        r = (base[m.name] * weights[i] / _population.SCENARIO_WEIGHTS[m.name]
+             * traits["sensitivity"].get(m.name, 1.0))
+        if m.kinematic:
+            rates[i] += c * r
+            rates[unprompted] += (1.0 - c) * r * mean[m.name]
+        else:
+            rates[i] += r
+    return rates
+
+
+def _v3_world(seed, n, fs, n_arms, level, task):
+    """v3's world kinematics of one recording (motion time, with v2's headroom)."""
+    n_motion = int(n * 1.25) + int(20 * fs)
+    return _world_kinematics(np.random.RandomState(seed), n_motion, fs, level, n_arms,
+                             motion=_MOTION_V3, work=_WORK_V3[task])
+
+
+def _v3_surgeon(traits, surgeon_id, coupling):
+    """The surgeon dict :func:`_camera_schedule` and :func:`_assemble` read."""
+    return {"id": surgeon_id, "expertise": traits["expertise"],
+            "reaction_s": traits["reaction_s"], "coupling_gain": traits["coupling_gain"],
+            "coupling_setting": float(coupling),
+            "coupling": coupling * traits["coupling_gain"],
+            "press_lag_s": traits["press_lag_s"]}
+
+
+def _v3_schedule(seed, world, working_point, since, n, fs, task, traits, surgeon_id, coupling,
+                 camera_start, decision, preparation, population=None):
+    """The camera schedule of one v3 recording: returns (scene, surgeon, rates, out).
+
+    The counts-only path of v3 (no Recording, no ceilings): the calibration script and
+    the tests call it directly.
+    """
+    scene = _Scene(world, working_point, since, decision, traits["parameters"], fs)
+    surgeon = _v3_surgeon(traits, surgeon_id, coupling)
+    rates = _v3_rates(decision, traits, coupling, traits["expertise"], task, population)
+    out = _camera_schedule(np.random.RandomState(seed + 1), scene, fs, n, rates, surgeon,
+                           camera_start, preparation)
+    return scene, surgeon, rates, out
+
+
+def _path_drives(scene, out):
+    """Every decision mechanism's drive along a laid-out recording, for ``scene``'s surgeon.
+
+    Recomputes what :func:`_camera_schedule` computed on its way, on the realised camera
+    path and motion times of ``out``: each stretch between movements from the camera's
+    resting position, restarting the mechanisms' causal filters there; 0 during
+    movements. With the schedule's own surgeon it returns ``out["drives"]``.
+    """
+    n_real = out["tau"].size
+    drives = np.zeros((len(scene.mechanisms), n_real))
+    starts = np.concatenate([[0], out["ends"]]).astype(int)
+    stops = np.concatenate([out["onsets"], [n_real]]).astype(int)
+    for start, stop in zip(starts, stops, strict=True):
+        if stop <= start:
+            continue
+        t = np.rint(out["tau"][start:stop]).astype(int)
+        d = scene.drives(np.arange(t[0], t[-1] + 1), out["camera"][start])
+        drives[:, start:stop] = d[:, t - t[0]]
+    return drives
+
+
+def _population_truth(rng, world, working_point, since, out, decision, mechanisms, level, task,
+                      coupling, fs, spread, n_draws=_POPULATION_DRAWS):
+    """The onset probability marginalised over the surgeon's traits (the population ceiling).
+
+    ``n_draws`` surgeons are drawn from the level's population (``spread`` as the
+    recording's); for each, the drives are recomputed on the realised camera path and
+    kinematics (:func:`_path_drives`), the intensity from the base rates, and the onset
+    probability with that surgeon's reaction-delay distribution; the probabilities are
+    averaged. Returns (onset probability, mean intensity, mixture of the delay pmfs).
+    """
+    n = out["tau"].size
+    h, lam, pmfs = np.zeros(n), np.zeros(n), []
+    for _ in range(n_draws):
+        traits = draw_surgeon_traits(rng, level, mechanisms, spread)
+        scene = _Scene(world, working_point, since, decision, traits["parameters"], fs)
+        intensity = _v3_rates(decision, traits, coupling, level, task) @ _path_drives(scene, out)
+        pmf = _delay_pmf(traits["reaction_s"], fs)
+        h += _onset_probability(intensity, out["onsets"], out["ends"], fs, pmf)
+        lam += intensity
+        pmfs.append(pmf)
+    mixture = np.zeros(max(p.size for p in pmfs))
+    for pmf in pmfs:
+        mixture[: pmf.size] += pmf
+    return h / n_draws, lam / n_draws, mixture / n_draws
+
+
+def _simulate_one_v3(seed, n, fs, n_arms, task, traits, surgeon_id, coupling, camera_start,
+                     decision, mechanisms, preparation, spread):
+    level = traits["expertise"]
+    world, gripper_m, working_point, since = _v3_world(seed, n, fs, n_arms, level, task)
+    scene, surgeon, rates, out = _v3_schedule(seed, world, working_point, since, n, fs, task,
+                                              traits, surgeon_id, coupling, camera_start,
+                                              decision, preparation)
+    h, lam, pmf = _population_truth(np.random.RandomState(seed + 3), world, working_point,
+                                    since, out, decision, mechanisms, level, task, coupling,
+                                    fs, spread)
+    names = [m.name for m in decision]
+    return _assemble(seed, world, gripper_m, out, rates, surgeon, task, decision, preparation,
+                     fs, {
+                         "version": 3,
+                         "surgeon_parameters": {k: dict(v)
+                                                for k, v in traits["parameters"].items()},
+                         "surgeon_sensitivity": dict(traits["sensitivity"]),
+                         "base_rates": {k: _population.BASE_RATES[(level, task)][k]
+                                        for k in names},
+                         "trait_spread": spread,
+                         "population_onset_probability": h,
+                         "population_decision_intensity": lam,
+                         "population_reaction_delay_pmf": pmf,
+                         "population_draws": _POPULATION_DRAWS,
+                         "movements_per_min": MOVEMENTS_PER_10_MIN[(level, task)] / 10.0,
+                         "camera_start": camera_start,
+                     })
