@@ -49,17 +49,22 @@ _CALIBRATION_PASSES = 4  # passes that calibrate the mechanisms' rates (see _sim
 _RELAX = 1.5
 
 # -- simulator v3's own constants (v2's above stay as they are) -------------------------
-#: v3's instrument motion: shorter bouts (1.4 s active / 0.65 s idle), a wider velocity
-#: band (2 Hz) and a slightly narrower per-bout amplitude spread (lognormal sigma 0.6),
-#: with the speeds scaled by 1.3 to keep the median and 95th-percentile speed: the
-#: speed's half-power frequency rises from v2's ~0.20 Hz towards the ~0.32 Hz of real
-#: JIGSAWS suturing (the bout-to-bout amplitude changes were what kept v2's speed power
-#: low), with the other grounding figures held (``benchmarks/simulator_grounding.py
-#: --version 3``).
+#: v3's instrument motion: shorter bouts (1.2 s active / 0.55 s idle, v2: 2.2 / 1.0), a
+#: wider velocity band (2 Hz, v2: 1.5), an envelope that follows the bouts faster (3 Hz,
+#: v2: 1.5), a slightly narrower per-bout amplitude spread (lognormal sigma 0.6, v2:
+#: 0.65) and a weaker pull of each tip back to its working site (0.6 /s, v2: 1.0; with
+#: shorter bouts the tips would otherwise stay within 3.8 cm per axis), at v2's per-axis
+#: speeds: the speed's half-power frequency rises from v2's ~0.20 Hz to about the
+#: ~0.32 Hz of real JIGSAWS suturing (slow bout-to-bout changes of the envelope were what
+#: kept v2's speed power low), with the median and 95th-percentile speed, the idle share,
+#: the power below 3 Hz, the workspace span and the tip distance held at the published
+#: figures. Chosen from a small grid (bout lengths, band, envelope, pull, speed scale) on
+#: those kinematic figures alone, never on a model's score;
+#: ``benchmarks/simulator_grounding.py --version 3`` measures them.
 _MOTION_V3 = {
-    "active_axis_rms": {"expert": 0.0145 * 1.3, "novice": 0.0102 * 1.3},
-    "idle_axis_rms": _IDLE_AXIS_RMS, "active_bout_s": 1.4, "idle_bout_s": 0.65,
-    "cutoff_hz": 2.0, "bout_amplitude_sigma": 0.6, "envelope_hz": 1.5,
+    "active_axis_rms": _ACTIVE_AXIS_RMS,
+    "idle_axis_rms": _IDLE_AXIS_RMS, "active_bout_s": 1.2, "idle_bout_s": 0.55,
+    "cutoff_hz": 2.0, "bout_amplitude_sigma": 0.6, "envelope_hz": 3.0, "return_rate": 0.6,
 }
 #: v3's work per task: a task changes the work, not the surgeon. Uterine horn dissection
 #: works along the horn, a new working site about every 40 s (v2's cadence); simulated
@@ -114,6 +119,7 @@ _MOTION_V2 = {
     "active_axis_rms": _ACTIVE_AXIS_RMS, "idle_axis_rms": _IDLE_AXIS_RMS,
     "active_bout_s": _MEAN_ACTIVE_BOUT_S, "idle_bout_s": _MEAN_IDLE_BOUT_S,
     "cutoff_hz": _MOTION_CUTOFF_HZ, "bout_amplitude_sigma": 0.65, "envelope_hz": 1.5,
+    "return_rate": _POSITION_RETURN_RATE,
 }
 #: Simulator v2's work (the same for both tasks): a new sub-task site about every
 #: ``site_dwell_s`` seconds, site steps of ``site_step_m`` (sd per horizontal axis).
@@ -145,7 +151,8 @@ def _world_kinematics(rng, n, fs, expertise, n_arms, motion=None, work=None):
     position = np.empty((n, n_arms, 3))
     gripper = np.empty((n, n_arms))
     dt = 1.0 / fs
-    a = 1.0 - _POSITION_RETURN_RATE * dt
+    return_rate = motion["return_rate"]
+    a = 1.0 - return_rate * dt
     for arm in range(n_arms):
         working = arm < 2  # arms 1-2 hold the working tools; a third arm mostly retracts
         active, bout = _bouts(rng, n, fs, motion["active_bout_s"], motion["idle_bout_s"])
@@ -165,7 +172,7 @@ def _world_kinematics(rng, n, fs, expertise, n_arms, motion=None, work=None):
             offset = np.array([rng.uniform(-0.02, 0.02), rng.uniform(0.06, 0.09), 0.01])
         target = site + offset
         # Ornstein-Uhlenbeck-like tracking of the site: p[k] = a p[k-1] + dt (v + rate*target)
-        drive = dt * (velocity + _POSITION_RETURN_RATE * target)
+        drive = dt * (velocity + return_rate * target)
         zi = (target[0] * a)[None, :]
         position[:, arm] = signal.lfilter([1.0], [1.0, -a], drive, axis=0, zi=zi)[0]
 
@@ -379,7 +386,7 @@ def _onset_probability(intensity, onsets, ends, fs, delay_pmf):
         "camera_start": [StrOptions({"smooth", "abrupt"})],
         "scenario": [None, dict, list, tuple, CameraMechanism],
         "random_state": ["random_state"],
-        "version": [StrOptions({"2", "3"}), Interval(Integral, 2, 3, closed="both")],
+        "version": [Interval(Integral, 2, 3, closed="both")],
         "trait_spread": [Interval(Real, 0.0, None, closed="left")],
     },
     prefer_skip_nested_validation=True,
@@ -481,6 +488,37 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
         stays zero throughout a recording passes its share to unprompted re-views.
     random_state : int, RandomState instance or None, default=None
         Makes the data set reproducible.
+    version : {2, 3}, default=2
+        The simulator. **2** (the default; every published figure of the project was
+        measured on it) calibrates each mechanism's rate per recording, so that every
+        recording makes exactly its share of the paper's mean count: every surgeon of a
+        level makes the same expected count, and the rates, not the counts, vary
+        between recordings. **3** gives surgeons *traits*, drawn once per surgeon from
+        per-level population distributions and kept across that surgeon's tasks
+        (:func:`~skcam.datasets.draw_surgeon_traits`: a lognormal sensitivity ``s_m``
+        to each decision mechanism, the mechanisms' thresholds and dwell times, the
+        reaction delay and coupling gain; distributions and sources there). The
+        intensity is ``sum_m b_m s_m phi_m(t)`` with base rates ``b_m`` per mechanism
+        per (level, task), calibrated once over a synthetic population of 400
+        surgeons per level so that the *expected* count per level and task is the
+        paper's (``benchmarks/calibrate_population.py``; stored in
+        ``skcam.datasets._population``); individual counts vary with the traits and
+        the work (between-surgeon CV in that script's results file). Coupling moves
+        the kinematic share ``1 - c g`` of each mechanism to unprompted re-views at
+        the mechanism's population mean drive. A task changes the work, not the
+        surgeon: uterine horn dissection starts a new working site about every 40 s,
+        cuff closure about every 25 s (an assumption; the ratio is about the paper's
+        57 / 35). v3's instrument motion has shorter bouts and a wider velocity band,
+        bringing the speed's half-power frequency to JIGSAWS's (v2: ~0.20 Hz;
+        ``benchmarks/simulator_grounding.py --version 3``). v3 needs
+        ``movement_rate="paper"`` and the named decision mechanisms of
+        :data:`~skcam.datasets.MECHANISMS` (base rates exist for those; a scenario's
+        weights rescale them by its share over the default's, approximately matching
+        the counts). v3's metadata adds the **population** ground truth (below).
+    trait_spread : float >= 0, default=1.0
+        v3 only: scales every between-surgeon distribution about its centre (0: every
+        surgeon of a level is the same, and the population ceiling equals the oracle).
+        The base rates were calibrated at 1, so other values shift the mean counts.
 
     Returns
     -------
@@ -494,7 +532,24 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
         given the simulator's state and no onset since the last movement; 0 where none
         can), ``movement_causes`` (the mechanism name of each movement),
         ``ceiling_exact`` (False when a preparatory mechanism makes the kinematics
-        reveal pending decisions) — and the simulator's settings.
+        reveal pending decisions) — and the simulator's settings. With ``version=3``
+        these are the **oracle**'s (the surgeon's traits known) and the metadata add
+        ``surgeon_sensitivity``, ``base_rates``, ``trait_spread``, ``version`` and the
+        **population** ground truth, what is known of a held-out surgeon whose traits
+        are not: ``population_onset_probability`` (n_samples,), the onset probability
+        marginalised over the level's trait distribution — the mean over K = 32 trait
+        draws (``population_draws``) of the onset probability computed, for each
+        draw, from the drives recomputed on the realised camera path and kinematics,
+        the intensity with the base rates and that draw's reaction-delay
+        distribution; ``population_decision_intensity`` (the mean of the K
+        intensities) and ``population_reaction_delay_pmf`` (the mixture of the K
+        delay distributions). It is marginalised over the *prior* of the traits, not
+        over their posterior given the recording's earlier movements: a model trained
+        on other surgeons sees one window, not the held-out surgeon's history, so the
+        prior is what it can know; a model that adapted to the surgeon online could do
+        better, so for such a model the population ceiling is an approximation (a lower
+        estimate of its reachable ceiling). The Monte Carlo error of K = 32 draws is
+        small beside the spread of the anchors' probabilities.
 
     See Also
     --------
@@ -516,6 +571,16 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
     True
     >>> only_recentre = simulate_recordings(n_experts=1, n_novices=0, duration=120.0,
     ...                                     scenario={"recentre": 1.0}, random_state=0)
+
+    Simulator v3, surgeons with traits, with the population ceiling beside the oracle:
+
+    >>> v3 = simulate_recordings(n_experts=1, n_novices=0, duration=60.0, version=3,
+    ...                          random_state=0)
+    >>> meta = v3[0].metadata
+    >>> meta["population_onset_probability"].shape == meta["onset_probability"].shape
+    True
+    >>> v3[0].metadata["surgeon_sensitivity"] == v3[1].metadata["surgeon_sensitivity"]
+    True
     """
     tasks = tuple(str(t) for t in tasks)
     if not tasks:
@@ -768,19 +833,25 @@ def _v3_surgeon(traits, surgeon_id, coupling):
             "press_lag_s": traits["press_lag_s"]}
 
 
-def _v3_schedule(seed, world, working_point, since, n, fs, task, traits, surgeon_id, coupling,
-                 camera_start, decision, preparation, population=None):
-    """The camera schedule of one v3 recording: returns (scene, surgeon, rates, out).
+def _v3_schedule(seed, n, fs, n_arms, task, traits, surgeon_id, coupling, camera_start,
+                 decision, preparation, population=None, world=None):
+    """The camera schedule of one v3 recording: returns (world, scene, surgeon, rates, out).
 
     The counts-only path of v3 (no Recording, no ceilings): the calibration script and
-    the tests call it directly.
+    the tests call it directly. ``world``: the recording's ``_v3_world`` (world,
+    gripper, working point, since_subtask), drawn from ``seed`` when None; the first
+    two arms' kinematics, which alone drive the camera, are the same for any
+    ``n_arms >= 2``.
     """
-    scene = _Scene(world, working_point, since, decision, traits["parameters"], fs)
+    if world is None:
+        world = _v3_world(seed, n, fs, n_arms, traits["expertise"], task)
+    positions, _, working_point, since = world
+    scene = _Scene(positions, working_point, since, decision, traits["parameters"], fs)
     surgeon = _v3_surgeon(traits, surgeon_id, coupling)
     rates = _v3_rates(decision, traits, coupling, traits["expertise"], task, population)
     out = _camera_schedule(np.random.RandomState(seed + 1), scene, fs, n, rates, surgeon,
                            camera_start, preparation)
-    return scene, surgeon, rates, out
+    return world, scene, surgeon, rates, out
 
 
 def _path_drives(scene, out):
@@ -833,10 +904,9 @@ def _population_truth(rng, world, working_point, since, out, decision, mechanism
 def _simulate_one_v3(seed, n, fs, n_arms, task, traits, surgeon_id, coupling, camera_start,
                      decision, mechanisms, preparation, spread):
     level = traits["expertise"]
-    world, gripper_m, working_point, since = _v3_world(seed, n, fs, n_arms, level, task)
-    scene, surgeon, rates, out = _v3_schedule(seed, world, working_point, since, n, fs, task,
-                                              traits, surgeon_id, coupling, camera_start,
-                                              decision, preparation)
+    (world, gripper_m, working_point, since), _, surgeon, rates, out = _v3_schedule(
+        seed, n, fs, n_arms, task, traits, surgeon_id, coupling, camera_start, decision,
+        preparation)
     h, lam, pmf = _population_truth(np.random.RandomState(seed + 3), world, working_point,
                                     since, out, decision, mechanisms, level, task, coupling,
                                     fs, spread)
