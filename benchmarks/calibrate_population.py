@@ -1,6 +1,6 @@
 """Calibrate simulator v3's base rates once, over a large synthetic population of surgeons.
 
-Run: ``python benchmarks/calibrate_population.py [--surgeons 200] [--write-module]``.
+Run: ``python benchmarks/calibrate_population.py [--surgeons 400] [--write-module]``.
 
 For each expertise level, ``--surgeons`` surgeons are drawn from the level's population
 (:func:`skcam.datasets.draw_surgeon_traits`, spread 1) and each performs both tasks
@@ -13,9 +13,10 @@ averaged over the population, is its share ``w_m`` of the paper's mean count
 ``A_im`` the integral of ``s_im phi_im(t)`` over recording i's decision-eligible
 samples (``s`` the surgeon's sensitivity, ``phi`` the drive). The drives depend on the
 camera path, which depends on the rates, so the rates are iterated (``--passes``,
-over-relaxed by 1.5 as in v2's per-recording calibration) from an unprompted-only
-first pass. ``MEAN_DRIVE[m]`` (the population mean drive per unit sensitivity over
-eligible time) is what the share that ``coupling < 1`` removes fires at.
+over-relaxed by 1.5 for the first three as in v2's per-recording calibration, then plain
+fixed-point steps) from an unprompted-only first pass. ``MEAN_DRIVE[m]`` (the population
+mean drive per unit sensitivity over eligible time) is what the share that
+``coupling < 1`` removes fires at.
 
 Seeds: surgeon i of level l draws its traits from ``RandomState(SEED0 + 10 * (i + P l))``
 and its recordings from seeds ``SEED0 + 10 * (i + P l) + 1, + 5`` (each recording uses
@@ -27,7 +28,9 @@ A last pass, with the final rates, measures the realised counts: their mean per
 (level, task) beside the paper's, the between-surgeon standard deviation and CV, the
 CV of the expected counts (without the Poisson noise), and each mechanism's share.
 Writes ``--out`` (default ``benchmarks/results/calibrate_population.csv``) and, with
-``--write-module``, ``skcam/datasets/_population.py``. About 4 min at 200 surgeons.
+``--write-module``, ``skcam/datasets/_population.py``. About 15 min at 400 surgeons (one core).
+400 surgeons per level: the between-surgeon CV of the counts is up to ~0.6, so the
+population mean is known to about 0.6 / sqrt(400) = 3 %.
 """
 
 import argparse
@@ -47,7 +50,7 @@ from _common import add_out_argument, write_results  # noqa: E402
 
 SEED0 = 10**6
 LEVELS = ("expert", "novice")
-FS, DURATION, N_ARMS, RELAX = 50.0, 600.0, 3, 1.5
+FS, DURATION, N_ARMS, RELAX, RELAXED_PASSES = 50.0, 600.0, 3, 1.5, 3
 MODULE = Path(__file__).resolve().parents[1] / "skcam" / "datasets" / "_population.py"
 
 
@@ -64,18 +67,18 @@ def _population(n_surgeons):
                 seed = base + 1 + 4 * ti
                 world, _, wp, since = sim._v3_world(seed, n, FS, N_ARMS, level, task)
                 recs.append({"level": level, "task": task, "seed": seed, "traits": traits,
-                             "id": f"{level[0].upper()}{i}", "world": world[:, :2].astype(
-                                 np.float32), "wp": wp.astype(np.float32),
-                             "since": since.astype(np.float32)})
+                             "id": f"{level[0].upper()}{i}",
+                             "world": tuple(None if a is None else a.astype(np.float32)
+                                            for a in (world[:, :2], None, wp, since))})
         print(f"{level}: {n_surgeons} surgeons' kinematics drawn", flush=True)
     return decision, n, recs
 
 
 def _run(rec, decision, n, population):
-    _, _, rates, out = sim._v3_schedule(
-        rec["seed"], rec["world"].astype(float), rec["wp"].astype(float),
-        rec["since"].astype(float), n, FS, rec["task"], rec["traits"], rec["id"], 1.0,
-        "smooth", decision, {}, population)
+    world = tuple(None if a is None else a.astype(float) for a in rec["world"])
+    _, _, _, rates, out = sim._v3_schedule(rec["seed"], n, FS, N_ARMS, rec["task"],
+                                           rec["traits"], rec["id"], 1.0, "smooth", decision,
+                                           {}, population, world=world)
     eligible = out["eligible"]
     s = np.array([rec["traits"]["sensitivity"][m.name] for m in decision])
     integral = out["drives"][:, eligible].sum(axis=1) / FS  # A without the sensitivity
@@ -86,8 +89,8 @@ def _run(rec, decision, n, population):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--surgeons", type=int, default=200, help="surgeons per level")
-    parser.add_argument("--passes", type=int, default=5, help="calibration passes")
+    parser.add_argument("--surgeons", type=int, default=400, help="surgeons per level")
+    parser.add_argument("--passes", type=int, default=8, help="calibration passes")
     parser.add_argument("--write-module", action="store_true",
                         help=f"write the constants to {MODULE.relative_to(MODULE.parents[2])}")
     add_out_argument(parser, "calibrate_population")
@@ -124,7 +127,9 @@ def main(argv=None):
             a = np.mean([r["A"] for r in results[c]], axis=0)
             s = np.mean([r["S"] for r in results[c]], axis=0)
             wanted = weights * targets[c] / np.maximum(a, 1e-12)
-            relax = np.where(base[c] > 0, RELAX, 1.0)
+            # Over-relaxed while far off, then plain fixed-point steps: over-relaxation
+            # near the fixed point made the last passes oscillate by +-5 %.
+            relax = np.where(base[c] > 0, RELAX if p < RELAXED_PASSES else 1.0, 1.0)
             base[c] = np.where(base[c] > 0,
                                base[c] * (wanted / np.maximum(base[c], 1e-300)) ** relax, wanted)
             mean[c] = a / s
