@@ -701,8 +701,11 @@ def _simulate_one(seed, n, fs, n_arms, task, surgeon, per_min, camera_start, dec
             s[unprompted] += shares[lost].sum()
             wanted = np.where(s > 0, s * target / np.maximum(integral, 1e-9), 0.0)
             relax = np.where(rates > 0, _RELAX, 1.0)
-            rates = np.where(rates > 0, rates * (wanted / np.maximum(rates, 1e-300)) ** relax,
-                             wanted)
+            # np.where evaluates both branches: where a rate is still 0 the first is
+            # 0 * inf, discarded for ``wanted``; its warning said nothing about the result.
+            with np.errstate(invalid="ignore", over="ignore"):
+                rates = np.where(rates > 0,
+                                 rates * (wanted / np.maximum(rates, 1e-300)) ** relax, wanted)
     return _assemble(seed, world, gripper_m, out, rates, surgeon, task, decision, preparation,
                      fs, {"mechanism_shares": dict(zip([m.name for m in decision],
                                                        shares.tolist(), strict=True)),
