@@ -1,4 +1,4 @@
-"""Data in: the :class:`Recording` container and the built-in simulator."""
+"""Data in: the :class:`Recording` container, the built-in simulator and the camera overlay."""
 
 from ._mechanisms import (
     MECHANISMS,
@@ -14,6 +14,7 @@ from ._mechanisms import (
     edge_distance,
     view_coordinates,
 )
+from ._overlay import OVERLAY_SCENARIOS, overlay_camera
 from ._recording import ARM_CHANNELS, Recording, raw_channel_names
 from ._simulator import MOVEMENTS_PER_10_MIN, TASKS, simulate_recordings
 
@@ -21,6 +22,7 @@ __all__ = [
     "ARM_CHANNELS",
     "MECHANISMS",
     "MOVEMENTS_PER_10_MIN",
+    "OVERLAY_SCENARIOS",
     "TASKS",
     "VIEW_HALF_ANGLES",
     "CameraMechanism",
@@ -33,6 +35,7 @@ __all__ = [
     "Unprompted",
     "default_scenario",
     "edge_distance",
+    "overlay_camera",
     "raw_channel_names",
     "simulate_recordings",
     "view_coordinates",

@@ -102,6 +102,19 @@ class HorizonLabeller(BaseEstimator):
     threshold, hysteresis, min_movement, merge_gap : float
         Camera-movement detection, see :func:`detect_camera_movements` (``threshold``
         in m/s, ``min_movement`` = its ``min_duration`` and ``merge_gap`` in seconds).
+    margin : float, default=0.2
+        Seconds by which each *detected* movement is widened on both sides
+        (``movements="detect"`` only; ``movements_`` holds the widened intervals, and
+        positives are anchored ``horizon`` before the widened onset). A detector on the
+        camera trajectory finds a smooth start late by the part of it hidden under the
+        endpoint noise, while the instruments are already held (the da Vinci freezes
+        them as the camera moves): without a margin, the windows of late-found onsets
+        end in frozen samples of the movement they are to predict, which a model reads
+        on kinematics whose camera timing carries no information (measured on
+        :func:`~skcam.datasets.overlay_camera`: 16 % of positives ended in 1-7 frozen
+        samples, onsets found up to 0.1 s late at 50 Hz, and gradient boosting scored
+        0.53 on a negative control; ``tests/test_overlay.py``). 0.2 s is twice the
+        latest onset measured there. 0 is the detector's own estimate.
     movements : {"detect", "metadata"}, default="detect"
         Where camera movements come from: detected on the camera trajectory, or read
         from ``recording.metadata["camera_movements"]`` (an ``(n, 2)`` array of
@@ -126,7 +139,8 @@ class HorizonLabeller(BaseEstimator):
         index one past the window's last sample), ``anchor_time`` (s), ``onset_time``
         (s, the onset the positive predicts; NaN for negatives) and ``label``.
     movements_ : dict of str to ndarray of shape (n_movements, 2)
-        Detected ``[onset, end)`` sample indices per recording name.
+        ``[onset, end)`` sample indices per recording name: detected and widened by
+        ``margin``, or read from the metadata.
     summary_ : list of dict
         Per recording: movements detected, positives kept and dropped (and why),
         valid negative anchors, negatives kept, and whether it was skipped.
@@ -174,6 +188,7 @@ class HorizonLabeller(BaseEstimator):
         "hysteresis": [Interval(Real, 0.0, 1.0, closed="right")],
         "min_movement": [Interval(Real, 0.0, None, closed="left")],
         "merge_gap": [Interval(Real, 0.0, None, closed="left")],
+        "margin": [Interval(Real, 0.0, None, closed="left")],
         "movements": [StrOptions({"detect", "metadata"})],
         "group_by": [StrOptions({"surgeon", "recording"})],
         "fs": [Interval(Real, 0.0, None, closed="neither"), None],
@@ -183,7 +198,7 @@ class HorizonLabeller(BaseEstimator):
 
     def __init__(self, horizon=0.0, history=4.0, *, negatives_per_positive=20, guard=0.0,
                  threshold=0.005, hysteresis=0.4, min_movement=0.2, merge_gap=0.3,
-                 movements="detect", group_by="surgeon", fs=None, dtype="float32",
+                 margin=0.2, movements="detect", group_by="surgeon", fs=None, dtype="float32",
                  random_state=None):
         self.horizon = horizon
         self.history = history
@@ -193,6 +208,7 @@ class HorizonLabeller(BaseEstimator):
         self.hysteresis = hysteresis
         self.min_movement = min_movement
         self.merge_gap = merge_gap
+        self.margin = margin
         self.movements = movements
         self.group_by = group_by
         self.fs = fs
@@ -255,6 +271,12 @@ class HorizonLabeller(BaseEstimator):
                 rec.camera, rec.fs, threshold=self.threshold, hysteresis=self.hysteresis,
                 min_duration=self.min_movement, merge_gap=self.merge_gap,
             )
+            # Widen by the margin: the onset of a smooth start is found late (see margin).
+            n_margin = int(round(self.margin * rec.fs))
+            if n_margin and len(movements):
+                movements = np.stack([np.maximum(movements[:, 0] - n_margin, 0),
+                                      np.minimum(movements[:, 1] + n_margin, rec.n_samples)],
+                                     axis=1)
         n = rec.n_samples
         info = {"recording": rec.name, "n_samples": n, "movements": len(movements),
                 "positives": 0, "positives_dropped_overlap": 0, "valid_negative_anchors": 0,

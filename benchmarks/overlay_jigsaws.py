@@ -1,0 +1,177 @@
+"""The camera overlay on real kinematics: factory models on JIGSAWS with a simulated camera.
+
+Usage (from the repository root)::
+
+    python benchmarks/overlay_jigsaws.py /data/JIGSAWS            # a JIGSAWS folder
+    python benchmarks/overlay_jigsaws.py --constructed             # constructed kinematics
+    python benchmarks/overlay_jigsaws.py --constructed --models dwell-hgb --seeds 0 1 2
+
+Data: the recordings of ``skcam.io.read_jigsaws(path)`` (or, with ``--constructed``,
+smooth random-walk kinematics built here: 2 arms at 50 Hz, active/idle bouts, a working
+site that drifts, gripper open-close cycles; no JIGSAWS copy is needed), each given a
+camera controller by ``skcam.datasets.overlay_camera(scenario="independent")``: Poisson
+onsets (``--rate`` per minute) after a 2-s refractory, 0.6-2.5-s movements during which
+the instruments are frozen. Camera timing is independent of the kinematics, so every
+model must score at chance: this is the negative control on real instrument motion.
+
+The anchors come from ``HorizonLabeller(horizon=0, history=2 s, movements=...)``
+(``--movements detect``, the default, finds the movements on the camera trajectory as
+for real data; ``metadata`` reads the overlay's true ones), grouped by surgeon; every
+model is ``skcam.make_camera_pipeline(name)``, refitted per training fold of
+``GroupKFold(--folds)`` and scored on the held-out surgeons' anchors (balanced accuracy
+of ``predict`` on all held-out anchors, with its binomial standard error at chance,
+``0.5 / sqrt(n_eff)``, n_eff the harmonic-mean-weighted count of test windows), and
+the same on the population Bayes ceiling, which for this scenario is chance. Writes
+``--out`` (default ``benchmarks/results/overlay_jigsaws.csv``) and its JSON sidecar.
+"""
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+from scipy import signal  # noqa: E402
+from sklearn.base import clone  # noqa: E402
+from sklearn.metrics import balanced_accuracy_score, roc_auc_score  # noqa: E402
+from sklearn.model_selection import GroupKFold  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+from skcam import make_camera_pipeline  # noqa: E402
+from skcam.datasets import Recording, overlay_camera  # noqa: E402
+from skcam.labelling import HorizonLabeller  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import add_out_argument, fmt, msd, write_results  # noqa: E402
+
+MODELS = ["dwell-hgb", "dwell-logreg", "features-hgb", "features-logreg", "geometry-logreg"]
+
+
+def _lowpass(rng, n, fs, cutoff, shape):
+    sos = signal.butter(2, cutoff, fs=fs, output="sos")
+    out = signal.sosfiltfilt(sos, rng.standard_normal((n, *shape)), axis=0)
+    return out / out.std(axis=0, keepdims=True)
+
+
+def constructed_kinematics(n_surgeons=7, n_trials=4, duration=300.0, fs=50.0, random_state=0):
+    """Unlabelled JIGSAWS-like recordings: 2 arms, camera-frame positions, no camera.
+
+    Each tool tip tracks a working site (drifting ~1.5 cm, slow) with band-limited
+    (1.5 Hz) velocity whose amplitude switches between active (~12 mm/s per axis) and
+    idle (~1 mm/s) bouts of exponential length (2.2 s / 1.0 s); the tips sit 3-5 cm
+    either side of the site at ~10 cm depth; the gripper opens and closes ~5 times a
+    minute. Surgeon ``S{i}`` performs ``n_trials`` trials.
+    """
+    rng = np.random.RandomState(random_state)
+    n = int(round(duration * fs))
+    dt = 1.0 / fs
+    recordings = []
+    for s in range(n_surgeons):
+        speed = rng.uniform(0.7, 1.3)  # the surgeon's pace
+        for k in range(n_trials):
+            site = 0.015 * _lowpass(rng, n, fs, 0.02, (3,)) * [1.0, 1.0, 0.5]
+            position = np.empty((n, 2, 3))
+            gripper = np.empty((n, 2))
+            for arm in range(2):
+                lengths = rng.exponential(np.tile([2.2, 1.0], n // 50 + 4)) * fs
+                bouts = np.repeat(np.arange(lengths.size), np.maximum(1, lengths.astype(int)))[:n]
+                scale = 0.012 * speed * rng.lognormal(-0.2, 0.5, bouts.max() + 1)
+                amp = np.where(bouts % 2 == 0, scale[bouts], 0.001)
+                velocity = amp[:, None] * _lowpass(rng, n, fs, 1.5, (3,))
+                target = site + [(2 * arm - 1) * rng.uniform(0.03, 0.05), 0.0, 0.1]
+                # Ornstein-Uhlenbeck pull towards the site, 1/s: p += dt (v + target - p)
+                position[:, arm] = signal.lfilter([dt], [1.0, dt - 1.0], velocity + target,
+                                                  axis=0, zi=(1 - dt) * target[:1])[0]
+                level = np.zeros(n)
+                for t0 in np.sort(rng.uniform(0, duration, rng.poisson(5 * duration / 60) + 1)):
+                    i0, i1 = int(t0 * fs), int((t0 + 0.6) * fs)
+                    level[i0:i1] = rng.uniform(0.1, 0.55)
+                    level[i1:i1 + int(rng.uniform(1, 4) * fs)] = rng.uniform(-1.3, -0.6)
+                kernel = np.ones(int(0.2 * fs)) / int(0.2 * fs)
+                gripper[:, arm] = np.convolve(level, kernel, mode="same")
+            recordings.append(Recording(
+                position=position, gripper=gripper, camera=np.zeros((n, 3)), fs=fs,
+                surgeon=f"S{s + 1}", expertise="unknown", task="constructed",
+                name=f"S{s + 1}/trial{k + 1}",
+                metadata={"labelled": False, "source": "benchmarks/overlay_jigsaws.py"}))
+    return recordings
+
+
+def grouped_scores(X, y, groups, model, *, fs, folds, seed):
+    """Balanced accuracy and AUC of ``model`` over grouped folds (pooled predictions)."""
+    pred = np.empty(y.size, dtype=int)
+    proba = np.empty(y.size)
+    per_fold = []
+    for train, test in GroupKFold(n_splits=folds).split(X, y, groups):
+        pipe = make_camera_pipeline(model, fs=fs, random_state=seed)
+        with threadpool_limits(1):
+            est = clone(pipe).fit(X[train], y[train])
+        pred[test] = est.predict(X[test])
+        proba[test] = est.predict_proba(X[test])[:, 1]
+        per_fold.append(balanced_accuracy_score(y[test], pred[test]))
+    return balanced_accuracy_score(y, pred), roc_auc_score(y, proba), per_fold
+
+
+def chance_se(y):
+    """Binomial standard error of balanced accuracy at chance, from the test windows."""
+    n_pos, n_neg = int((y == 1).sum()), int((y == 0).sum())
+    # (TPR + TNR) / 2 of guesses independent of the windows, each 1 with probability 1/2
+    return 0.25 * np.sqrt(1.0 / n_pos + 1.0 / n_neg)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("path", nargs="?", type=Path, help="JIGSAWS folder")
+    parser.add_argument("--constructed", action="store_true",
+                        help="constructed kinematics instead of a JIGSAWS folder")
+    parser.add_argument("--models", nargs="+", default=MODELS)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0])
+    parser.add_argument("--folds", type=int, default=7)
+    parser.add_argument("--rate", type=float, default=3.0, help="onsets per minute")
+    parser.add_argument("--movements", choices=["detect", "metadata"], default="detect")
+    parser.add_argument("--negatives", type=int, default=20, help="negatives per positive")
+    add_out_argument(parser, "overlay_jigsaws")
+    args = parser.parse_args(argv)
+    if args.constructed == (args.path is not None):
+        parser.error("give a JIGSAWS folder or --constructed (not both)")
+    rows, folds_out = [], {}
+    for seed in args.seeds:
+        if args.constructed:
+            source = constructed_kinematics(random_state=seed)
+        else:
+            from skcam.io import read_jigsaws
+
+            source = read_jigsaws(args.path)
+        recs = overlay_camera(source, movements_per_min=args.rate, random_state=seed)
+        labeller = HorizonLabeller(horizon=0.0, history=2.0, movements=args.movements,
+                                   negatives_per_positive=args.negatives, random_state=seed)
+        X, y, groups = labeller.fit_resample(recs)
+        fs = labeller.fs_
+        se = chance_se(y)
+        print(f"seed {seed}: {len(recs)} recordings, {int(y.sum())} positives, "
+              f"{int((y == 0).sum())} negatives, {len(set(groups))} surgeons; chance SE "
+              f"{se:.3f}", flush=True)
+        for model in args.models:
+            start = time.perf_counter()
+            ba, auc, per_fold = grouped_scores(X, y, groups, model, fs=fs, folds=args.folds,
+                                               seed=seed)
+            secs = time.perf_counter() - start
+            print(f"  {model:18s} balanced accuracy {ba:.3f} (folds {msd(per_fold)}), "
+                  f"AUC {auc:.3f}, {(ba - 0.5) / se:+.1f} SE, {secs:.0f} s", flush=True)
+            rows.append({"seed": seed, "model": model, "balanced_accuracy": fmt(ba),
+                         "fold_sd": fmt(float(np.std(per_fold, ddof=1))), "auc": fmt(auc),
+                         "chance_se": fmt(se), "z": fmt((ba - 0.5) / se, 1),
+                         "positives": int(y.sum()), "negatives": int((y == 0).sum()),
+                         "seconds": fmt(secs, 0)})
+            folds_out[f"{seed}/{model}"] = per_fold
+    write_results(args.out, rows, notes="Factory models on overlaid kinematics "
+                  "(overlay_camera, scenario 'independent': chance is the ceiling), "
+                  f"{'constructed' if args.constructed else 'JIGSAWS'} kinematics.",
+                  folds=folds_out, data="constructed" if args.constructed else str(args.path))
+
+
+if __name__ == "__main__":
+    main()

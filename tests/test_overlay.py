@@ -1,0 +1,178 @@
+"""overlay_camera: a camera controller on kinematics without one, and its negative control."""
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy import signal
+from sklearn.base import clone
+from sklearn.metrics import balanced_accuracy_score
+from sklearn.model_selection import GroupKFold
+from threadpoolctl import threadpool_limits
+
+from skcam import make_camera_pipeline
+from skcam.datasets import Recording, overlay_camera
+from skcam.labelling import HorizonLabeller, detect_camera_movements
+
+FS = 50.0
+
+
+def _lowpass(rng, n, cutoff, shape):
+    sos = signal.butter(2, cutoff, fs=FS, output="sos")
+    out = signal.sosfiltfilt(sos, rng.standard_normal((n, *shape)), axis=0)
+    return out / out.std(axis=0, keepdims=True)
+
+
+def constructed_kinematics(n_surgeons=7, n_trials=8, duration=300.0, seed=0):
+    """JIGSAWS-like kinematics without a camera: 2 arms, camera frame, 50 Hz.
+
+    Each tip follows an Ornstein-Uhlenbeck pull (1/s) towards a slowly drifting working
+    site, driven by 1.5-Hz band-limited velocity in active (~12 mm/s per axis) and idle
+    (1 mm/s) bouts; tips 3-5 cm either side of the site at 10 cm depth; the gripper
+    opens and closes ~5 times a minute (as benchmarks/overlay_jigsaws.py builds them).
+    """
+    rng = np.random.RandomState(seed)
+    n, dt = int(duration * FS), 1.0 / FS
+    recordings = []
+    for s in range(n_surgeons):
+        pace = rng.uniform(0.7, 1.3)
+        for k in range(n_trials):
+            site = 0.015 * _lowpass(rng, n, 0.02, (3,)) * [1.0, 1.0, 0.5]
+            position, gripper = np.empty((n, 2, 3)), np.empty((n, 2))
+            for arm in range(2):
+                lengths = rng.exponential(np.tile([2.2, 1.0], n // 50 + 4)) * FS
+                bouts = np.repeat(np.arange(lengths.size),
+                                  np.maximum(1, lengths.astype(int)))[:n]
+                scale = 0.012 * pace * rng.lognormal(-0.2, 0.5, bouts.max() + 1)
+                velocity = np.where(bouts % 2 == 0, scale[bouts], 0.001)[:, None] * _lowpass(
+                    rng, n, 1.5, (3,))
+                target = site + [(2 * arm - 1) * rng.uniform(0.03, 0.05), 0.0, 0.1]
+                position[:, arm] = signal.lfilter([dt], [1.0, dt - 1.0], velocity + target,
+                                                  axis=0, zi=(1 - dt) * target[:1])[0]
+                level = np.zeros(n)
+                for t0 in np.sort(rng.uniform(0, duration, rng.poisson(duration / 12) + 1)):
+                    i0, i1 = int(t0 * FS), int((t0 + 0.6) * FS)
+                    level[i0:i1] = rng.uniform(0.1, 0.55)
+                    level[i1:i1 + int(rng.uniform(1, 4) * FS)] = rng.uniform(-1.3, -0.6)
+                gripper[:, arm] = np.convolve(level, np.ones(10) / 10, mode="same")
+            recordings.append(Recording(
+                position=position, gripper=gripper, camera=np.zeros((n, 3)), fs=FS,
+                surgeon=f"S{s + 1}", task="constructed", name=f"S{s + 1}/trial{k + 1}",
+                metadata={"labelled": False}))
+    return recordings
+
+
+@pytest.fixture(scope="module")
+def overlaid():
+    return overlay_camera(constructed_kinematics(), random_state=0)
+
+
+def _frozen_tail(rec, anchor, n_hist):
+    """Samples at the end of the window ending at ``anchor`` that repeat a frozen input."""
+    src = rec.metadata["source_index"][anchor - n_hist:anchor]
+    repeats = np.diff(src) == 0
+    return int(np.argmin(repeats[::-1])) if not repeats.all() else repeats.size
+
+
+# -- the overlay itself ---------------------------------------------------------------
+def test_overlay_inserts_frozen_samples_and_shifts_positions_by_the_camera():
+    [src] = constructed_kinematics(n_surgeons=1, n_trials=1, duration=120.0, seed=1)
+    [out] = overlay_camera(src, random_state=3)
+    meta = out.metadata
+    moves = meta["camera_movements"]
+    assert len(moves) >= 2 and meta["labelled"] is True
+    # nothing dropped: the recording grows by exactly the movements' samples
+    assert out.n_samples == src.n_samples + (moves[:, 1] - moves[:, 0]).sum()
+    index = meta["source_index"]
+    assert np.all(np.diff(index) >= 0) and index[-1] == src.n_samples - 1
+    # in the world (camera-frame position + camera) the instruments are what was recorded,
+    # held still throughout each movement
+    world = out.position + out.camera[:, None, :]
+    np.testing.assert_allclose(world, src.position[index], atol=1e-12)
+    np.testing.assert_array_equal(out.gripper, src.gripper[index])
+    for onset, end in moves:
+        assert np.all(index[onset:end] == index[onset - 1])
+        # the camera-frame positions move by the camera's displacement meanwhile
+        shift = out.camera[end - 1] - out.camera[onset - 1]
+        np.testing.assert_allclose(out.position[end - 1] - out.position[onset - 1],
+                                   -np.broadcast_to(shift, (2, 3)), atol=1e-12)
+
+
+def test_overlay_timing_is_a_poisson_process_after_the_refractory(overlaid):
+    fs, n_moves, eligible = FS, 0, 0.0
+    for rec in overlaid:
+        onsets, ends = rec.metadata["true_onsets"], rec.metadata["true_ends"]
+        starts = np.concatenate([[0], ends[:-1]])
+        assert np.all(onsets - starts >= 2.0 * fs)  # the refractory, after the start too
+        n_moves += onsets.size
+        eligible += (rec.metadata["onset_probability"] > 0).sum() / fs
+    expected = 3.0 / 60.0 * eligible
+    # a Poisson count: within 4 standard deviations of its mean
+    assert abs(n_moves - expected) < 4 * np.sqrt(expected)
+
+
+def test_every_overlaid_movement_is_detectable(overlaid):
+    for rec in overlaid[:8]:
+        true = rec.metadata["camera_movements"]
+        found = detect_camera_movements(rec.camera, rec.fs)
+        assert len(found) == len(true)
+        assert np.all(np.abs(found - true) <= 0.5 * rec.fs)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"scenario": "recentre"}, "scenario must be one of"),
+    ({"movements_per_min": 0.0}, "movements_per_min"),
+    ({"refractory": -1.0}, "refractory"),
+    ({"move_duration": (2.0, 1.0)}, "move_duration"),
+    ({"move_duration": 1.0}, "move_duration must be a pair"),
+])
+def test_overlay_refuses_bad_arguments(kwargs, match):
+    [src] = constructed_kinematics(n_surgeons=1, n_trials=1, duration=30.0)
+    with pytest.raises(ValueError, match=match):
+        overlay_camera(src, **kwargs)
+    with pytest.raises(ValueError, match="Recording objects"):
+        overlay_camera([np.zeros(3)])
+
+
+# -- the negative control ------------------------------------------------------------
+def test_no_positive_window_ends_inside_the_movement_it_predicts(overlaid):
+    # The detector finds a smooth start late by the part hidden under the camera's
+    # endpoint noise; the instruments are frozen from the true onset. Without the
+    # labeller's margin 16 % of positives ended in frozen samples of their own movement.
+    lab = HorizonLabeller(horizon=0.0, history=2.0, negatives_per_positive=5,
+                          random_state=0)
+    lab.fit_resample(overlaid)
+    byname = {rec.name: rec for rec in overlaid}
+    anchors = lab.anchors_
+    tails = np.array([_frozen_tail(byname[r], a, lab.n_history_)
+                      for r, a in zip(anchors.recording, anchors.anchor_index, strict=True)])
+    assert tails.size > 4000
+    assert np.all(tails == 0)
+    # every anchor also lies before its movement's true onset (not just before a frozen
+    # sample): at or before the first true onset after it
+    for name in np.unique(anchors.recording):
+        rows = anchors.recording == name
+        onsets = byname[name].metadata["true_onsets"]
+        nxt = np.searchsorted(onsets, anchors.anchor_index[rows])
+        assert np.all(onsets[np.minimum(nxt, onsets.size - 1)][nxt < onsets.size]
+                      >= anchors.anchor_index[rows][nxt < onsets.size])
+
+
+def test_dwell_hgb_is_at_chance_on_the_overlaid_negative_control(overlaid):
+    # Camera timing independent of the kinematics: no model can beat chance. dwell-hgb
+    # (the factory's "best") scored 0.531 here before the labeller's margin (3.4 SE).
+    lab = HorizonLabeller(horizon=0.0, history=2.0, negatives_per_positive=5,
+                          random_state=0)
+    X, y, groups = lab.fit_resample(overlaid)
+    n_pos, n_neg = int(y.sum()), int((y == 0).sum())
+    assert n_pos > 600
+    pred = np.empty_like(y)
+    pipe = make_camera_pipeline("dwell-hgb", fs=FS, random_state=0)
+    with threadpool_limits(1), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for train, test in GroupKFold(n_splits=7).split(X, y, groups):
+            pred[test] = clone(pipe).fit(X[train], y[train]).predict(X[test])
+    score = balanced_accuracy_score(y, pred)
+    # (TPR + TNR) / 2 of guesses independent of the windows: binomial SE at chance
+    se = 0.25 * np.sqrt(1.0 / n_pos + 1.0 / n_neg)
+    assert abs(score - 0.5) < 2 * se, (score, se)
