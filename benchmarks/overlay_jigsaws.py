@@ -2,27 +2,33 @@
 
 Usage (from the repository root)::
 
-    python benchmarks/overlay_jigsaws.py /data/JIGSAWS            # a JIGSAWS folder
+    python benchmarks/overlay_jigsaws.py /data/JIGSAWS/Suturing /data/JIGSAWS/Knot_Tying
     python benchmarks/overlay_jigsaws.py --constructed             # constructed kinematics
     python benchmarks/overlay_jigsaws.py --constructed --models dwell-hgb --seeds 0 1 2
+    python benchmarks/overlay_jigsaws.py --constructed --margin 0 --ablate   # main's labelling
 
-Data: the recordings of ``skcam.io.read_jigsaws(path)`` (or, with ``--constructed``,
-smooth random-walk kinematics built here: 2 arms at 50 Hz, active/idle bouts, a working
-site that drifts, gripper open-close cycles; no JIGSAWS copy is needed), each given a
-camera controller by ``skcam.datasets.overlay_camera(scenario="independent")``: Poisson
-onsets (``--rate`` per minute) after a 2-s refractory, 0.6-2.5-s movements during which
-the instruments are frozen. Camera timing is independent of the kinematics, so every
-model must score at chance: this is the negative control on real instrument motion.
+Data: the recordings of ``skcam.io.read_jigsaws(path, fs=--fs)`` for each path (or,
+with ``--constructed``, smooth random-walk kinematics built here: 2 arms at 50 Hz,
+active/idle bouts, a working site that drifts, gripper open-close cycles; no JIGSAWS
+copy is needed), each given a camera controller by
+``skcam.datasets.overlay_camera(scenario="independent")``: Poisson onsets (``--rate``
+per minute) after a 2-s refractory, 0.6-2.5-s movements during which the instruments
+are frozen. Camera timing is independent of the kinematics, so every model must score
+at chance: this is the negative control on real instrument motion.
 
 The anchors come from ``HorizonLabeller(horizon=0, history=2 s, movements=...)``
 (``--movements detect``, the default, finds the movements on the camera trajectory as
 for real data; ``metadata`` reads the overlay's true ones), grouped by surgeon; every
 model is ``skcam.make_camera_pipeline(name)``, refitted per training fold of
-``GroupKFold(--folds)`` and scored on the held-out surgeons' anchors (balanced accuracy
-of ``predict`` on all held-out anchors, with its binomial standard error at chance,
-``0.5 / sqrt(n_eff)``, n_eff the harmonic-mean-weighted count of test windows), and
-the same on the population Bayes ceiling, which for this scenario is chance. Writes
-``--out`` (default ``benchmarks/results/overlay_jigsaws.csv``) and its JSON sidecar.
+``GroupKFold(--folds)`` and scored on the held-out surgeons' anchors: balanced accuracy
+of ``predict``, pooled over the folds, beside its binomial standard error at chance,
+``0.25 * sqrt(1 / n_pos + 1 / n_neg)`` (the Bayes ceiling of this scenario is chance),
+and ROC AUC. ``--ablate`` adds dwell-hgb's classifier on each group of its features
+(window statistics, geometry summaries, DwellFeatures and its parts; the features are
+unfitted transforms, so they are computed once). ``positives_ending_frozen``: the share
+of positive windows whose last sample shows the instruments already frozen by the
+movement they are to predict. Writes ``--out`` (default
+``benchmarks/results/overlay_jigsaws.csv``) and its JSON sidecar.
 """
 
 import argparse
@@ -56,7 +62,7 @@ def _lowpass(rng, n, fs, cutoff, shape):
     return out / out.std(axis=0, keepdims=True)
 
 
-def constructed_kinematics(n_surgeons=7, n_trials=4, duration=300.0, fs=50.0, random_state=0):
+def constructed_kinematics(n_surgeons=7, n_trials=8, duration=300.0, fs=50.0, random_state=0):
     """Unlabelled JIGSAWS-like recordings: 2 arms, camera-frame positions, no camera.
 
     Each tool tip tracks a working site (drifting ~1.5 cm, slow) with band-limited
@@ -122,9 +128,53 @@ def chance_se(y):
     return 0.25 * np.sqrt(1.0 / n_pos + 1.0 / n_neg)
 
 
+def frozen_tails(labeller, recordings):
+    """Share of positive windows whose last sample shows the instruments frozen."""
+    byname = {rec.name: rec for rec in recordings}
+    a = labeller.anchors_
+    rows = np.flatnonzero(a.label == 1)
+    frozen = [np.diff(byname[a.recording[i]].metadata["source_index"][
+        a.anchor_index[i] - 2:a.anchor_index[i]])[0] == 0 for i in rows]
+    return float(np.mean(frozen))
+
+
+#: Feature groups of dwell-hgb for --ablate: name -> test on the feature's name.
+GROUPS = {
+    "statistics": lambda n: n.startswith("statistics__"),
+    "geometry": lambda n: n.startswith("geometry__"),
+    "dwell": lambda n: n.startswith("dwell__"),
+    "dwell offcentre+edge": lambda n: n.startswith(("dwell__offcentre", "dwell__edge")),
+    "dwell travel+cosine": lambda n: n.startswith(("dwell__wp_", "dwell__tips_")),
+}
+
+
+def ablation(X, y, groups, *, fs, folds, seed):
+    """Balanced accuracy of dwell-hgb's classifier on each feature group alone."""
+    from sklearn.pipeline import Pipeline
+
+    pipe = make_camera_pipeline("dwell-hgb", fs=fs, random_state=seed)
+    features = Pipeline(pipe.steps[:-1]).fit(X)
+    F, names = features.transform(X), list(features[-1].get_feature_names_out())
+    out = {}
+    for label, keep in {"all": lambda n: True, **GROUPS}.items():
+        cols = [j for j, n in enumerate(names) if keep(n)]
+        pred = np.empty(y.size, dtype=int)
+        with threadpool_limits(1):
+            for train, test in GroupKFold(n_splits=folds).split(F, y, groups):
+                est = clone(pipe.steps[-1][1]).fit(F[train][:, cols], y[train])
+                pred[test] = est.predict(F[test][:, cols])
+        out[label] = (balanced_accuracy_score(y, pred), len(cols))
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("path", nargs="?", type=Path, help="JIGSAWS folder")
+    parser.add_argument("path", nargs="*", type=Path,
+                        help="JIGSAWS kinematics files or (task) folders")
+    parser.add_argument("--fs", type=float, default=50.0,
+                        help="rate the JIGSAWS kinematics are interpolated to (Hz)")
+    parser.add_argument("--ablate", action="store_true",
+                        help="also dwell-hgb on each feature group alone")
     parser.add_argument("--constructed", action="store_true",
                         help="constructed kinematics instead of a JIGSAWS folder")
     parser.add_argument("--models", nargs="+", default=MODELS)
@@ -133,9 +183,11 @@ def main(argv=None):
     parser.add_argument("--rate", type=float, default=3.0, help="onsets per minute")
     parser.add_argument("--movements", choices=["detect", "metadata"], default="detect")
     parser.add_argument("--negatives", type=int, default=20, help="negatives per positive")
+    parser.add_argument("--margin", type=float, default=None,
+                        help="HorizonLabeller's margin, s (default: the labeller's)")
     add_out_argument(parser, "overlay_jigsaws")
     args = parser.parse_args(argv)
-    if args.constructed == (args.path is not None):
+    if args.constructed == bool(args.path):
         parser.error("give a JIGSAWS folder or --constructed (not both)")
     rows, folds_out = [], {}
     for seed in args.seeds:
@@ -144,16 +196,19 @@ def main(argv=None):
         else:
             from skcam.io import read_jigsaws
 
-            source = read_jigsaws(args.path)
+            source = [rec for path in args.path for rec in read_jigsaws(path, fs=args.fs)]
         recs = overlay_camera(source, movements_per_min=args.rate, random_state=seed)
+        margin = {} if args.margin is None else {"margin": args.margin}
         labeller = HorizonLabeller(horizon=0.0, history=2.0, movements=args.movements,
-                                   negatives_per_positive=args.negatives, random_state=seed)
+                                   negatives_per_positive=args.negatives, random_state=seed,
+                                   **margin)
         X, y, groups = labeller.fit_resample(recs)
         fs = labeller.fs_
         se = chance_se(y)
+        frozen = frozen_tails(labeller, recs)
         print(f"seed {seed}: {len(recs)} recordings, {int(y.sum())} positives, "
               f"{int((y == 0).sum())} negatives, {len(set(groups))} surgeons; chance SE "
-              f"{se:.3f}", flush=True)
+              f"{se:.3f}; {100 * frozen:.1f} % of positive windows end frozen", flush=True)
         for model in args.models:
             start = time.perf_counter()
             ba, auc, per_fold = grouped_scores(X, y, groups, model, fs=fs, folds=args.folds,
@@ -161,12 +216,26 @@ def main(argv=None):
             secs = time.perf_counter() - start
             print(f"  {model:18s} balanced accuracy {ba:.3f} (folds {msd(per_fold)}), "
                   f"AUC {auc:.3f}, {(ba - 0.5) / se:+.1f} SE, {secs:.0f} s", flush=True)
-            rows.append({"seed": seed, "model": model, "balanced_accuracy": fmt(ba),
+            rows.append({"seed": seed, "model": model, "movements": args.movements,
+                         "margin": labeller.margin, "balanced_accuracy": fmt(ba),
                          "fold_sd": fmt(float(np.std(per_fold, ddof=1))), "auc": fmt(auc),
                          "chance_se": fmt(se), "z": fmt((ba - 0.5) / se, 1),
+                         "positives_ending_frozen": fmt(frozen),
                          "positives": int(y.sum()), "negatives": int((y == 0).sum()),
                          "seconds": fmt(secs, 0)})
             folds_out[f"{seed}/{model}"] = per_fold
+        if args.ablate:
+            for label, (ba, n_cols) in ablation(X, y, groups, fs=fs, folds=args.folds,
+                                                seed=seed).items():
+                print(f"  dwell-hgb [{label}] ({n_cols} features) balanced accuracy "
+                      f"{ba:.3f}, {(ba - 0.5) / se:+.1f} SE", flush=True)
+                rows.append({"seed": seed, "model": f"dwell-hgb [{label}]",
+                             "movements": args.movements, "margin": labeller.margin,
+                             "balanced_accuracy": fmt(ba), "fold_sd": "", "auc": "",
+                             "chance_se": fmt(se), "z": fmt((ba - 0.5) / se, 1),
+                             "positives_ending_frozen": fmt(frozen),
+                             "positives": int(y.sum()), "negatives": int((y == 0).sum()),
+                             "seconds": ""})
     write_results(args.out, rows, notes="Factory models on overlaid kinematics "
                   "(overlay_camera, scenario 'independent': chance is the ceiling), "
                   f"{'constructed' if args.constructed else 'JIGSAWS'} kinematics.",

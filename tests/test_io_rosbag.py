@@ -237,11 +237,13 @@ def test_rosbag_goes_through_labeller_pipeline_and_report(tmp_path, small_record
                           group_by="recording", random_state=0)
     X, y, groups = lab.fit_resample(recs)
     assert y.sum() >= 10
-    # the detected movements match the pedal presses
+    # the detected movements match the pedal presses (movements_ holds them widened by
+    # the labeller's margin)
     for rec in recs:
         presses, moves = pedal_intervals(rec), lab.movements_[rec.name]
         assert len(moves) == len(presses)
-        np.testing.assert_allclose(moves[:, 0], presses[:, 0], atol=0.3 * rec.fs)
+        np.testing.assert_allclose(moves[:, 0] + round(lab.margin * rec.fs), presses[:, 0],
+                                   atol=0.3 * rec.fs)
     test = groups == recs[0].name
     pipe = make_pipeline(
         KinematicFilter(), Windower(duration=1.0), ZScore(),

@@ -142,14 +142,16 @@ def test_predict_recording_equals_streaming_and_respects_hop(small_recordings, f
     assert stream.n_samples_seen_ == 0  # predict_recording leaves the stream alone
     anchors, proba = _stream_in_chunks(stream, rec.raw_channels(), seed=3)
     assert np.array_equal(anchors, trace.anchor_index)
-    np.testing.assert_allclose(proba, trace.proba, atol=1e-12)
+    # float32 network: chunks of other sizes may take other kernel blockings, which
+    # round differently in the last bits (seen: 1.5e-8 with other training anchors)
+    np.testing.assert_allclose(proba, trace.proba, atol=4 * np.finfo(np.float32).eps)
     assert stream.n_samples_seen_ == rec.n_samples
     # reset: the stream starts again at sample 0
     stream.reset()
     assert stream.update(rec.raw_channels()[:99]).proba.size == 0
     first = stream.update(rec.raw_channels()[99])
     assert first.anchor_index.tolist() == [100]
-    assert first.proba[0] == pytest.approx(trace.proba[0], abs=1e-12)
+    assert first.proba[0] == pytest.approx(trace.proba[0], abs=float(4 * np.finfo(np.float32).eps))
 
 
 def test_single_lstm_classifier_and_threads_restored(labelled, small_recordings):

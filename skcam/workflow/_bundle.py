@@ -24,7 +24,7 @@ __all__ = ["CameraModel", "camera_model_card", "fit_camera_model", "load_camera_
            "save_camera_model"]
 
 #: The labeller's parameters that find camera movements (the rest define the anchors).
-_DETECTION = ("threshold", "hysteresis", "min_movement", "merge_gap", "movements")
+_DETECTION = ("threshold", "hysteresis", "min_movement", "merge_gap", "margin", "movements")
 
 
 class CameraModel(BaseEstimator):
@@ -141,6 +141,11 @@ class CameraModel(BaseEstimator):
                 recording.camera, recording.fs, threshold=lab["threshold"],
                 hysteresis=lab["hysteresis"], min_duration=lab["min_movement"],
                 merge_gap=lab["merge_gap"])
+            # widened by the labeller's margin, as the training labels were
+            pad = int(round(lab["margin"] * recording.fs))
+            if pad and len(found):
+                found = np.stack([np.maximum(found[:, 0] - pad, 0),
+                                  np.minimum(found[:, 1] + pad, recording.n_samples)], axis=1)
         return np.asarray(found, dtype=np.float64).reshape(-1, 2) / recording.fs
 
     def streaming_predictor(self, **kwargs):
