@@ -138,7 +138,8 @@ def test_overlay_refuses_bad_arguments(kwargs, match):
 def test_no_positive_window_ends_inside_the_movement_it_predicts(overlaid):
     # The detector finds a smooth start late by the part hidden under the camera's
     # endpoint noise; the instruments are frozen from the true onset. Without the
-    # labeller's margin 16 % of positives ended in frozen samples of their own movement.
+    # labeller's margin (margin=0) 15 % of positives ended in 1-7 frozen samples of their
+    # own movement.
     lab = HorizonLabeller(horizon=0.0, history=2.0, negatives_per_positive=5,
                           random_state=0)
     lab.fit_resample(overlaid)
@@ -160,7 +161,7 @@ def test_no_positive_window_ends_inside_the_movement_it_predicts(overlaid):
 
 def test_dwell_hgb_is_at_chance_on_the_overlaid_negative_control(overlaid):
     # Camera timing independent of the kinematics: no model can beat chance. dwell-hgb
-    # (the factory's "best") scored 0.531 here before the labeller's margin (3.4 SE).
+    # (the factory's "best") scored 0.528 here without the labeller's margin (2.8 SE).
     lab = HorizonLabeller(horizon=0.0, history=2.0, negatives_per_positive=5,
                           random_state=0)
     X, y, groups = lab.fit_resample(overlaid)

@@ -111,10 +111,11 @@ class HorizonLabeller(BaseEstimator):
         them as the camera moves): without a margin, the windows of late-found onsets
         end in frozen samples of the movement they are to predict, which a model reads
         on kinematics whose camera timing carries no information (measured on
-        :func:`~skcam.datasets.overlay_camera`: 16 % of positives ended in 1-7 frozen
-        samples, onsets found up to 0.1 s late at 50 Hz, and gradient boosting scored
-        0.53 on a negative control; ``tests/test_overlay.py``). 0.2 s is twice the
-        latest onset measured there. 0 is the detector's own estimate.
+        :func:`~skcam.datasets.overlay_camera`: 15 % of positives ended in 1-7 frozen
+        samples, i.e. onsets found up to 0.14 s late at 50 Hz, and gradient boosting
+        scored 0.53, 3.4 standard errors above chance, on a negative control;
+        ``tests/test_overlay.py``, ``benchmarks/overlay_jigsaws.py``). 0.2 s covers the
+        latest onset measured there with a margin. 0 is the detector's own estimate.
     movements : {"detect", "metadata"}, default="detect"
         Where camera movements come from: detected on the camera trajectory, or read
         from ``recording.metadata["camera_movements"]`` (an ``(n, 2)`` array of
