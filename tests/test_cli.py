@@ -373,12 +373,12 @@ def test_dask_address_that_answers_nothing_is_one_line(folder, tmp_path, capsys)
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
-def test_fit_at_coupling_0_scores_within_2_standard_errors_of_its_references(tmp_path):
+def test_fit_at_coupling_0_scores_within_chance_of_its_references(tmp_path):
     # The negative control: camera timing independent of the kinematics, so every row
     # scores what its reference expects: a balanced accuracy of 0.5 (the stratified
-    # guess's expectation on balanced windows) within 2 binomial standard errors for
+    # guess's expectation on balanced windows) within z binomial standard errors for
     # the model, the tracking rule and the guess itself, and at each rate the recall of
-    # random alarms at each recording's own movement rate (an expectation, p) within 2
+    # random alarms at each recording's own movement rate (an expectation, p) within z
     # binomial standard errors at p on the n held-out movements, sqrt(p (1 - p) / n).
     # (Two realised rows are not compared with each other: scored on the same windows
     # their errors are correlated, so an independent-error standard error of their
@@ -386,12 +386,8 @@ def test_fit_at_coupling_0_scores_within_2_standard_errors_of_its_references(tmp
     import contextlib
     import json
 
-    # (seed 4: with the labeller's 0.2-s margin, seed 3's re-drawn anchors put the
-    # tracking rule at 2.4 SE, 0.590; on 14 recordings of 10 min the rule's feature, the
-    # working point's image radius at the window's end, has AUC 0.503 with the margin and
-    # 0.505 without: a 2-SE test on 4 short recordings fails on some seeds)
     recs = simulate_recordings(n_experts=2, n_novices=2, duration=240.0, coupling=0.0,
-                               random_state=4)
+                               random_state=3)
     write_folder(recs, tmp_path / "data")
     results = tmp_path / "r.json"
     with contextlib.redirect_stdout(io.StringIO()):
@@ -400,12 +396,17 @@ def test_fit_at_coupling_0_scores_within_2_standard_errors_of_its_references(tmp
     data = json.loads(results.read_text())
     rows = {r["model"]: r for r in data["rows"]}
     model = rows["geometry-logreg"]
+    # Six comparisons with the null (three accuracies, three recalls): each within
+    # z = 3.14 standard errors, Bonferroni for a 1 % chance that any of the six fails
+    # by chance (norm.isf(0.01 / 12)); at 2 SE each, one in four null runs would fail
+    # (seed 3 put the tracking rule at 2.4 SE once the labeller widened movements).
+    z = 3.14
     for name in ("geometry-logreg", "reactive tracking rule", "stratified guess"):
-        assert abs(rows[name]["accuracy"] - 0.5) < 2 * rows[name]["accuracy_se"], name
+        assert abs(rows[name]["accuracy"] - 0.5) < z * rows[name]["accuracy_se"], name
     random = rows["random alarms, rate-matched"]
     for rate, recall in model["recall"].items():
         p = random["recall"][rate]  # the null: its standard error at that recall
-        assert abs(recall - p) < 2 * (p * (1 - p) / data["n_onsets"]) ** 0.5, rate
+        assert abs(recall - p) < z * (p * (1 - p) / data["n_onsets"]) ** 0.5, rate
 
 
 def test_study_dask_address_runs_the_cells_on_that_cluster(tmp_path, monkeypatch):
