@@ -716,11 +716,13 @@ def _experiment_help():
     except ImportError:  # pragma: no cover - without the study extra
         return "  (install skcam[study] to list them)"
 
+    # Names padded to the longest plus two spaces ('undersampling' had touched its text).
+    width = max(len(name) for name in EXPERIMENTS) + 2
     lines = []
     for name, exp in EXPERIMENTS.items():
         text = textwrap.wrap(exp.help or exp.title, width=70)
-        lines.append(f"  {name:<14}{text[0] if text else ''}")
-        lines += [" " * 16 + t for t in text[1:]]
+        lines.append(f"  {name:<{width}}{text[0] if text else ''}")
+        lines += [" " * (width + 2) + t for t in text[1:]]
     return "\n".join(lines)
 
 
