@@ -221,3 +221,41 @@ def test_both_ceilings_are_at_chance_without_coupling():
     sd = np.sqrt((n_pos + n_neg + 1) / (12 * n_pos * n_neg))  # AUC at chance (Mann-Whitney)
     assert abs(oracle - 0.5) <= 2 * sd, (oracle, sd)
     assert abs(population - 0.5) <= 2 * sd, (population, sd)
+
+
+def test_a_logistic_model_on_the_true_drives_does_not_beat_the_population_ceiling():
+    # The population ceiling is what a model trained on other surgeons can reach in
+    # expectation; a balanced logistic regression on the held-out surgeon's own
+    # mechanism drives (intensity_by_mechanism / rate, averaged over the last 0.25-2 s
+    # before each anchor), with weights pooled over the other surgeons (leave one
+    # surgeon out), must not beat it by more than 2 binomial standard errors of its
+    # balanced accuracy, 0.5 sqrt(TPR (1 - TPR) / n_pos + TNR (1 - TNR) / n_neg).
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.metrics import balanced_accuracy_score, confusion_matrix
+    from sklearn.model_selection import GroupKFold, cross_val_predict
+
+    recs = simulate_recordings(version=3, random_state=11)
+    lab = HorizonLabeller(history=2.0, movements="metadata", random_state=0)
+    _, y, groups = lab.fit_resample(recs)
+    anchors, by_name = lab.anchors_, {r.name: r for r in recs}
+    drives = {}
+    for rec in recs:
+        m = rec.metadata
+        drives[rec.name] = [np.asarray(m["intensity_by_mechanism"][k]) / m["mechanism_rates"][k]
+                            for k in m["intensity_by_mechanism"] if m["mechanism_rates"][k] > 0]
+    rows = []
+    for name, i in zip(anchors.recording, anchors.anchor_index, strict=True):
+        fs = by_name[name].fs
+        # samples before the anchor only: the anchor itself is a positive's onset
+        rows.append([d[max(0, i - int(s * fs)):i].mean() for d in drives[name]
+                     for s in (0.25, 0.5, 1.0, 2.0)])
+    features = np.log1p(100 * np.array(rows))
+    pred = cross_val_predict(LogisticRegression(class_weight="balanced", max_iter=2000),
+                             features, y, groups=groups, cv=GroupKFold(len(set(groups))))
+    tn, fp, fn, tp = confusion_matrix(y, pred).ravel()
+    tpr, tnr = tp / (tp + fn), tn / (tn + fp)
+    se = 0.5 * np.sqrt(tpr * (1 - tpr) / (tp + fn) + tnr * (1 - tnr) / (tn + fp))
+    model = balanced_accuracy_score(y, pred)
+    population, _ = bayes_ceiling(y, oracle_scores(lab, ceiling="population"))
+    assert model <= population + 2 * se, (model, population, se)
+    assert model > 0.6  # the drives do carry the timing: the check is not vacuous
