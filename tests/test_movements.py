@@ -77,3 +77,17 @@ def test_onsets_of_the_simulator_are_found(small_recordings):
         assert np.all(nearest <= 0.2 * rec.fs)
         # ... and at most a few tiny re-centring movements (below 5 mm/s) are missed.
         assert len(found) >= 0.85 * len(true)
+
+
+def test_margin_widens_found_movements_within_the_recording():
+    s = np.linspace(0, 1, 50)
+    move = 0.02 * s**3 * (10 - 15 * s + 6 * s**2)
+    x = np.concatenate([np.zeros(5), move, np.full(100, 0.02)])  # starts near sample 0
+    camera = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
+    plain = detect_camera_movements(camera, 50.0)
+    wide = detect_camera_movements(camera, 50.0, margin=0.2)
+    assert plain.shape == wide.shape == (1, 2)
+    assert wide[0, 0] == max(plain[0, 0] - 10, 0) == 0  # clipped at the start
+    assert wide[0, 1] == plain[0, 1] + 10
+    with pytest.raises(ValueError, match="margin"):
+        detect_camera_movements(camera, 50.0, margin=-0.1)

@@ -273,13 +273,8 @@ class HorizonLabeller(BaseEstimator):
             movements = detect_camera_movements(
                 rec.camera, rec.fs, threshold=self.threshold, hysteresis=self.hysteresis,
                 min_duration=self.min_movement, merge_gap=self.merge_gap,
+                margin=self.margin,  # a smooth start is found late (see margin)
             )
-            # Widen by the margin: the onset of a smooth start is found late (see margin).
-            n_margin = int(round(self.margin * rec.fs))
-            if n_margin and len(movements):
-                movements = np.stack([np.maximum(movements[:, 0] - n_margin, 0),
-                                      np.minimum(movements[:, 1] + n_margin, rec.n_samples)],
-                                     axis=1)
         n = rec.n_samples
         info = {"recording": rec.name, "n_samples": n, "movements": len(movements),
                 "positives": 0, "positives_dropped_overlap": 0, "valid_negative_anchors": 0,

@@ -23,11 +23,12 @@ def _runs(mask):
         "min_duration": [Interval(Real, 0.0, None, closed="left")],
         "merge_gap": [Interval(Real, 0.0, None, closed="left")],
         "smoothing_cutoff": [Interval(Real, 0.0, None, closed="neither"), None],
+        "margin": [Interval(Real, 0.0, None, closed="left")],
     },
     prefer_skip_nested_validation=True,
 )
 def detect_camera_movements(camera, fs, *, threshold=0.005, hysteresis=0.4, min_duration=0.2,
-                            merge_gap=0.3, smoothing_cutoff=5.0):
+                            merge_gap=0.3, smoothing_cutoff=5.0, margin=0.0):
     """Find camera movements in the camera arm's endpoint trajectory.
 
     The endpoint speed is thresholded with hysteresis: a movement is a run of samples
@@ -59,6 +60,11 @@ def detect_camera_movements(camera, fs, *, threshold=0.005, hysteresis=0.4, min_
         Movements separated by less than this many seconds are merged into one.
     smoothing_cutoff : float or None, default=5.0
         Cut-off (Hz) of the 2nd-order zero-phase Butterworth smoothing; None disables.
+    margin : float >= 0, default=0.0
+        Seconds by which each found movement is then widened on both sides (clipped to
+        the recording; widened movements are not merged). A smooth start is found late
+        by the part of it hidden under the endpoint noise:
+        :class:`~skcam.labelling.HorizonLabeller` widens by its ``margin`` (0.2 s).
 
     Returns
     -------
@@ -76,6 +82,8 @@ def detect_camera_movements(camera, fs, *, threshold=0.005, hysteresis=0.4, min_
     >>> camera = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
     >>> detect_camera_movements(camera, fs)
     array([[ 99, 151]])
+    >>> detect_camera_movements(camera, fs, margin=0.2)
+    array([[ 89, 161]])
     """
     camera = np.asarray(camera, dtype=np.float64)
     if camera.ndim != 2 or camera.shape[1] != 3 or camera.shape[0] < 2:
@@ -119,4 +127,8 @@ def detect_camera_movements(camera, fs, *, threshold=0.005, hysteresis=0.4, min_
                                         or speed[ends[i]] > floor):
             ends[i] += 1
     long_enough = (ends - starts) >= min_duration * fs
-    return np.stack([starts[long_enough], ends[long_enough]], axis=1).astype(int).reshape(-1, 2)
+    starts, ends = starts[long_enough], ends[long_enough]
+    pad = int(round(margin * fs))
+    if pad:
+        starts, ends = np.maximum(starts - pad, 0), np.minimum(ends + pad, speed.size)
+    return np.stack([starts, ends], axis=1).astype(int).reshape(-1, 2)

@@ -140,12 +140,7 @@ class CameraModel(BaseEstimator):
             found = detect_camera_movements(
                 recording.camera, recording.fs, threshold=lab["threshold"],
                 hysteresis=lab["hysteresis"], min_duration=lab["min_movement"],
-                merge_gap=lab["merge_gap"])
-            # widened by the labeller's margin, as the training labels were
-            pad = int(round(lab["margin"] * recording.fs))
-            if pad and len(found):
-                found = np.stack([np.maximum(found[:, 0] - pad, 0),
-                                  np.minimum(found[:, 1] + pad, recording.n_samples)], axis=1)
+                merge_gap=lab["merge_gap"], margin=lab["margin"])  # as the labels were
         return np.asarray(found, dtype=np.float64).reshape(-1, 2) / recording.fs
 
     def streaming_predictor(self, **kwargs):
