@@ -7,16 +7,13 @@ from sklearn.utils import check_random_state
 
 from ._recording import Recording
 
+# The simulator's camera: its endpoint noise, smallest viewpoint change and move profile.
+from ._simulator import _CAMERA_JITTER_M, _MIN_CAMERA_SHIFT_M, _minimum_jerk
+
 #: Scenarios of :func:`overlay_camera`.
 OVERLAY_SCENARIOS = ("independent",)
 
-_CAMERA_JITTER_M = 2e-5  # endpoint noise of a resting camera arm, as the simulator's
-_MIN_SHIFT_M = 0.006  # the simulator's smallest viewpoint change
 _MIN_PEAK_SPEED = 0.01  # m/s: twice the default detection threshold (5 mm/s)
-
-
-def _minimum_jerk(s):
-    return s**3 * (10 - 15 * s + 6 * s**2)
 
 
 def _check_overlay_args(scenario, movements_per_min, refractory, move_duration):
@@ -164,7 +161,7 @@ def _overlay_one(rec, rng, settings):
         n_move = max(2, int(round(move_s * fs)))
         target = spread * rng.standard_normal(3)
         shift = target - displacement
-        size = max(_MIN_SHIFT_M, _MIN_PEAK_SPEED * (n_move / fs) / 1.875)
+        size = max(_MIN_CAMERA_SHIFT_M, _MIN_PEAK_SPEED * (n_move / fs) / 1.875)
         norm = np.linalg.norm(shift)
         if norm < size:
             shift = shift * (size / norm) if norm > 0 else np.array([size, 0.0, 0.0])
