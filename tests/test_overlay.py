@@ -1,65 +1,32 @@
 """overlay_camera: a camera controller on kinematics without one, and its negative control."""
 
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy import signal
 from sklearn.base import clone
 from sklearn.metrics import balanced_accuracy_score
 from sklearn.model_selection import GroupKFold
 from threadpoolctl import threadpool_limits
 
 from skcam import make_camera_pipeline
-from skcam.datasets import Recording, overlay_camera
+from skcam.datasets import overlay_camera
 from skcam.labelling import HorizonLabeller, detect_camera_movements
+
+# benchmarks/overlay_jigsaws.py builds the constructed kinematics its results were
+# measured on; the tests use the same ones.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import overlay_jigsaws as _benchmark  # noqa: E402
 
 FS = 50.0
 
 
-def _lowpass(rng, n, cutoff, shape):
-    sos = signal.butter(2, cutoff, fs=FS, output="sos")
-    out = signal.sosfiltfilt(sos, rng.standard_normal((n, *shape)), axis=0)
-    return out / out.std(axis=0, keepdims=True)
-
-
 def constructed_kinematics(n_surgeons=7, n_trials=8, duration=300.0, seed=0):
-    """JIGSAWS-like kinematics without a camera: 2 arms, camera frame, 50 Hz.
-
-    Each tip follows an Ornstein-Uhlenbeck pull (1/s) towards a slowly drifting working
-    site, driven by 1.5-Hz band-limited velocity in active (~12 mm/s per axis) and idle
-    (1 mm/s) bouts; tips 3-5 cm either side of the site at 10 cm depth; the gripper
-    opens and closes ~5 times a minute (as benchmarks/overlay_jigsaws.py builds them).
-    """
-    rng = np.random.RandomState(seed)
-    n, dt = int(duration * FS), 1.0 / FS
-    recordings = []
-    for s in range(n_surgeons):
-        pace = rng.uniform(0.7, 1.3)
-        for k in range(n_trials):
-            site = 0.015 * _lowpass(rng, n, 0.02, (3,)) * [1.0, 1.0, 0.5]
-            position, gripper = np.empty((n, 2, 3)), np.empty((n, 2))
-            for arm in range(2):
-                lengths = rng.exponential(np.tile([2.2, 1.0], n // 50 + 4)) * FS
-                bouts = np.repeat(np.arange(lengths.size),
-                                  np.maximum(1, lengths.astype(int)))[:n]
-                scale = 0.012 * pace * rng.lognormal(-0.2, 0.5, bouts.max() + 1)
-                velocity = np.where(bouts % 2 == 0, scale[bouts], 0.001)[:, None] * _lowpass(
-                    rng, n, 1.5, (3,))
-                target = site + [(2 * arm - 1) * rng.uniform(0.03, 0.05), 0.0, 0.1]
-                position[:, arm] = signal.lfilter([dt], [1.0, dt - 1.0], velocity + target,
-                                                  axis=0, zi=(1 - dt) * target[:1])[0]
-                level = np.zeros(n)
-                for t0 in np.sort(rng.uniform(0, duration, rng.poisson(duration / 12) + 1)):
-                    i0, i1 = int(t0 * FS), int((t0 + 0.6) * FS)
-                    level[i0:i1] = rng.uniform(0.1, 0.55)
-                    level[i1:i1 + int(rng.uniform(1, 4) * FS)] = rng.uniform(-1.3, -0.6)
-                gripper[:, arm] = np.convolve(level, np.ones(10) / 10, mode="same")
-            recordings.append(Recording(
-                position=position, gripper=gripper, camera=np.zeros((n, 3)), fs=FS,
-                surgeon=f"S{s + 1}", task="constructed", name=f"S{s + 1}/trial{k + 1}",
-                metadata={"labelled": False}))
-    return recordings
+    """JIGSAWS-like kinematics without a camera: the benchmark's own generator."""
+    return _benchmark.constructed_kinematics(n_surgeons, n_trials, duration, FS,
+                                             random_state=seed)
 
 
 @pytest.fixture(scope="module")
