@@ -454,8 +454,7 @@ def event_table(coupling, args):
 
 def _has_population(truths):
     """Whether every truth carries the population ceiling's quantities (version 3)."""
-    return all("population_decision_intensity" in t and "population_reaction_delay_pmf" in t
-               for t in truths)
+    return all("population_survival" in t for t in truths)
 
 
 def _reference(results):

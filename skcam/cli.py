@@ -833,6 +833,10 @@ def build_parser():
                               "ADDRESS (e.g. tcp://10.0.0.5:8786; needs skcam[dask])")
     p_study.add_argument("--seed", type=int, default=0,
                          help="seeds the labeller and the simulated data (default 0)")
+    p_study.add_argument("--simulator-version", type=int, choices=(2, 3), default=2,
+                         help="version of the built-in simulator (default 2; 3: surgeons "
+                              "with traits, and the population ceiling beside the "
+                              "oracle's; see the simulator page)")
     p_study.add_argument("--no-resume", action="store_true",
                          help="start again instead of skipping cells already in runs.csv")
     p_study.add_argument("--experiments", nargs="+", default=None, metavar="NAME",
@@ -1020,8 +1024,10 @@ def _study(args):
     from .study import PRESETS, Throughput, calibrate, dry_run, format_plan, run_study
 
     column_map = _check_study_args(args)
-    config = PRESETS[args.preset].replace(device=args.device, precision=args.precision,
-                                          member_training=args.member_training)
+    config = PRESETS[args.preset]
+    config = config.replace(device=args.device, precision=args.precision,
+                            member_training=args.member_training,
+                            simulator={**config.simulator, "version": args.simulator_version})
     recordings = None
     if args.data is not None:
         from .io import read_folder

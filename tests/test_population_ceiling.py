@@ -4,7 +4,8 @@ The recordings are hand-made: the oracle's ground truth is a known intensity, th
 camera movements are drawn from it, and the population's ground truth is a known blur
 of the oracle's (what a model that does not know the surgeon's traits can know). So
 which key each ceiling reads, and that the population ceiling is at most the oracle's,
-can be checked without the simulator (version 3 is built on another branch).
+can be checked without the simulator (``tests/test_simulator_v3.py`` checks them on
+its recordings).
 """
 
 import numpy as np
@@ -12,7 +13,7 @@ import pytest
 from conftest import make_recording
 
 from skcam.labelling import HorizonLabeller, bayes_ceiling, difficulty_card, oracle_scores
-from skcam.metrics import event_ceiling, recall_at
+from skcam.metrics import event_ceiling, population_survival, recall_at
 
 FS = 50.0
 N = 15000  # 300 s
@@ -188,10 +189,13 @@ def _truths(seed=0, n=3):
         pmf[10] = 1.0
         wide = np.zeros(26)
         wide[5:] = 1.0 / 21
+        moves = np.array(moves)
         truths.append({"decision_intensity": lam, "reaction_delay_pmf": pmf,
-                       "camera_movements": np.array(moves), "fs": FS,
+                       "camera_movements": moves, "fs": FS,
                        "population_decision_intensity": _blur(lam),
-                       "population_reaction_delay_pmf": wide})
+                       "population_reaction_delay_pmf": wide,
+                       "population_survival": population_survival([_blur(lam)], moves, FS,
+                                                                  [wide])})
     return truths
 
 
@@ -233,8 +237,9 @@ def test_event_population_ceiling_is_below_the_oracle_and_equal_without_spread()
     # areas 0.47-0.69 for the oracle, 0.10-0.21 for the population)
     assert population.area < oracle.area - 0.2, (population.area, oracle.area)
     # no trait spread: the population's quantities are the surgeon's, so is the ceiling
-    equal = [dict(t, population_decision_intensity=t["decision_intensity"],
-                  population_reaction_delay_pmf=t["reaction_delay_pmf"]) for t in truths]
+    equal = [dict(t, population_survival=population_survival(
+        [t["decision_intensity"]], t["camera_movements"], FS, [t["reaction_delay_pmf"]]))
+        for t in truths]
     np.testing.assert_array_equal(event_ceiling(equal, ceiling="population", **KW).recall,
                                   oracle.recall)
 
@@ -242,12 +247,84 @@ def test_event_population_ceiling_is_below_the_oracle_and_equal_without_spread()
 def test_event_population_asked_of_v2_truths_says_how_to_get_it():
     truths = [{k: v for k, v in t.items() if not k.startswith("population_")}
               for t in _truths(n=1)]
-    with pytest.raises(ValueError, match=r"population_decision_intensity.*version=3"):
+    with pytest.raises(ValueError, match=r"population_survival.*version=3"):
         event_ceiling(truths, ceiling="population", **KW)
     with pytest.raises(ValueError, match="ceiling must be 'oracle' or 'population'"):
         event_ceiling(truths, ceiling="surgeon", **KW)
     # the oracle needs none of the population's keys
     assert event_ceiling(truths, **KW).n_onsets > 0
+
+
+def test_population_survival_is_the_mixture_of_the_draws_survivals():
+    # Two draws of constant intensity 1/s and 3/s, no reaction delay: after a movement
+    # ends at e, G(e + j) = (exp(-j / fs) + exp(-3 j / fs)) / 2 exactly; held past the
+    # onset at the last intensity, for ``reach`` seconds.
+    n, moves = 1000, np.array([[400, 450]])
+    survival = population_survival([np.ones(n), 3 * np.ones(n)], moves, FS, [[1.0], [1.0]],
+                                   reach=2.0)
+    assert survival.n_draws == 2 and survival.reach_samples == 100
+    first, second = survival.log_survival
+    assert first.size == 400 + 100 and second.size == n - 450 + 100
+    j = np.arange(second.size)
+    np.testing.assert_allclose(np.exp(second), (np.exp(-j / FS) + np.exp(-3 * j / FS)) / 2,
+                               rtol=1e-12)
+    with pytest.raises(ValueError, match="one distribution per draw"):
+        population_survival([np.ones(n)] * 2, moves, FS, [[1.0]])
+    with pytest.raises(ValueError, match="shape"):
+        population_survival(np.ones(n), moves, FS, [[1.0]])
+
+
+def test_the_population_plans_from_the_mixture_not_from_an_average_surgeon():
+    # Half the surgeons decide at 2/s in the hot blocks, half at 0.1/s (a trait); the
+    # population knows the blocks and the two kinds, not which kind this surgeon is.
+    # After a hot stretch without a movement the mixture leans to the slow kind and stops
+    # alarming; one surgeon of average intensity (1.05/s) goes on. The mixture's plan is
+    # the best policy given the population, so it finds more movements (areas measured
+    # over seeds 0-5: 0.56-0.64 against 0.22-0.30, the oracle's 0.66-0.76).
+    rng = np.random.default_rng(0)
+    truths, mean_truths = [], []
+    pmf = np.zeros(11)
+    pmf[10] = 1.0
+    for i in range(12):
+        base = np.where(np.repeat(rng.random(N // 100 + 1) < 0.1, 100)[:N], 2.0, 0.002)
+        kinds = (1.0, 0.05)
+        lam = base * kinds[i % 2]
+        p, u, moves, t = -np.expm1(-lam / FS), rng.random(N), [], 0
+        while t < N - MOVE - 10:
+            if u[t] < p[t]:
+                moves.append([t + 10, t + 10 + MOVE])
+                t += 10 + MOVE
+            t += 1
+        moves = np.array(moves).reshape(-1, 2)
+        truth = {"decision_intensity": lam, "reaction_delay_pmf": pmf,
+                 "camera_movements": moves, "fs": FS}
+        truths.append(dict(truth, population_survival=population_survival(
+            [base * k for k in kinds], moves, FS, [pmf, pmf])))
+        mean_truths.append(dict(truth, population_survival=population_survival(
+            [base * np.mean(kinds)], moves, FS, [pmf])))
+    oracle = event_ceiling(truths, **KW)
+    mixture = event_ceiling(truths, ceiling="population", **KW)
+    average = event_ceiling(mean_truths, ceiling="population", **KW)
+    assert mixture.area > average.area + 0.2, (mixture.area, average.area)
+    assert mixture.area <= oracle.area, (mixture.area, oracle.area)
+
+
+def test_a_malformed_population_survival_is_refused():
+    truth = _truths(n=1)[0]
+    good = truth["population_survival"]
+    for bad, match in [
+        ({"log_survival": good.log_survival}, "population_survival must be"),
+        (dict(good, log_survival=good.log_survival[:-1]), "segments"),
+        (dict(good, log_survival=[g[:-1] for g in good.log_survival]), "per segment"),
+        (dict(good, log_survival=[g + 1.0 for g in good.log_survival]), "above 0"),
+        (dict(good, reach_samples=0), "positive integers"),
+        (population_survival([truth["population_decision_intensity"]],
+                             truth["camera_movements"], FS,
+                             [truth["population_reaction_delay_pmf"]], reach=1.0),
+         "reaches 1 s past each onset"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            event_ceiling([dict(truth, population_survival=bad)], ceiling="population", **KW)
 
 
 # -- tables: compare_models ------------------------------------------------------------
@@ -264,6 +341,9 @@ def _simulated(population, blur=True):
             m["population_onset_probability"] = same(m["onset_probability"])
             m["population_decision_intensity"] = same(m["decision_intensity"])
             m["population_reaction_delay_pmf"] = np.asarray(m["reaction_delay_pmf"]).copy()
+            m["population_survival"] = population_survival(
+                [m["population_decision_intensity"]], m["camera_movements"], rec.fs,
+                [m["population_reaction_delay_pmf"]])
     return recs
 
 

@@ -20,6 +20,7 @@ from skcam.datasets import (
 )
 from skcam.datasets import _simulator as sim
 from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores
+from skcam.metrics import event_ceiling, population_survival, recall_at
 
 SHORT = dict(n_experts=1, n_novices=1, duration=120.0)
 
@@ -212,6 +213,29 @@ def test_the_ceilings_are_equal_without_trait_spread():
                                    meta["decision_intensity"], rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(meta["population_reaction_delay_pmf"],
                                    meta["reaction_delay_pmf"], rtol=1e-12, atol=1e-15)
+        # ... and the event level's survival is the surgeon's own
+        own = population_survival([meta["decision_intensity"]], meta["camera_movements"],
+                                  rec.fs, [meta["reaction_delay_pmf"]])
+        for a, b in zip(meta["population_survival"].log_survival, own.log_survival,
+                        strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
+    truths = [dict(r.metadata, fs=r.fs) for r in recs]
+    np.testing.assert_array_equal(
+        event_ceiling(truths, ceiling="population", start=100, hop=5).recall,
+        event_ceiling(truths, start=100, hop=5).recall)
+
+
+def test_the_event_population_ceiling_is_below_the_oracle(v3_recordings):
+    truths = [dict(r.metadata, fs=r.fs) for r in v3_recordings]
+    oracle = event_ceiling(truths, start=100, hop=5)
+    population = event_ceiling(truths, ceiling="population", start=100, hop=5)
+    # the oracle's plan is the best policy given the truth, the population's one policy;
+    # realised, it can pass the oracle's by binomial noise on n onsets: 2 sd
+    n = oracle.n_onsets
+    for rate in (0.5, 1.0, 2.0):
+        r = recall_at(oracle, rate)
+        assert recall_at(population, rate) <= r + 2 * np.sqrt(max(r * (1 - r), 1 / n) / n)
+    assert population.area < oracle.area  # the traits matter here: not vacuous
 
 
 def test_both_ceilings_are_at_chance_without_coupling():

@@ -13,6 +13,7 @@ from scipy import signal
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions, validate_params
 
+from ..metrics import population_survival
 from . import _population
 from ._mechanisms import MECHANISMS, CameraMechanism, Unprompted, check_scenario
 from ._recording import Recording
@@ -541,9 +542,12 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
         draws (``population_draws``) of the onset probability computed, for each
         draw, from the drives recomputed on the realised camera path and kinematics,
         the intensity with the base rates and that draw's reaction-delay
-        distribution; ``population_decision_intensity`` (the mean of the K
-        intensities) and ``population_reaction_delay_pmf`` (the mixture of the K
-        delay distributions). It is marginalised over the *prior* of the traits, not
+        distribution; ``population_survival`` (the survival of the next onset under
+        the mixture of the K draws, :func:`skcam.metrics.population_survival`: what
+        the event-level population ceiling plans from);
+        ``population_decision_intensity`` (the mean of the K intensities) and
+        ``population_reaction_delay_pmf`` (the mixture of the K delay distributions).
+        It is marginalised over the *prior* of the traits, not
         over their posterior given the recording's earlier movements: a model trained
         on other surgeons sees one window, not the held-out surgeon's history, so the
         prior is what it can know; a model that adapted to the surgeon online could do
@@ -886,22 +890,25 @@ def _population_truth(rng, world, working_point, since, out, decision, mechanism
     recording's); for each, the drives are recomputed on the realised camera path and
     kinematics (:func:`_path_drives`), the intensity from the base rates, and the onset
     probability with that surgeon's reaction-delay distribution; the probabilities are
-    averaged. Returns (onset probability, mean intensity, mixture of the delay pmfs).
+    averaged. Returns (onset probability, mean intensity, mixture of the delay pmfs,
+    the mixture's survival per segment: :func:`skcam.metrics.population_survival`).
     """
     n = out["tau"].size
-    h, lam, pmfs = np.zeros(n), np.zeros(n), []
-    for _ in range(n_draws):
+    h, intensities, pmfs = np.zeros(n), np.zeros((n_draws, n)), []
+    for d in range(n_draws):
         traits = draw_surgeon_traits(rng, level, mechanisms, spread)
         scene = _Scene(world, working_point, since, decision, traits["parameters"], fs)
-        intensity = _v3_rates(decision, traits, coupling, level, task) @ _path_drives(scene, out)
+        intensities[d] = _v3_rates(decision, traits, coupling, level, task) @ _path_drives(
+            scene, out)
         pmf = _delay_pmf(traits["reaction_s"], fs)
-        h += _onset_probability(intensity, out["onsets"], out["ends"], fs, pmf)
-        lam += intensity
+        h += _onset_probability(intensities[d], out["onsets"], out["ends"], fs, pmf)
         pmfs.append(pmf)
     mixture = np.zeros(max(p.size for p in pmfs))
     for pmf in pmfs:
         mixture[: pmf.size] += pmf
-    return h / n_draws, lam / n_draws, mixture / n_draws
+    survival = population_survival(intensities, np.stack([out["onsets"], out["ends"]], axis=1),
+                                   fs, pmfs)
+    return h / n_draws, intensities.mean(axis=0), mixture / n_draws, survival
 
 
 def _simulate_one_v3(seed, n, fs, n_arms, task, traits, surgeon_id, coupling, camera_start,
@@ -910,9 +917,9 @@ def _simulate_one_v3(seed, n, fs, n_arms, task, traits, surgeon_id, coupling, ca
     (world, gripper_m, working_point, since), _, surgeon, rates, out = _v3_schedule(
         seed, n, fs, n_arms, task, traits, surgeon_id, coupling, camera_start, decision,
         preparation)
-    h, lam, pmf = _population_truth(np.random.RandomState(seed + 3), world, working_point,
-                                    since, out, decision, mechanisms, level, task, coupling,
-                                    fs, spread)
+    h, lam, pmf, survival = _population_truth(
+        np.random.RandomState(seed + 3), world, working_point, since, out, decision,
+        mechanisms, level, task, coupling, fs, spread)
     names = [m.name for m in decision]
     return _assemble(seed, world, gripper_m, out, rates, surgeon, task, decision, preparation,
                      fs, {
@@ -926,6 +933,7 @@ def _simulate_one_v3(seed, n, fs, n_arms, task, traits, surgeon_id, coupling, ca
                          "population_onset_probability": h,
                          "population_decision_intensity": lam,
                          "population_reaction_delay_pmf": pmf,
+                         "population_survival": survival,
                          "population_draws": _POPULATION_DRAWS,
                          "movements_per_min": MOVEMENTS_PER_10_MIN[(level, task)] / 10.0,
                          "camera_start": camera_start,

@@ -4,7 +4,14 @@ Class 1 is "Before Camera Movement" (a camera movement begins ``horizon`` second
 after the window's end), class 0 is "Not Before Camera Movement".
 """
 
-from ._ceiling import ceiling_alarms, ceiling_trace, event_ceiling, hull_recall, upper_hull
+from ._ceiling import (
+    ceiling_alarms,
+    ceiling_trace,
+    event_ceiling,
+    hull_recall,
+    population_survival,
+    upper_hull,
+)
 from ._events import (
     check_traces,
     default_thresholds,
@@ -55,6 +62,7 @@ __all__ = [
     "plot_event_curve",
     "plot_probability_trace",
     "pool_event_scores",
+    "population_survival",
     "random_alarm_recall",
     "rate_matched_alarm_recall",
     "recall_at",

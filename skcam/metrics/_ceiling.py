@@ -45,11 +45,12 @@ movements predictable at all** at a false-alarm rate. It is exact only with
 Two ceilings (``event_ceiling(..., ceiling=...)``). The **oracle** ceiling plans with
 the individual surgeon's intensity and delays (``decision_intensity``,
 ``reaction_delay_pmf``): the surgeon's traits and the hidden state known. The
-**population** ceiling plans with ``population_decision_intensity`` and
-``population_reaction_delay_pmf``: the mechanisms and the population distributions of
-the traits known, the held-out surgeon's own traits not (the simulator marginalises
-over the trait prior), i.e. what the best model trained on *other* surgeons can reach
-in expectation. Both plans are scored against the **true** movements: a plan made
+**population** ceiling plans with ``population_survival``
+(:func:`population_survival`): the survival of the next onset under a surgeon drawn
+from the population, the mechanisms and the population distributions of the traits
+known, the held-out surgeon's own traits not (the simulator averages the survivals of
+its trait draws), i.e. what the best model trained on *other* surgeons can reach in
+expectation. Both plans are scored against the **true** movements: a plan made
 from the population's quantities is a policy like any model's, and its recall is what
 such a policy achieves on this surgeon. It is therefore at most the oracle's in
 expectation (the oracle's plan is the best of all policies), and equal to it when the
@@ -60,12 +61,12 @@ traits do not vary. Only simulator version 3 recordings
 from numbers import Integral, Real
 
 import numpy as np
-from scipy.special import logsumexp
 from sklearn.utils import Bunch
 
 from ._events import _check_lead_window, _check_nonneg, event_scores, pool_event_scores
 
-__all__ = ["ceiling_alarms", "ceiling_trace", "event_ceiling", "upper_hull"]
+__all__ = ["ceiling_alarms", "ceiling_trace", "event_ceiling", "population_survival",
+           "upper_hull"]
 
 def _check_movements_samples(movements, n):
     m = np.asarray(movements, dtype=np.int64).reshape(-1, 2) if np.size(movements) else (
@@ -245,28 +246,37 @@ def hull_recall(curves, rate):
     return float(np.interp(rate, hx, hy))
 
 
-def _segment_log_survival(lam, m, fs, pmf, extra):
+def _segment_log_survival(lam, m, fs, pmf, extra, keep_empty=False):
     """Per segment (a movement's end e to the next onset o): e, o and log G.
 
     ``G(e + j) = P(next onset at or after e + j) = sum_k p(k) exp(-Lambda(e + j - k))``,
     ``Lambda(s)`` the decision intensity integrated from e to s (0 before e: no decision
     falls before the movement ends). In logs, so that ratios of tiny survivals (after
-    a burst of intensity) keep their precision.
+    a burst of intensity) keep their precision: ``Lambda(s - k_max)``, the smallest
+    exponent's, is factored out, so that every term left is ``p(k)`` times at most 1
+    and the sum at least ``p(k_max)`` (no overflow, no cancellation).
     """
     n = lam.size
     k = np.flatnonzero(pmf > 0)
-    log_p = np.log(pmf[k])
+    p = pmf[k]
     starts = np.concatenate([[0], m[:, 1]])
     stops = np.concatenate([m[:, 0], [n]])  # the next onset (n: none in the recording)
     for e, o in zip(starts, stops, strict=True):
-        if o < e:
+        if o < e:  # the next movement began before this one ended
+            if keep_empty:
+                yield e, o, np.zeros(0)
             continue
         held = lam[o - 1] if o > e else (lam[e] if e < n else 0.0)
         path = np.concatenate([lam[e:o], np.full(extra, held)]) / fs
-        cum = np.concatenate([[0.0], np.cumsum(path)])  # cum[i] = Lambda(e + i)
-        j = np.arange(path.size)
-        idx = np.clip(j[:, None] - k[None, :], 0, None)  # before e: Lambda = 0
-        yield e, o, logsumexp(log_p[None, :] - cum[idx], axis=1)
+        # padded[k_max + i] = Lambda(e + i); before e, Lambda = 0: so Lambda(e + j - k)
+        # is the slice starting at k_max - k
+        size, top = path.size, k[-1]
+        padded = np.concatenate([np.zeros(top + 1), np.cumsum(path)])
+        base = padded[:size]  # Lambda(e + j - k_max)
+        total = np.zeros(size)
+        for delay, p_k in zip(k, p, strict=True):
+            total += p_k * np.exp(base - padded[top - delay: top - delay + size])
+        yield e, o, np.log(total) - base
 
 
 def _check_truth(decision_intensity, movements, fs, delay_pmf, lead_window):
@@ -336,15 +346,26 @@ def ceiling_alarms(decision_intensity, movements, fs, delay_pmf, *, cost,
     if not isinstance(cost, Real) or not cost >= 0:
         raise ValueError(f"cost must be a non-negative number; got {cost!r}.")
     costs = np.atleast_1d(np.asarray(cost, dtype=np.float64))
-    return _plans(lam, m, fs, pmf, first, last, costs, int(start), int(hop), horizon)[0]
+    extra = _plan_reach(fs, last, horizon) + pmf.size
+    return _plans(_segment_log_survival(lam, m, fs, pmf, extra), fs, first, last, costs,
+                  int(start), int(hop), horizon)[0]
 
 
-def _plans(lam, m, fs, pmf, first, last, costs, start, hop, horizon):
-    """Alarm times (s) of the best plan at each cost, with disjoint windows."""
+def _plan_reach(fs, last, horizon):
+    """Samples of survival past a segment's onset that a plan reads (anchors up to
+    ``horizon`` s past it, each reading ``G(a + last + 1)``)."""
+    return int(np.ceil(horizon * fs)) + last + 2
+
+
+def _plans(segments, fs, first, last, costs, start, hop, horizon):
+    """Alarm times (s) of the best plan at each cost, with disjoint windows.
+
+    ``segments``: ``(e, o, log G)`` of each segment (:func:`_segment_log_survival`),
+    ``log G`` reaching :func:`_plan_reach` samples past ``o``.
+    """
     span = last - first + 1  # anchors this far apart have disjoint windows
-    extra = int(np.ceil(horizon * fs)) + last + pmf.size + 1
     out = [[] for _ in costs]
-    for e, o, log_g in _segment_log_survival(lam, m, fs, pmf, extra):
+    for e, o, log_g in segments:
         lo_a = start + max(0, -(-(e - start) // hop)) * hop  # first anchor >= e
         anchors = np.arange(lo_a, o + int(np.ceil(horizon * fs)) + 1, hop)
         if anchors.size == 0:
@@ -372,10 +393,160 @@ def _plans(lam, m, fs, pmf, first, last, costs, start, hop, horizon):
     return [np.sort(np.asarray(a, dtype=np.float64)) for a in out]
 
 
-# Per ceiling: the metadata keys of the intensity and the delay pmf its plans use.
-_TRUTH_KEYS = {"oracle": ("decision_intensity", "reaction_delay_pmf"),
-               "population": ("population_decision_intensity",
-                              "population_reaction_delay_pmf")}
+def population_survival(decision_intensities, movements, fs, delay_pmfs, *, reach=10.0):
+    """The survival of the next onset for a surgeon drawn from a population, per segment.
+
+    A held-out surgeon's traits are unknown: to a policy that knows the population, the
+    next onset falls as under a surgeon drawn from it. With ``K`` equally likely draws
+    (intensity ``lambda_d`` and reaction delays ``p_d`` each), the onset's survival
+    from a movement's end ``e`` is the mixture ``G(s) = (1/K) sum_d G_d(s)``, where
+    ``G_d(s) = sum_k p_d(k) exp(-Lambda_d(s - k))`` (module docstring). Every quantity
+    the alarm plans of :func:`event_ceiling` read is linear in ``G``, so the plans made
+    from this mixture are the best policy of one who knows the population and the
+    segment so far, exactly; planning from the mean intensity and the mixture of the
+    delays instead (one surgeon of average traits) is not, and finds fewer movements.
+    Like the oracle's, the mixture is taken over the segment since the last movement:
+    a surgeon's earlier movements do not sharpen it.
+
+    Parameters
+    ----------
+    decision_intensities : array-like of shape (n_draws, n_samples)
+        Each draw's decision intensity per second along the recording.
+    movements : array-like of shape (n_movements, 2)
+        ``(onset, end)`` sample indices of the true movements.
+    fs : float
+        Sampling rate in Hz.
+    delay_pmfs : sequence of n_draws array-like
+        Each draw's reaction-delay probabilities (samples).
+    reach : float, default=10.0
+        Seconds past each onset the survival is laid over (on each draw's intensity
+        held at its last value), which bounds what :func:`event_ceiling` may ask:
+        ``horizon + lead_window[1]`` must stay below it.
+
+    Returns
+    -------
+    survival : Bunch
+        ``log_survival`` (list of n_movements + 1 arrays: per segment, from the
+        recording's start or a movement's end ``e`` to the next onset ``o`` or the
+        recording's end, ``log G(e + j)`` for ``j = 0 .. o - e + reach_samples - 1``),
+        ``reach_samples``, ``n_samples``, ``n_draws``; what ``event_ceiling(...,
+        ceiling="population")`` reads from ``truth["population_survival"]``.
+
+    Examples
+    --------
+    One draw is that surgeon: the population's ceiling is the oracle's.
+
+    >>> import numpy as np
+    >>> from skcam.metrics import event_ceiling, population_survival, recall_at
+    >>> from skcam.datasets import simulate_recordings
+    >>> rec = simulate_recordings(n_experts=1, n_novices=0, duration=300.0,
+    ...                           random_state=0)[0]
+    >>> m = rec.metadata
+    >>> truth = dict(m, fs=rec.fs, population_survival=population_survival(
+    ...     [m["decision_intensity"]], m["camera_movements"], rec.fs,
+    ...     [m["reaction_delay_pmf"]]))
+    >>> oracle = event_ceiling([truth], start=100, hop=5)
+    >>> same = event_ceiling([truth], ceiling="population", start=100, hop=5)
+    >>> bool(recall_at(same, 1.0) == recall_at(oracle, 1.0))
+    True
+    """
+    lams = np.asarray(decision_intensities, dtype=np.float64)
+    if lams.ndim != 2 or lams.shape[0] < 1:
+        raise ValueError("decision_intensities must be an array of shape (n_draws, "
+                         f"n_samples); got shape {lams.shape}.")
+    pmfs = list(delay_pmfs)
+    if len(pmfs) != lams.shape[0]:
+        raise ValueError(f"delay_pmfs must hold one distribution per draw: {lams.shape[0]} "
+                         f"draws, {len(pmfs)} distributions.")
+    if not isinstance(reach, Real) or not reach > 0:
+        raise ValueError(f"reach must be a positive number of seconds; got {reach!r}.")
+    total = None
+    for lam, pmf in zip(lams, pmfs, strict=True):
+        lam, m, fs_, pmf, _, _ = _check_truth(lam, movements, fs, pmf, (0.0, 1.0))
+        r = int(np.ceil(reach * fs_))
+        logs = [log_g for _, _, log_g in _segment_log_survival(lam, m, fs_, pmf, r,
+                                                               keep_empty=True)]
+        total = logs if total is None else [
+            np.logaddexp(t, g) for t, g in zip(total, logs, strict=True)]
+    log_k = np.log(lams.shape[0])
+    return Bunch(log_survival=[t - log_k for t in total], reach_samples=r,
+                 n_samples=int(lams.shape[1]), n_draws=int(lams.shape[0]))
+
+
+def _population_segments(survival, movements):
+    """``(e, o, log G)`` of each segment of a :func:`population_survival` result, the
+    movements, the reach and the length, checked (they are read from metadata)."""
+    try:
+        logs, reach, n = (survival["log_survival"], survival["reach_samples"],
+                          survival["n_samples"])
+    except (KeyError, TypeError) as exc:
+        raise ValueError("population_survival must be skcam.metrics.population_survival's "
+                         f"result (log_survival, reach_samples, n_samples); missing {exc}."
+                         ) from exc
+    if not (isinstance(reach, Integral) and reach >= 1 and isinstance(n, Integral) and n >= 2):
+        raise ValueError("population_survival's reach_samples and n_samples must be positive "
+                         f"integers; got {reach!r} and {n!r}.")
+    m = _check_movements_samples(movements, n)
+    starts = np.concatenate([[0], m[:, 1]])
+    stops = np.concatenate([m[:, 0], [n]])
+    if len(logs) != starts.size:
+        raise ValueError(f"population_survival holds {len(logs)} segments; the movements make "
+                         f"{starts.size} (one more than the movements).")
+    segments = []
+    for e, o, log_g in zip(starts, stops, logs, strict=True):
+        log_g = np.asarray(log_g, dtype=np.float64)
+        want = (o - e + reach) if o >= e else 0
+        if log_g.ndim != 1 or log_g.size != want or not np.all(log_g <= 1e-12) or (
+                np.any(np.isnan(log_g))):
+            raise ValueError("population_survival's log_survival must hold, per segment, "
+                             "o - e + reach_samples log probabilities (<= 0); segment "
+                             f"{int(e)}-{int(o)} has {log_g.size} ({want} expected) or "
+                             "values above 0.")
+        if o >= e:
+            segments.append((int(e), int(o), log_g))
+    return segments, m, int(reach), int(n)
+
+
+def _truth_segments(truth, ceiling, lead_window, horizon):
+    """One recording's truth: its segments' log survival and what scoring needs."""
+    if not hasattr(truth, "keys"):
+        raise ValueError("Each truth must be a mapping (a simulated recording's metadata "
+                         f"plus fs); got {type(truth).__name__}.")
+    if ceiling == "population":
+        if "population_survival" not in truth:
+            raise ValueError(
+                "event_ceiling with ceiling='population' needs population_survival in each "
+                "truth; one has none. Simulator version 2 recordings (simulate_recordings' "
+                "default) carry only the oracle's ground truth; "
+                "simulate_recordings(version=3) records the population ceiling's too "
+                "(or build it with skcam.metrics.population_survival).")
+        try:
+            movements, fs = truth["camera_movements"], truth["fs"]
+        except KeyError as exc:
+            raise ValueError("Each truth must hold camera_movements and fs (a simulated "
+                             f"recording's metadata plus fs); missing {exc}.") from exc
+        if not isinstance(fs, Real) or not fs > 0:
+            raise ValueError(f"fs must be a positive sampling rate in Hz; got {fs!r}.")
+        segments, m, reach, n = _population_segments(truth["population_survival"], movements)
+        lo, hi = lead_window
+        first, last = int(np.ceil(lo * fs - 1e-6)), int(np.floor(hi * fs + 1e-6))
+        if _plan_reach(fs, last, horizon) > reach:
+            raise ValueError(
+                f"population_survival reaches {reach / fs:g} s past each onset; planning "
+                f"with horizon={horizon:g} and lead_window ending at {hi:g} s needs "
+                f"{_plan_reach(fs, last, horizon) / fs:g} s (lower horizon, or build the "
+                "survival with a larger reach).")
+        return segments, m, float(fs), n, first, last
+    try:
+        lam, movements = truth["decision_intensity"], truth["camera_movements"]
+        pmf, fs = truth["reaction_delay_pmf"], truth["fs"]
+    except KeyError as exc:
+        raise ValueError("Each truth must be a mapping with decision_intensity, "
+                         "camera_movements, reaction_delay_pmf and fs (a simulated "
+                         f"recording's metadata plus fs); missing {exc}.") from exc
+    lam, m, fs, pmf, first, last = _check_truth(lam, movements, fs, pmf, lead_window)
+    extra = _plan_reach(fs, last, horizon) + pmf.size
+    return _segment_log_survival(lam, m, fs, pmf, extra), m, fs, lam.size, first, last
 
 
 def event_ceiling(truths, *, ceiling="oracle", lead_window=(0.25, 1.0), start=0, hop=1,
@@ -398,8 +569,9 @@ def event_ceiling(truths, *, ceiling="oracle", lead_window=(0.25, 1.0), start=0,
         Per recording: ``decision_intensity``, ``camera_movements`` (onset, end sample
         indices), ``reaction_delay_pmf`` (a simulated recording's ``metadata``) and
         ``fs``; e.g. ``dict(rec.metadata, fs=rec.fs)``. With
-        ``ceiling="population"``: ``population_decision_intensity`` and
-        ``population_reaction_delay_pmf`` in their place (simulator version 3).
+        ``ceiling="population"``: ``population_survival``
+        (:func:`population_survival`; simulator version 3 records it), the movements
+        and ``fs``.
     ceiling : {"oracle", "population"}, default="oracle"
         Whose quantities the alarms are planned from: the surgeon's own (the oracle)
         or the population's (the trait prior, not the surgeon's traits: the best a
@@ -442,21 +614,19 @@ def event_ceiling(truths, *, ceiling="oracle", lead_window=(0.25, 1.0), start=0,
     >>> bool(recall_at(curve, 1.0) < 3 * random_alarm_recall(1.0))
     True
 
-    The population ceiling plans from the population's quantities and scores against
-    the same movements; with them equal to the surgeon's (no trait spread) it is the
-    oracle's:
+    The population ceiling plans from the population's survival and scores against the
+    same movements; below the oracle's (version 3 recordings carry both):
 
-    >>> same = [dict(r.metadata, fs=r.fs,
-    ...              population_decision_intensity=r.metadata["decision_intensity"],
-    ...              population_reaction_delay_pmf=r.metadata["reaction_delay_pmf"])
-    ...         for r in recs]
-    >>> pop = event_ceiling(same, ceiling="population", start=100, hop=5)
-    >>> bool(recall_at(pop, 1.0) == recall_at(curve, 1.0))
+    >>> v3 = simulate_recordings(n_experts=2, n_novices=0, duration=300.0, version=3,
+    ...                          random_state=0)
+    >>> truths = [dict(r.metadata, fs=r.fs) for r in v3]
+    >>> oracle = event_ceiling(truths, start=100, hop=5)
+    >>> population = event_ceiling(truths, ceiling="population", start=100, hop=5)
+    >>> bool(population.area <= oracle.area)
     True
     """
-    if ceiling not in _TRUTH_KEYS:
+    if ceiling not in ("oracle", "population"):
         raise ValueError(f"ceiling must be 'oracle' or 'population'; got {ceiling!r}.")
-    intensity_key, pmf_key = _TRUTH_KEYS[ceiling]
     lead_window = _check_lead_window(lead_window, 0.0, 0.0)
     for name, v in (("max_rate", max_rate), ("resolution", resolution), ("horizon", horizon)):
         if not isinstance(v, Real) or not v > 0:
@@ -468,27 +638,12 @@ def event_ceiling(truths, *, ceiling="oracle", lead_window=(0.25, 1.0), start=0,
     per_cost = [[] for _ in costs]
     n_rec = 0
     for truth in truths:
-        if ceiling == "population" and hasattr(truth, "keys") and (
-                intensity_key not in truth or pmf_key not in truth):
-            raise ValueError(
-                "event_ceiling with ceiling='population' needs "
-                f"{intensity_key} and {pmf_key} in each truth; one has none. Simulator "
-                "version 2 recordings (simulate_recordings' default) carry only the "
-                "oracle's ground truth; simulate_recordings(version=3) records the "
-                "population ceiling's too.")
-        try:
-            lam, movements = truth[intensity_key], truth["camera_movements"]
-            pmf, fs = truth[pmf_key], truth["fs"]
-        except (KeyError, TypeError) as exc:
-            raise ValueError(f"Each truth must be a mapping with {intensity_key}, "
-                             f"camera_movements, {pmf_key} and fs (a simulated "
-                             f"recording's metadata plus fs); missing {exc}.") from exc
-        lam, m, fs, pmf, first, last = _check_truth(lam, movements, fs, pmf, lead_window)
-        if not 0 <= start < lam.size or not (isinstance(hop, Integral) and hop >= 1):
+        segments, m, fs, n, first, last = _truth_segments(truth, ceiling, lead_window, horizon)
+        if not 0 <= start < n or not (isinstance(hop, Integral) and hop >= 1):
             raise ValueError(f"start must be a sample index and hop a positive integer; got "
                              f"start={start!r}, hop={hop!r}.")
-        plans = _plans(lam, m, fs, pmf, first, last, costs, int(start), int(hop), horizon)
-        end = start + ((lam.size - start) // hop) * hop  # the last anchor
+        plans = _plans(segments, fs, first, last, costs, int(start), int(hop), horizon)
+        end = start + ((n - start) // hop) * hop  # the last anchor
         span = (start / fs, end / fs)
         for c, alarms in enumerate(plans):
             per_cost[c].append(event_scores(alarms, m / fs, span=span, lead_window=lead_window))

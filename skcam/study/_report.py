@@ -142,7 +142,8 @@ def write_report(out, config, experiments=None):
              f"paper's. Cells are mean ± sd over seeds. {SD_NOTE} Rows: `runs.csv`. "
              "Figures: PNG (300 dpi) and SVG. LSTMs trained on device "
              f"`{config.device}`, precision `{config.precision}`, members "
-             f"{config.member_training}."]
+             f"{config.member_training}. Simulated data: simulator version "
+             f"{config.simulator.get('version', 2)}."]
     if config.simplifications:
         parts += ["How this preset departs from the paper's study:",
                   "\n".join(f"- {s}" for s in config.simplifications)]

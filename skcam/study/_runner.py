@@ -29,8 +29,9 @@ WORKER_SECONDS = 5.5
 REPORT_SECONDS = 1.1
 
 #: The settings that change a study's numbers without being part of any cell's key: a
-#: folder's rows must all have been computed under the same ones.
-RUN_SETTINGS = ("device", "precision", "member_training")
+#: folder's rows must all have been computed under the same ones (the simulator's
+#: arguments among them: its version changes the data).
+RUN_SETTINGS = ("device", "precision", "member_training", "simulator")
 
 
 def _check_run_settings(out, config, resume):

@@ -683,8 +683,7 @@ def _has_population(labeller, by_fold):
     """Whether every recording carries the population ceiling's ground truth (v3)."""
     held = [r for _, _, recs in by_fold for r in recs]
     return all("population_onset_probability" in t for t in labeller.ground_truth_.values()) \
-        and all("population_decision_intensity" in r.metadata
-                and "population_reaction_delay_pmf" in r.metadata for r in held)
+        and all("population_survival" in r.metadata for r in held)
 
 
 def _ceiling_row(labeller, y_windows, by_fold, rates, hop, lead_window, event, traces,

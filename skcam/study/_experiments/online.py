@@ -210,8 +210,7 @@ class Online(Experiment):
                      "fit_seconds": round(time.perf_counter() - t0, 2),
                      "detail": json.dumps({**curve_detail(ceiling),
                                            "rate_matched_random": matched})})
-        if all("population_decision_intensity" in t and "population_reaction_delay_pmf" in t
-               for t in truths):  # simulator version 3: the population ceiling too
+        if all("population_survival" in t for t in truths):  # simulator v3: population too
             t0 = time.perf_counter()
             population = event_ceiling(truths, ceiling="population", lead_window=lead,
                                        start=start, hop=p["hop"])
