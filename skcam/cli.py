@@ -23,7 +23,7 @@ KEY_ENV = "SKCAM_MODEL_KEY"
 
 
 def demo(seed=0, model=None, n_estimators=None, duration=None, quick=False,
-         event_level=False, out=sys.stdout):
+         event_level=False, simulator_version=2, out=sys.stdout):
     """Simulate, label, hold out two surgeons, and compare models beside the ceiling.
 
     By default the package's LSTM ensemble (the paper's method) and ``"best"`` are fitted
@@ -52,6 +52,9 @@ def demo(seed=0, model=None, n_estimators=None, duration=None, quick=False,
         Also stream the held-out recordings and score alarms (recall at 0.5, 1 and 2
         false alarms per minute, beside the event-level ceiling and rate-matched random
         alarms); slower for window networks.
+    simulator_version : {2, 3}, default=2
+        ``simulate_recordings(version=...)``: 3 simulates surgeons with traits, and the
+        table adds the population ceiling beside the oracle's.
     out : file-like, default=sys.stdout
         Where to print.
 
@@ -83,11 +86,11 @@ def demo(seed=0, model=None, n_estimators=None, duration=None, quick=False,
     for name in names:
         if name not in camera_model_names():
             raise ValueError(f"Unknown model {name!r}; choose from {list(camera_model_names())}.")
-    sim = dict(random_state=seed)
+    sim = dict(random_state=seed, version=simulator_version)
     if quick:
         sim.update(n_experts=2, n_novices=2, duration=300.0)
     recordings = simulate_recordings(**sim)
-    say(f"Simulated {len(recordings)} recordings "
+    say(f"Simulated {len(recordings)} recordings with simulator version {simulator_version} "
         f"({sum(len(r.metadata['true_onsets']) for r in recordings)} camera movements, "
         f"{recordings[0].fs:g} Hz, {recordings[0].duration / 60:g} min each).")
     labeller = HorizonLabeller(horizon=0.0, history=2.0, movements="metadata",
@@ -701,7 +704,9 @@ data:
   manifest). The protocol and leak experiments, the model comparison's negative
   control (coupling 0) and the event level (online: its ceiling needs the simulator's
   true decision intensity) always simulate (they need a known coupling between the
-  instruments and the camera).
+  instruments and the camera). --simulator-version 3 simulates surgeons with traits
+  (simulate_recordings(version=3)); its report adds the population ceiling beside the
+  oracle's.
 
 Results go to --out: runs.csv (the rows of each cell, appended as cells finish, so a
 rerun resumes), report.md and figures (PNG at 300 dpi and SVG).
@@ -815,6 +820,9 @@ def build_parser():
     p_demo.add_argument("--event-level", action="store_true",
                         help="also stream the held-out recordings and score alarms (slower)")
     p_demo.add_argument("--quick", action="store_true", help="small smoke run")
+    p_demo.add_argument("--simulator-version", type=int, choices=(2, 3), default=2,
+                        help="version of the built-in simulator (default 2; 3: surgeons "
+                             "with traits, and the population ceiling beside the oracle's)")
     p_demo.add_argument("--results", metavar="FILE.json", default=None,
                         help="also write the table (JSON with command, versions, machine and "
                              "date, and a CSV table)")
@@ -1084,7 +1092,8 @@ def main(argv=None):
                 raise ValueError(f"--results {args.results!r}: its folder does not exist.")
             results = demo(seed=args.seed, model=args.model, n_estimators=args.members,
                            duration=args.duration, quick=args.quick,
-                           event_level=args.event_level)
+                           event_level=args.event_level,
+                           simulator_version=args.simulator_version)
             if args.results is not None:
                 _write_results(args.results, argv, results["comparison"])
                 print(f"Results: {args.results} and {Path(args.results).with_suffix('.csv')}")

@@ -40,9 +40,26 @@ def test_main_dispatches_demo(capsys, monkeypatch):
     monkeypatch.setattr("skcam.cli.demo", lambda **kw: calls.update(kw) or {})
     assert main(["demo", "--seed", "3", "--members", "5", "--quick"]) == 0
     assert calls == {"seed": 3, "model": None, "n_estimators": 5, "duration": None,
-                     "quick": True, "event_level": False}
+                     "quick": True, "event_level": False, "simulator_version": 2}
     assert main(["demo", "--model", "best", "--duration", "0.5"]) == 0
     assert calls["model"] == "best" and calls["duration"] == 0.5 and calls["n_estimators"] is None
+    assert main(["demo", "--simulator-version", "3"]) == 0
+    assert calls["simulator_version"] == 3
+
+
+def test_demo_on_simulator_v3_shows_both_ceilings_and_reads_shares_on_the_population():
+    out = io.StringIO()
+    res = demo(seed=1, model="geometry-logreg", quick=True, simulator_version=3, out=out)
+    text = out.getvalue()
+    assert "simulator version 3" in text
+    assert res["population_ceiling"] is not None and res["ceiling"] is not None
+    assert "Bayes ceiling (population)" in res["rows"]
+    assert "the population ceiling allows" in text
+    # v2's demo has the oracle only (the data carry no population ground truth)
+    v2 = io.StringIO()
+    assert demo(seed=1, model="geometry-logreg", quick=True, out=v2)[
+        "population_ceiling"] is None
+    assert "population ceiling allows" not in v2.getvalue()
 
 
 def test_demo_fits_any_factory_model_and_shows_the_ceiling(tmp_path):
@@ -139,6 +156,19 @@ def test_paper_dry_run_prints_the_cells_without_training(capsys, monkeypatch):
     assert text.startswith("device: cpu (not measured")
     assert text.count("horizon ") >= 40 and "LSTMClassifier.paper()" in text
     assert "core-hours" in text
+
+
+def test_study_runs_the_simulator_version_asked(monkeypatch, tmp_path):
+    seen = []
+    monkeypatch.setattr("skcam.study.run_study",
+                        lambda recordings, config, **k: seen.append(config.simulator))
+    for extra, version in (([], 2), (["--simulator-version", "3"], 3)):
+        assert main(["study", "--preset", "quick", "--out", str(tmp_path), "--quiet",
+                     *extra]) == 0
+        assert seen[-1]["version"] == version
+        assert seen[-1]["duration"] == 120.0  # the preset's own settings kept
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["study", "--simulator-version", "1"])
 
 
 # -- your recordings: fit | predict | stream | info ------------------------------------------

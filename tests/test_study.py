@@ -236,7 +236,8 @@ def test_a_toy_experiment_registered_once_runs_resumes_and_reports(tmp_path, mon
     # rows computed under another precision or device are not mixed in by a resume
     # ("auto" is a valid precision on every machine; bfloat16 is refused on a CPU without it)
     for change in ({"precision": "auto"}, {"device": "auto"},
-                   {"member_training": "batched"}):
+                   {"member_training": "batched"},
+                   {"simulator": {**cfg.simulator, "version": 3}}):
         with pytest.raises(ValueError, match=f"computed with {next(iter(change))}="):
             run_study([], config=cfg.replace(**change), out_dir=tmp_path, verbose=0,
                       experiments=["toy"])
