@@ -247,6 +247,27 @@ def test_both_ceilings_are_at_chance_without_coupling():
     assert abs(population - 0.5) <= 2 * sd, (population, sd)
 
 
+def test_at_coupling_zero_the_event_population_ceiling_reads_only_the_clock():
+    # Coupling 0: every draw's intensity is its constant unprompted rate, so the
+    # population's survival is the same function of the time since the last movement in
+    # every segment of a recording: its plans read nothing of the kinematics (chance),
+    # only the clock and the recording's level and task. What that clock and those rates
+    # are worth over random alarms is on the online results page.
+    recs = simulate_recordings(n_experts=1, n_novices=1, duration=300.0, version=3,
+                               coupling=0.0, random_state=2)
+    for rec in recs:
+        logs = rec.metadata["population_survival"].log_survival
+        longest = max(logs, key=len)
+        for log_g in logs:
+            np.testing.assert_allclose(log_g, longest[: log_g.size], rtol=1e-9, atol=1e-12)
+    truths = [dict(r.metadata, fs=r.fs) for r in recs]
+    oracle = event_ceiling(truths, start=100, hop=5)
+    population = event_ceiling(truths, ceiling="population", start=100, hop=5)
+    n = oracle.n_onsets
+    r = recall_at(oracle, 1.0)
+    assert recall_at(population, 1.0) <= r + 2 * np.sqrt(max(r * (1 - r), 1 / n) / n)
+
+
 def test_a_logistic_model_on_the_true_drives_does_not_beat_the_population_ceiling():
     # The population ceiling is what a model trained on other surgeons can reach in
     # expectation; a balanced logistic regression on the held-out surgeon's own
