@@ -129,13 +129,20 @@ def chance_se(y):
 
 
 def frozen_tails(labeller, recordings):
-    """Share of positive windows whose last sample shows the instruments frozen."""
+    """Share of positive windows whose last sample shows the instruments frozen, and the
+    longest frozen run at a positive window's end (samples): how late the latest onset
+    was found."""
     byname = {rec.name: rec for rec in recordings}
     a = labeller.anchors_
     rows = np.flatnonzero(a.label == 1)
-    frozen = [np.diff(byname[a.recording[i]].metadata["source_index"][
-        a.anchor_index[i] - 2:a.anchor_index[i]])[0] == 0 for i in rows]
-    return float(np.mean(frozen))
+    runs = []
+    for i in rows:
+        # source_index repeats while the overlay holds the instruments (frozen samples)
+        steps = np.diff(byname[a.recording[i]].metadata["source_index"][:a.anchor_index[i]])
+        moving = np.flatnonzero(steps != 0)
+        runs.append(steps.size - 1 - moving[-1] if moving.size else steps.size)
+    runs = np.asarray(runs)
+    return float(np.mean(runs > 0)), int(runs.max(initial=0))
 
 
 #: Feature groups of dwell-hgb for --ablate: name -> test on the feature's name.
@@ -205,10 +212,11 @@ def main(argv=None):
         X, y, groups = labeller.fit_resample(recs)
         fs = labeller.fs_
         se = chance_se(y)
-        frozen = frozen_tails(labeller, recs)
+        frozen, longest = frozen_tails(labeller, recs)
         print(f"seed {seed}: {len(recs)} recordings, {int(y.sum())} positives, "
               f"{int((y == 0).sum())} negatives, {len(set(groups))} surgeons; chance SE "
-              f"{se:.3f}; {100 * frozen:.1f} % of positive windows end frozen", flush=True)
+              f"{se:.3f}; {100 * frozen:.1f} % of positive windows end frozen (at most "
+              f"{longest} samples, {longest / fs:.2f} s)", flush=True)
         for model in args.models:
             start = time.perf_counter()
             ba, auc, per_fold = grouped_scores(X, y, groups, model, fs=fs, folds=args.folds,
@@ -221,6 +229,7 @@ def main(argv=None):
                          "fold_sd": fmt(float(np.std(per_fold, ddof=1))), "auc": fmt(auc),
                          "chance_se": fmt(se), "z": fmt((ba - 0.5) / se, 1),
                          "positives_ending_frozen": fmt(frozen),
+                         "longest_frozen_tail_s": fmt(longest / fs, 2),
                          "positives": int(y.sum()), "negatives": int((y == 0).sum()),
                          "seconds": fmt(secs, 0)})
             folds_out[f"{seed}/{model}"] = per_fold
@@ -234,6 +243,7 @@ def main(argv=None):
                              "balanced_accuracy": fmt(ba), "fold_sd": "", "auc": "",
                              "chance_se": fmt(se), "z": fmt((ba - 0.5) / se, 1),
                              "positives_ending_frozen": fmt(frozen),
+                             "longest_frozen_tail_s": fmt(longest / fs, 2),
                              "positives": int(y.sum()), "negatives": int((y == 0).sum()),
                              "seconds": ""})
     write_results(args.out, rows, notes="Factory models on overlaid kinematics "

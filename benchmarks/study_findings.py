@@ -12,6 +12,8 @@ accuracy), TPR, TNR and the simulator's Bayes ceiling on the same test sets.
 Writes ``benchmarks/results/study_<experiment>.csv`` for each experiment (``--results``
 folder), each with its JSON sidecar (command, versions, machine, date, the preset).
 ``--summarise-only`` re-reads an existing ``runs.csv`` without running a cell.
+``--simulator-version 3`` runs the study on simulator v3 (``skcam study
+--simulator-version 3``) and writes ``study_<experiment>_v3.csv``.
 """
 
 import argparse
@@ -22,7 +24,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from skcam.study import COLUMNS, EXPERIMENTS, run_study
+from skcam.study import COLUMNS, EXPERIMENTS, PRESETS, run_study
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, msd, write_results  # noqa: E402
@@ -89,18 +91,31 @@ def main(argv=None):
     parser.add_argument("--results", type=Path, default=RESULTS,
                         help="folder of the results files (default: benchmarks/results)")
     parser.add_argument("--summarise-only", action="store_true")
+    parser.add_argument("--simulator-version", type=int, choices=(2, 3), default=2,
+                        help="simulator version of the study's data (default 2; 3 writes "
+                             "study_<experiment>_v3.csv)")
     args = parser.parse_args(argv)
     start = time.perf_counter()
+    config = PRESETS[args.preset]
+    config = config.replace(simulator={**config.simulator, "version": args.simulator_version})
     if not args.summarise_only:
-        run_study(preset=args.preset, out_dir=args.study_dir, n_jobs=args.n_jobs,
+        run_study(config=config, out_dir=args.study_dir, n_jobs=args.n_jobs,
                   experiments=args.experiments)
+    recorded = args.study_dir / "study.json"
+    if recorded.exists():  # the folder's own record of its data (skcam study writes it)
+        version = json.loads(recorded.read_text()).get("simulator", {}).get("version", 2)
+        if version != args.simulator_version:
+            parser.error(f"{args.study_dir} holds a study on simulator version {version}; "
+                         f"--simulator-version says {args.simulator_version}.")
+    suffix = "" if args.simulator_version == 2 else f"_v{args.simulator_version}"
     wall = time.perf_counter() - start
     runs = pd.read_csv(args.study_dir / "runs.csv", dtype=str)
     for experiment in args.experiments or list(EXPERIMENTS):
         rows = summarise(runs, experiment)
         if rows and not (len(rows) == 1 and rows[0]["rows"] == 0):
-            write_results(args.results / f"study_{experiment}.csv", rows,
+            write_results(args.results / f"study_{experiment}{suffix}.csv", rows,
                           preset=args.preset, experiment=experiment, wall_seconds=wall,
+                          simulator_version=args.simulator_version,
                           notes=(f"skcam study --preset {args.preset}, experiment "
                                  f"{experiment!r}: mean ± sd over seeds and folds of the "
                                  "rows of runs.csv; accuracy = (TPR + TNR) / 2"))
