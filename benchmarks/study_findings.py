@@ -31,7 +31,7 @@ from _common import RESULTS, msd, write_results  # noqa: E402
 
 METRICS = ("accuracy", "tpr", "tnr", "ceiling")
 #: Numbers in a row's ``detail`` that describe the run rather than score it.
-NOT_SCORES = {"stream_seconds", "non_moving_minutes", "n_onsets", "policy.target_rate",
+NOT_SCORES = {"fold", "stream_seconds", "non_moving_minutes", "n_onsets", "policy.target_rate",
               "predict_seconds"}
 NOT_CONDITIONS = {"experiment", "seed", *METRICS, "n_test_pos", "n_test_neg", "fit_seconds",
                   "detail"}
