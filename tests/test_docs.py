@@ -245,6 +245,10 @@ def test_warning_signal_page_runs_the_four_commands():
         _run_page("user_guide/warning_signal.rst")
 
 
+def test_simulator_page_overlays_a_camera_on_recorded_motion():
+    _run_page("user_guide/simulator.rst")
+
+
 def test_online_page_saves_and_loads_a_model():
     pytest.importorskip("skops")
     _run_page("user_guide/online.rst")

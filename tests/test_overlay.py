@@ -12,8 +12,9 @@ from sklearn.model_selection import GroupKFold
 from threadpoolctl import threadpool_limits
 
 from skcam import make_camera_pipeline
-from skcam.datasets import overlay_camera
-from skcam.labelling import HorizonLabeller, detect_camera_movements
+from skcam.datasets import Recording, overlay_camera
+from skcam.labelling import HorizonLabeller, bayes_ceiling, detect_camera_movements, oracle_scores
+from skcam.metrics import event_ceiling
 
 # benchmarks/overlay_jigsaws.py builds the constructed kinematics its results were
 # measured on; the tests use the same ones.
@@ -144,3 +145,103 @@ def test_dwell_hgb_is_at_chance_on_the_overlaid_negative_control(overlaid):
     # (TPR + TNR) / 2 of guesses independent of the windows: binomial SE at chance
     se = 0.25 * np.sqrt(1.0 / n_pos + 1.0 / n_neg)
     assert abs(score - 0.5) < 2 * se, (score, se)
+
+
+# -- scenario "mechanisms": simulator v3's controller on the recorded motion -----------
+def _levelled(recordings, task="simulated_cuff_closure"):
+    """The constructed recordings with a level per surgeon (odd: expert) and a paper task."""
+    return [Recording(position=r.position, gripper=r.gripper, camera=r.camera, fs=r.fs,
+                      surgeon=r.surgeon, expertise="expert" if int(r.surgeon[1:]) % 2 else
+                      "novice", task=task, name=r.name, metadata=dict(r.metadata))
+            for r in recordings]
+
+
+@pytest.fixture(scope="module")
+def mechanised():
+    source = _levelled(constructed_kinematics(n_surgeons=4, n_trials=2, duration=300.0))
+    return source, overlay_camera(source, "mechanisms", random_state=0)
+
+
+def test_mechanisms_overlay_holds_the_instruments_and_keeps_every_sample(mechanised):
+    source, out = mechanised
+    for src, rec in zip(source, out, strict=True):
+        meta = rec.metadata
+        moves = meta["camera_movements"]
+        assert len(moves) >= 5 and meta["version"] == 3 and meta["labelled"] is True
+        assert rec.n_samples == src.n_samples + (moves[:, 1] - moves[:, 0]).sum()
+        index = meta["source_index"]
+        assert index[0] == 0 and index[-1] == src.n_samples - 1
+        # held only while moving: the movement's samples repeat the sample at its onset,
+        # and the motion resumes from that same sample after it
+        assert set(np.flatnonzero(np.diff(index) == 0) + 1) == {
+            i for onset, end in moves for i in range(onset + 1, end + 1) if i < rec.n_samples}
+        world = rec.position + rec.camera[:, None, :]
+        np.testing.assert_allclose(world, src.position[index], atol=1e-12)
+        # at rest before the first movement the camera is where it began (endpoint noise)
+        assert np.abs(rec.camera[: moves[0, 0]]).max() < 5e-4
+        assert rec.surgeon == src.surgeon and rec.task == src.task and rec.name == src.name
+
+
+def test_mechanisms_overlay_draws_traits_per_surgeon_and_records_both_ceilings(mechanised):
+    _, out = mechanised
+    by_surgeon = {}
+    for rec in out:
+        by_surgeon.setdefault(rec.surgeon, []).append(rec.metadata["surgeon_sensitivity"])
+    assert all(s[0] == s[1] for s in by_surgeon.values())  # kept across a surgeon's trials
+    assert len({tuple(sorted(s[0].items())) for s in by_surgeon.values()}) == 4
+    assert all(np.isin(rec.metadata["movement_causes"],
+                       ["recentre", "edge", "reframe", "unprompted"]).all() for rec in out)
+    lab = HorizonLabeller(horizon=0.0, history=2.0, movements="metadata",
+                          negatives_per_positive=20, random_state=0)
+    _, y, _ = lab.fit_resample(out)
+    oracle, _ = bayes_ceiling(y, oracle_scores(lab))
+    population, _ = bayes_ceiling(y, oracle_scores(lab, ceiling="population"))
+    # camera timing follows the recorded motion: there is something to predict, and the
+    # population knows less of it than the oracle (binomial noise on the balanced
+    # accuracy: 2 sd over the anchors)
+    sd = 0.5 * np.sqrt(1.0 / (y == 1).sum() + 1.0 / (y == 0).sum())
+    assert oracle > 0.6 and population <= oracle + 2 * sd, (oracle, population)
+    curve = event_ceiling([dict(r.metadata, fs=r.fs) for r in out], ceiling="population",
+                          start=100, hop=5)
+    total = sum(len(r.metadata["camera_movements"]) for r in out)
+    assert 0.9 * total <= curve.n_onsets <= total  # those after the first anchors
+
+
+def test_mechanisms_overlay_at_coupling_zero_is_a_negative_control():
+    source = _levelled(constructed_kinematics(n_surgeons=2, n_trials=2, duration=300.0,
+                                              seed=4))
+    out = overlay_camera(source, "mechanisms", coupling=0.0, random_state=1)
+    for rec in out:  # every draw's intensity is constant between movements
+        lam = rec.metadata["decision_intensity"]
+        moving = np.zeros(rec.n_samples, dtype=bool)
+        for onset, end in rec.metadata["camera_movements"]:
+            moving[onset:end] = True
+        assert np.ptp(lam[~moving]) < 1e-12 * lam[~moving].max()
+    again = overlay_camera(source, "mechanisms", coupling=0.0, random_state=1)
+    np.testing.assert_array_equal(again[0].camera, out[0].camera)  # reproducible
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(scenario="mechanisms", movements_per_min=3.0), "not settings of scenario"),
+    (dict(scenario="independent", coupling=0.5), "not settings of scenario"),
+    (dict(scenario="mechanisms", coupling=1.5), "coupling must be"),
+    (dict(scenario="mechanisms", trait_spread=-1.0), "trait_spread must be"),
+    (dict(scenario="mechanisms", task="suturing"), "task must be one of"),
+])
+def test_mechanisms_overlay_refuses_bad_arguments(kwargs, match):
+    source = _levelled(constructed_kinematics(n_surgeons=1, n_trials=1, duration=60.0))
+    with pytest.raises(ValueError, match=match):
+        overlay_camera(source, random_state=0, **kwargs)
+
+
+def test_mechanisms_overlay_needs_a_level_and_a_task_it_has_rates_for():
+    [src] = constructed_kinematics(n_surgeons=1, n_trials=1, duration=60.0)
+    with pytest.raises(ValueError, match="expertise 'unknown'"):
+        overlay_camera(src, "mechanisms", random_state=0)
+    [levelled] = _levelled([src], task="constructed")
+    with pytest.raises(ValueError, match="pass task="):
+        overlay_camera(levelled, "mechanisms", random_state=0)
+    [out] = overlay_camera(levelled, "mechanisms", task="uterine_horn_dissection",
+                           random_state=0)
+    assert out.metadata["overlay"]["task"] == "uterine_horn_dissection"
+    assert out.task == "constructed"  # the recording keeps its own

@@ -654,4 +654,13 @@ def test_mutated_model_files_give_a_clear_error_or_identical_predictions(
 
     check()
     print(kind, {o: outcomes.count(o) for o in sorted(set(outcomes))})
-    assert "refused" in outcomes  # the mutations do reach the checks
+    # The draws above may all be benign edits (which ones depends on the run: under xdist
+    # all 15 of hgb's have been); a structural edit must reach the checks, so one is
+    # made here: the top object's class swapped for a builtin the file does not declare.
+    tree = json.loads(inner["schema.json"])
+    top = find(tree, lambda d: "__loader__" in d)[0]
+    top["__class__"], top["__module__"] = "list", "builtins"
+    path = forge(case["path"], folder / "structural.skcam",
+                 inner=lambda _: {**inner, "schema.json": json.dumps(tree).encode()})
+    reply = loader.ask(path, case["data"], case["method"])
+    assert "refused" in reply and str(path) in reply["refused"], reply

@@ -190,15 +190,28 @@ def _world_kinematics(rng, n, fs, expertise, n_arms, motion=None, work=None):
             level[i1:i2] = rng.uniform(-1.3, -0.6)
         gripper[:, arm] = np.clip(_smooth(level, fs, 1.0) + rng.normal(0, 0.005, n), -1.3, 0.55)
     working_point = position[:, :2].mean(axis=1) if n_arms >= 2 else position[:, 0].copy()
-    # Seconds since the current sub-task (working site) began; the first one began 10-40 s
-    # before the recording.
+    since_subtask = _since_subtask(rng, site_index, fs)
+    return position, gripper, working_point, since_subtask
+
+
+def _since_subtask(rng, site_index, fs):
+    """Seconds since the current sub-task (working site) began, at each sample; the first
+    one began 10-40 s before the recording."""
+    n = site_index.size
     changes = np.flatnonzero(np.diff(site_index) != 0) + 1
     began = np.zeros(n, dtype=int)
     began[changes] = changes
     began = np.maximum.accumulate(began)
     began[: changes[0] if changes.size else n] = -int(rng.uniform(10.0, 40.0) * fs)
-    since_subtask = (np.arange(n) - began) / fs
-    return position, gripper, working_point, since_subtask
+    return (np.arange(n) - began) / fs
+
+
+def _hidden_subtasks(rng, n, fs, task):
+    """A hidden sub-task clock for kinematics that have none (v3's cadence of ``task``):
+    sub-tasks of exponential length with the task's mean site dwell."""
+    dwell = _WORK_V3[task]["site_dwell_s"]
+    _, site_index = _bouts(rng, n, fs, dwell, dwell)
+    return _since_subtask(rng, site_index, fs)
 
 
 def _delay_pmf(reaction_s, fs):
@@ -238,7 +251,9 @@ def _camera_schedule(rng, scene, fs, n_real, rates, surgeon, camera_start, prepa
 
     The surgeon decides as a point process of intensity ``rates @ drives`` (per second)
     while no movement is pending; after a reaction delay the camera moves for 0.5-3 s
-    while the instruments are held still (motion time stops).
+    while the instruments are held still (motion time stops). ``n_real=None``: lay out
+    until the motion runs out (recorded kinematics, :func:`overlay_camera`), dropping a
+    movement the motion's end cuts.
 
     Returns
     -------
@@ -249,6 +264,9 @@ def _camera_schedule(rng, scene, fs, n_real, rates, surgeon, camera_start, prepa
         indices) and ``causes`` (mechanism index of each movement).
     """
     n_motion = scene.n_motion
+    until_motion_ends = n_real is None
+    if until_motion_ends:
+        n_real = np.iinfo(np.int64).max
     depth = rng.uniform(0.08, 0.12)
     cam = scene.working_point[0] + np.array([0.0, 0.0, -depth])
     c = surgeon["coupling"]
@@ -260,14 +278,15 @@ def _camera_schedule(rng, scene, fs, n_real, rates, surgeon, camera_start, prepa
     onsets, ends, causes = [], [], []
     t_real = 0  # real samples laid so far
     tau_i = 0  # motion-time index reached
-    while t_real < n_real and tau_i < n_motion - 1:
+    last = n_motion if until_motion_ends else n_motion - 1  # motion samples to lay
+    while t_real < n_real and tau_i < last:
         # Integrate the decision clock from tau_i until it passes an Exp(1) draw.
         # Drives are computed over the whole free segment from tau_i (mechanisms may
         # filter them causally from the last camera movement), over a span that doubles
         # until it covers the decision and its longest reaction delay.
         threshold = rng.exponential()
         remaining = n_real - t_real
-        limit = min(n_motion - 1, tau_i + remaining + n_react_max)
+        limit = min(last, tau_i + remaining + n_react_max)
         span = int(surgeon.get("span_s", 10.0) * fs)  # ~ the mean interval: few doublings
         while True:
             stop = min(tau_i + span, limit)
@@ -330,6 +349,11 @@ def _camera_schedule(rng, scene, fs, n_real, rates, surgeon, camera_start, prepa
         ends.append(min(t_real, n_real))
         cam = target
     tau = np.concatenate(taus)
+    if until_motion_ends:  # end where the motion does; a movement it cuts is dropped
+        past = np.flatnonzero(tau > n_motion - 1)
+        n_real = int(past[0]) if past.size else tau.size
+        keep = [k for k, end in enumerate(ends) if end <= n_real]
+        onsets, ends, causes = ([v[k] for k in keep] for v in (onsets, ends, causes))
     if tau.size < n_real:  # ran out of motion time (never with the simulator's headroom)
         raise RuntimeError("simulated motion time ran out; increase the headroom.")
     onsets = np.array([o for o in onsets if o < n_real], dtype=int)
@@ -913,10 +937,20 @@ def _population_truth(rng, world, working_point, since, out, decision, mechanism
 
 def _simulate_one_v3(seed, n, fs, n_arms, task, traits, surgeon_id, coupling, camera_start,
                      decision, mechanisms, preparation, spread):
-    level = traits["expertise"]
     (world, gripper_m, working_point, since), _, surgeon, rates, out = _v3_schedule(
         seed, n, fs, n_arms, task, traits, surgeon_id, coupling, camera_start, decision,
         preparation)
+    return _assemble_v3(seed, (world, gripper_m, working_point, since), out, rates, surgeon,
+                        traits, task, decision, mechanisms, coupling, fs, spread, preparation,
+                        camera_start)
+
+
+def _assemble_v3(seed, world, out, rates, surgeon, traits, task, decision, mechanisms, coupling,
+                 fs, spread, preparation, camera_start):
+    """The Recording of a v3 schedule: :func:`_assemble` plus the traits and the population
+    ground truth (``world``: positions, gripper, working point, sub-task clock)."""
+    world, gripper_m, working_point, since = world
+    level = traits["expertise"]
     h, lam, pmf, survival = _population_truth(
         np.random.RandomState(seed + 3), world, working_point, since, out, decision,
         mechanisms, level, task, coupling, fs, spread)
