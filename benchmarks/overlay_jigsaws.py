@@ -6,6 +6,7 @@ Usage (from the repository root)::
     python benchmarks/overlay_jigsaws.py --constructed             # constructed kinematics
     python benchmarks/overlay_jigsaws.py --constructed --models dwell-hgb --seeds 0 1 2
     python benchmarks/overlay_jigsaws.py --constructed --margin 0 --ablate   # main's labelling
+    python benchmarks/overlay_jigsaws.py --constructed --scenario mechanisms --movements metadata
 
 Data: the recordings of ``skcam.io.read_jigsaws(path, fs=--fs)`` for each path (or,
 with ``--constructed``, smooth random-walk kinematics built here: 2 arms at 50 Hz,
@@ -29,6 +30,14 @@ unfitted transforms, so they are computed once). ``positives_ending_frozen``: th
 of positive windows whose last sample shows the instruments already frozen by the
 movement they are to predict. Writes ``--out`` (default
 ``benchmarks/results/overlay_jigsaws.csv``) and its JSON sidecar.
+
+``--scenario mechanisms`` overlays simulator v3's controller instead
+(``overlay_camera(scenario="mechanisms", coupling=--coupling, task=--task)``): camera
+timing follows the recorded motion, and the table adds the oracle's and the
+population's Bayes ceilings on the same anchors (``--movements metadata``: the true
+onsets, for which they are exact). The controller draws traits per level: JIGSAWS's
+intermediate surgeons are read as ``--intermediate``; surgeons of unknown level (the
+constructed ones) alternate expert and novice in the order of their names.
 """
 
 import argparse
@@ -48,7 +57,7 @@ from threadpoolctl import threadpool_limits  # noqa: E402
 
 from skcam import make_camera_pipeline  # noqa: E402
 from skcam.datasets import Recording, overlay_camera  # noqa: E402
-from skcam.labelling import HorizonLabeller  # noqa: E402
+from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import add_out_argument, fmt, msd, write_results  # noqa: E402
@@ -104,6 +113,23 @@ def constructed_kinematics(n_surgeons=7, n_trials=8, duration=300.0, fs=50.0, ra
                 name=f"S{s + 1}/trial{k + 1}",
                 metadata={"labelled": False, "source": "benchmarks/overlay_jigsaws.py"}))
     return recordings
+
+
+def levelled(recordings, intermediate="novice"):
+    """The recordings with a level simulator v3 has traits for: JIGSAWS's own (its
+    intermediates read as ``intermediate``), constructed surgeons' alternating."""
+    order = {name: i for i, name in enumerate(sorted({r.surgeon for r in recordings}))}
+    out = []
+    for r in recordings:
+        level = r.expertise
+        if level == "intermediate":
+            level = intermediate
+        elif level not in ("expert", "novice"):  # no level known: alternate by surgeon
+            level = "novice" if order[r.surgeon] % 2 else "expert"
+        out.append(Recording(position=r.position, gripper=r.gripper, camera=r.camera,
+                             fs=r.fs, surgeon=r.surgeon, expertise=level, task=r.task,
+                             name=r.name, metadata=dict(r.metadata)))
+    return out
 
 
 def grouped_scores(X, y, groups, model, *, fs, folds, seed):
@@ -192,6 +218,14 @@ def main(argv=None):
     parser.add_argument("--negatives", type=int, default=20, help="negatives per positive")
     parser.add_argument("--margin", type=float, default=None,
                         help="HorizonLabeller's margin, s (default: the labeller's)")
+    parser.add_argument("--scenario", choices=["independent", "mechanisms"],
+                        default="independent", help="overlay_camera's scenario")
+    parser.add_argument("--coupling", type=float, default=1.0,
+                        help="--scenario mechanisms: the controller's coupling")
+    parser.add_argument("--task", default="simulated_cuff_closure",
+                        help="--scenario mechanisms: the paper task whose rates it uses")
+    parser.add_argument("--intermediate", choices=["expert", "novice"], default="novice",
+                        help="--scenario mechanisms: the level of JIGSAWS's intermediates")
     add_out_argument(parser, "overlay_jigsaws")
     args = parser.parse_args(argv)
     if args.constructed == bool(args.path):
@@ -204,7 +238,11 @@ def main(argv=None):
             from skcam.io import read_jigsaws
 
             source = [rec for path in args.path for rec in read_jigsaws(path, fs=args.fs)]
-        recs = overlay_camera(source, movements_per_min=args.rate, random_state=seed)
+        if args.scenario == "independent":
+            recs = overlay_camera(source, movements_per_min=args.rate, random_state=seed)
+        else:
+            recs = overlay_camera(levelled(source, args.intermediate), "mechanisms",
+                                  coupling=args.coupling, task=args.task, random_state=seed)
         margin = {} if args.margin is None else {"margin": args.margin}
         labeller = HorizonLabeller(horizon=0.0, history=2.0, movements=args.movements,
                                    negatives_per_positive=args.negatives, random_state=seed,
@@ -217,6 +255,18 @@ def main(argv=None):
               f"{int((y == 0).sum())} negatives, {len(set(groups))} surgeons; chance SE "
               f"{se:.3f}; {100 * frozen:.1f} % of positive windows end frozen (at most "
               f"{longest} samples, {longest / fs:.2f} s)", flush=True)
+        if args.scenario == "mechanisms" and args.movements == "metadata":
+            for which in ("oracle", "population"):
+                ba, auc = bayes_ceiling(y, oracle_scores(labeller, ceiling=which))
+                print(f"  Bayes ceiling ({which}) balanced accuracy {ba:.3f}, AUC {auc:.3f}")
+                rows.append({"seed": seed, "model": f"Bayes ceiling ({which})",
+                             "movements": args.movements, "margin": labeller.margin,
+                             "balanced_accuracy": fmt(ba), "fold_sd": "", "auc": fmt(auc),
+                             "chance_se": fmt(se), "z": fmt((ba - 0.5) / se, 1),
+                             "positives_ending_frozen": fmt(frozen),
+                             "longest_frozen_tail_s": fmt(longest / fs, 2),
+                             "positives": int(y.sum()), "negatives": int((y == 0).sum()),
+                             "seconds": ""})
         for model in args.models:
             start = time.perf_counter()
             ba, auc, per_fold = grouped_scores(X, y, groups, model, fs=fs, folds=args.folds,
@@ -246,8 +296,10 @@ def main(argv=None):
                              "longest_frozen_tail_s": fmt(longest / fs, 2),
                              "positives": int(y.sum()), "negatives": int((y == 0).sum()),
                              "seconds": ""})
+    what = ("scenario 'independent': chance is the ceiling" if args.scenario == "independent"
+            else f"scenario 'mechanisms', coupling {args.coupling:g}, rates of {args.task}")
     write_results(args.out, rows, notes="Factory models on overlaid kinematics "
-                  "(overlay_camera, scenario 'independent': chance is the ceiling), "
+                  f"(overlay_camera, {what}), "
                   f"{'constructed' if args.constructed else 'JIGSAWS'} kinematics.",
                   folds=folds_out, data="constructed" if args.constructed else str(args.path))
 
