@@ -227,6 +227,7 @@ def test_mechanisms_overlay_at_coupling_zero_is_a_negative_control():
     (dict(scenario="mechanisms", coupling=1.5), "coupling must be"),
     (dict(scenario="mechanisms", trait_spread=-1.0), "trait_spread must be"),
     (dict(scenario="mechanisms", task="suturing"), "task must be one of"),
+    (dict(scenario=["mechanisms"]), "scenario must be one of"),
 ])
 def test_mechanisms_overlay_refuses_bad_arguments(kwargs, match):
     source = _levelled(constructed_kinematics(n_surgeons=1, n_trials=1, duration=60.0))

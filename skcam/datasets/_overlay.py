@@ -171,7 +171,8 @@ def overlay_camera(recordings, scenario="independent", *, movements_per_min=None
              "move_duration": move_duration, "coupling": coupling, "task": task,
              "trait_spread": trait_spread}
     own = {"independent": ("movements_per_min", "refractory", "move_duration"),
-           "mechanisms": ("coupling", "task", "trait_spread")}.get(scenario, ())
+           "mechanisms": ("coupling", "task", "trait_spread")}.get(
+               scenario if isinstance(scenario, str) else None, ())
     other = [k for k, v in given.items() if v is not None and k not in own]
     if scenario in OVERLAY_SCENARIOS and other:
         raise ValueError(f"{other} are not settings of scenario {scenario!r} (its settings: "
