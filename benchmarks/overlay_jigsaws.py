@@ -132,6 +132,18 @@ def levelled(recordings, intermediate="novice"):
     return out
 
 
+def result_row(anchors, model, ba, fold_sd="", auc="", seconds=""):
+    """One table row: a model's scores beside what its seed's anchors share."""
+    se = anchors["se"]
+    return {"seed": anchors["seed"], "model": model, "movements": anchors["movements"],
+            "margin": anchors["margin"], "balanced_accuracy": fmt(ba), "fold_sd": fold_sd,
+            "auc": auc, "chance_se": fmt(se), "z": fmt((ba - 0.5) / se, 1),
+            "positives_ending_frozen": fmt(anchors["frozen"]),
+            "longest_frozen_tail_s": fmt(anchors["longest_s"], 2),
+            "positives": anchors["positives"], "negatives": anchors["negatives"],
+            "seconds": seconds}
+
+
 def grouped_scores(X, y, groups, model, *, fs, folds, seed):
     """Balanced accuracy and AUC of ``model`` over grouped folds (pooled predictions)."""
     pred = np.empty(y.size, dtype=int)
@@ -255,18 +267,14 @@ def main(argv=None):
               f"{int((y == 0).sum())} negatives, {len(set(groups))} surgeons; chance SE "
               f"{se:.3f}; {100 * frozen:.1f} % of positive windows end frozen (at most "
               f"{longest} samples, {longest / fs:.2f} s)", flush=True)
+        anchors = {"seed": seed, "movements": args.movements, "margin": labeller.margin,
+                   "se": se, "frozen": frozen, "longest_s": longest / fs,
+                   "positives": int(y.sum()), "negatives": int((y == 0).sum())}
         if args.scenario == "mechanisms" and args.movements == "metadata":
             for which in ("oracle", "population"):
                 ba, auc = bayes_ceiling(y, oracle_scores(labeller, ceiling=which))
                 print(f"  Bayes ceiling ({which}) balanced accuracy {ba:.3f}, AUC {auc:.3f}")
-                rows.append({"seed": seed, "model": f"Bayes ceiling ({which})",
-                             "movements": args.movements, "margin": labeller.margin,
-                             "balanced_accuracy": fmt(ba), "fold_sd": "", "auc": fmt(auc),
-                             "chance_se": fmt(se), "z": fmt((ba - 0.5) / se, 1),
-                             "positives_ending_frozen": fmt(frozen),
-                             "longest_frozen_tail_s": fmt(longest / fs, 2),
-                             "positives": int(y.sum()), "negatives": int((y == 0).sum()),
-                             "seconds": ""})
+                rows.append(result_row(anchors, f"Bayes ceiling ({which})", ba, auc=fmt(auc)))
         for model in args.models:
             start = time.perf_counter()
             ba, auc, per_fold = grouped_scores(X, y, groups, model, fs=fs, folds=args.folds,
@@ -274,28 +282,16 @@ def main(argv=None):
             secs = time.perf_counter() - start
             print(f"  {model:18s} balanced accuracy {ba:.3f} (folds {msd(per_fold)}), "
                   f"AUC {auc:.3f}, {(ba - 0.5) / se:+.1f} SE, {secs:.0f} s", flush=True)
-            rows.append({"seed": seed, "model": model, "movements": args.movements,
-                         "margin": labeller.margin, "balanced_accuracy": fmt(ba),
-                         "fold_sd": fmt(float(np.std(per_fold, ddof=1))), "auc": fmt(auc),
-                         "chance_se": fmt(se), "z": fmt((ba - 0.5) / se, 1),
-                         "positives_ending_frozen": fmt(frozen),
-                         "longest_frozen_tail_s": fmt(longest / fs, 2),
-                         "positives": int(y.sum()), "negatives": int((y == 0).sum()),
-                         "seconds": fmt(secs, 0)})
+            rows.append(result_row(anchors, model, ba,
+                                   fold_sd=fmt(float(np.std(per_fold, ddof=1))),
+                                   auc=fmt(auc), seconds=fmt(secs, 0)))
             folds_out[f"{seed}/{model}"] = per_fold
         if args.ablate:
             for label, (ba, n_cols) in ablation(X, y, groups, fs=fs, folds=args.folds,
                                                 seed=seed).items():
                 print(f"  dwell-hgb [{label}] ({n_cols} features) balanced accuracy "
                       f"{ba:.3f}, {(ba - 0.5) / se:+.1f} SE", flush=True)
-                rows.append({"seed": seed, "model": f"dwell-hgb [{label}]",
-                             "movements": args.movements, "margin": labeller.margin,
-                             "balanced_accuracy": fmt(ba), "fold_sd": "", "auc": "",
-                             "chance_se": fmt(se), "z": fmt((ba - 0.5) / se, 1),
-                             "positives_ending_frozen": fmt(frozen),
-                             "longest_frozen_tail_s": fmt(longest / fs, 2),
-                             "positives": int(y.sum()), "negatives": int((y == 0).sum()),
-                             "seconds": ""})
+                rows.append(result_row(anchors, f"dwell-hgb [{label}]", ba))
     what = ("scenario 'independent': chance is the ceiling" if args.scenario == "independent"
             else f"scenario 'mechanisms', coupling {args.coupling:g}, rates of {args.task}")
     write_results(args.out, rows, notes="Factory models on overlaid kinematics "

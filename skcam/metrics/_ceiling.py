@@ -284,15 +284,21 @@ def _check_truth(decision_intensity, movements, fs, delay_pmf, lead_window):
     if lam.size < 2 or not (np.all(np.isfinite(lam)) and np.all(lam >= 0)):
         raise ValueError("decision_intensity must be a 1-D array (>= 2 samples) of finite, "
                          "non-negative rates per second.")
-    if not isinstance(fs, Real) or not fs > 0:
-        raise ValueError(f"fs must be a positive sampling rate in Hz; got {fs!r}.")
+    fs, first, last = _lead_offsets(fs, lead_window)
     pmf = np.asarray(delay_pmf, dtype=np.float64).ravel()
     if pmf.size == 0 or not (np.all(np.isfinite(pmf)) and np.all(pmf >= 0)) or not (
             abs(pmf.sum() - 1.0) < 1e-6):
         raise ValueError("delay_pmf must hold non-negative probabilities summing to 1.")
-    lo, hi = _check_lead_window(lead_window, 0.0, 0.0)
     m = _check_movements_samples(movements, lam.size)
-    return lam, m, float(fs), pmf, int(np.ceil(lo * fs - 1e-6)), int(np.floor(hi * fs + 1e-6))
+    return lam, m, fs, pmf, first, last
+
+
+def _lead_offsets(fs, lead_window):
+    """``fs`` checked, and the lead window's first and last offsets in whole samples."""
+    if not isinstance(fs, Real) or not fs > 0:
+        raise ValueError(f"fs must be a positive sampling rate in Hz; got {fs!r}.")
+    lo, hi = _check_lead_window(lead_window, 0.0, 0.0)
+    return float(fs), int(np.ceil(lo * fs - 1e-6)), int(np.floor(hi * fs + 1e-6))
 
 
 def ceiling_alarms(decision_intensity, movements, fs, delay_pmf, *, cost,
@@ -525,18 +531,15 @@ def _truth_segments(truth, ceiling, lead_window, horizon):
         except KeyError as exc:
             raise ValueError("Each truth must hold camera_movements and fs (a simulated "
                              f"recording's metadata plus fs); missing {exc}.") from exc
-        if not isinstance(fs, Real) or not fs > 0:
-            raise ValueError(f"fs must be a positive sampling rate in Hz; got {fs!r}.")
+        fs, first, last = _lead_offsets(fs, lead_window)
         segments, m, reach, n = _population_segments(truth["population_survival"], movements)
-        lo, hi = lead_window
-        first, last = int(np.ceil(lo * fs - 1e-6)), int(np.floor(hi * fs + 1e-6))
         if _plan_reach(fs, last, horizon) > reach:
             raise ValueError(
                 f"population_survival reaches {reach / fs:g} s past each onset; planning "
-                f"with horizon={horizon:g} and lead_window ending at {hi:g} s needs "
+                f"with horizon={horizon:g} and lead_window ending at {lead_window[1]:g} s needs "
                 f"{_plan_reach(fs, last, horizon) / fs:g} s (lower horizon, or build the "
                 "survival with a larger reach).")
-        return segments, m, float(fs), n, first, last
+        return segments, m, fs, n, first, last
     try:
         lam, movements = truth["decision_intensity"], truth["camera_movements"]
         pmf, fs = truth["reaction_delay_pmf"], truth["fs"]
