@@ -609,6 +609,25 @@ def _well_formed(out, reference, method):
         np.testing.assert_allclose(out.sum(axis=1), 1.0, rtol=1e-5)
 
 
+@pytest.mark.parametrize("kind", ["hgb", "kinematic", "lstm"])
+def test_a_file_without_a_constructor_parameter_is_refused(kind, models, loader, tmp_path):
+    # Found by the property test below: the HistGradientBoosting file without its
+    # ``loss`` entry raised AttributeError from get_params instead of a ValueError.
+    case = models[kind]
+    inner = read_inner(case["path"])
+    tree = json.loads(inner["schema.json"])
+    top = find(tree, lambda d: "__loader__" in d)[0]
+    state = top["content"]["content"]
+    name = next(k for k in state if not k.endswith("_") and not k.startswith("_"))
+    del state[name]
+    path = forge(case["path"], tmp_path / "m.skcam",
+                 inner=lambda _: {**inner, "schema.json": json.dumps(tree).encode()})
+    reply = loader.ask(path, case["data"], case["method"])
+    assert "refused" in reply, reply
+    assert str(path) in reply["refused"] and "constructor parameter" in reply["refused"]
+    assert repr(name) in reply["refused"] or name in reply["refused"]
+
+
 @pytest.mark.parametrize("kind", ["hgb", "zscore", "kinematic", "lstm"])
 def test_mutated_model_files_give_a_clear_error_or_identical_predictions(
         kind, models, loader, tmp_path_factory):

@@ -41,7 +41,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from ..utils import import_optional
-from ._restored import check_restored
+from ._restored import check_restored, restored_params
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "LIMITS", "MIN_KEY_BYTES", "TRUSTED_CLASSES",
            "load_model", "model_info", "save_model"]
@@ -545,7 +545,7 @@ def _summary_mismatch(est, node, where="model", depth=0):
     if not isinstance(node, dict) or node.get("class") != actual:
         said = node.get("class") if isinstance(node, dict) else node
         return f"the manifest says {where} is {said!r}, the file holds {actual!r}"
-    params, declared = est.get_params(deep=False), node.get("params")
+    params, declared = restored_params(est, where), node.get("params")
     if not isinstance(declared, dict):
         return f"the manifest gives no parameters for {where} ({actual})"
     # parameters in both: a file from another scikit-learn may name others
@@ -915,7 +915,10 @@ def load_model(path, *, key=None, trusted=(), limits=None):
                          f"incompatible file): {type(exc).__name__}: {exc}") from exc
     if not isinstance(model, BaseEstimator):
         raise ValueError(f"{where} does not hold an estimator.")
-    mismatch = _summary_mismatch(model, manifest.get("model"))
+    try:
+        mismatch = _summary_mismatch(model, manifest.get("model"))
+    except ValueError as exc:  # a restored estimator without all its parameters
+        raise ValueError(f"{where}: malformed model: {exc}") from exc
     if mismatch:
         raise ValueError(f"{where} says one model and holds another: {mismatch}. Refused, "
                          "as model_info and the model would disagree.")

@@ -41,8 +41,20 @@ def _record_dtype():
     return PREDICTOR_RECORD_DTYPE
 
 
+def restored_params(est, where):
+    """``est.get_params(deep=False)`` of a restored estimator, as a ValueError naming
+    ``where`` when the file left a constructor parameter out (``get_params``, which
+    validation, ``clone`` and ``repr`` call, reads every one)."""
+    try:
+        return est.get_params(deep=False)
+    except AttributeError as exc:
+        raise ValueError(f"{where} ({type(est).__name__}) lacks a constructor parameter: "
+                         f"{exc}") from exc
+
+
 def check_params(est, where):
     """scikit-learn's parameter validation, as ``fit`` runs it, as a ValueError naming ``where``."""
+    restored_params(est, where)
     if not getattr(type(est), "_parameter_constraints", None):
         return
     try:
