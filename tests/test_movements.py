@@ -91,3 +91,70 @@ def test_margin_widens_found_movements_within_the_recording():
     assert wide[0, 1] == plain[0, 1] + 10
     with pytest.raises(ValueError, match="margin"):
         detect_camera_movements(camera, 50.0, margin=-0.1)
+
+
+# -- onsets located, not padded (benchmarks/onset_lateness.py measures the same) --------
+def _lateness(recordings, **kwargs):
+    """Detected minus true onset (samples) of each true onset matched within 25 samples."""
+    late = []
+    for rec in recordings:
+        found = detect_camera_movements(rec.camera, rec.fs, **kwargs)[:, 0]
+        for t in rec.metadata["true_onsets"]:
+            d = found - t
+            near = d[np.abs(d) <= 25]
+            if near.size:
+                late.append(near[np.argmin(np.abs(near))])
+    return np.asarray(late)
+
+
+@pytest.fixture(scope="module")
+def smooth_and_abrupt():
+    from skcam import simulate_recordings
+
+    kw = {"n_experts": 2, "n_novices": 2, "duration": 300.0, "random_state": 5}
+    return simulate_recordings(**kw), simulate_recordings(camera_start="abrupt", **kw)
+
+
+def test_located_onsets_of_minimum_jerk_starts_are_not_late(smooth_and_abrupt):
+    smooth, _ = smooth_and_abrupt
+    late = _lateness(smooth)
+    assert late.size > 100
+    # Measured over 1230 onsets (3 seeds): 95th percentile 0 samples, latest 2, 0.6 % late.
+    # Bounds with room for another seed: 95th percentile <= 0, latest <= 3, <= 3 % late.
+    assert np.percentile(late, 95) <= 0
+    assert late.max() <= 3
+    assert np.mean(late > 0) <= 0.03
+    # ...and not early either: within one sample for nearly all (measured 99.8 %)
+    assert np.mean(np.abs(late) <= 1) >= 0.95
+    # the speed profile's minimum (the detector before) was late for about 10 %
+    assert np.mean(_lateness(smooth, onset="speed") > 0) > 0.05
+
+
+def test_abrupt_positives_end_within_one_sample_of_the_true_onset(smooth_and_abrupt):
+    from skcam import HorizonLabeller
+
+    _, abrupt = smooth_and_abrupt
+    lab = HorizonLabeller(history=2.0, negatives_per_positive=1, random_state=0)
+    lab.fit_resample(abrupt)
+    a = lab.anchors_
+    byname = {rec.name: rec for rec in abrupt}
+    pos = np.flatnonzero(a.label == 1)
+    assert pos.size > 100
+    for i in pos:
+        true = byname[a.recording[i]].metadata["true_onsets"]
+        last_positive = a.anchor_index[i] - 1  # the window's last sample
+        assert np.min(np.abs(true - 1 - last_positive)) <= 1
+    # the speed profile's minimum was 4-16 samples early on every abrupt start
+    assert np.all(_lateness(abrupt, onset="speed") <= -4)
+
+
+def test_constant_velocity_ramps_are_found_at_their_first_moving_sample():
+    spans = [(100, 150), (400, 480), (700, 760)]
+    found = detect_camera_movements(_camera_with_ramps(spans, noise=2e-5), FS)
+    # the ramp's first moving sample is its start (linspace's first value is dropped)
+    assert np.all(np.abs(found[:, 0] - np.array(spans)[:, 0]) <= 1)
+
+
+def test_onset_option_is_validated():
+    with pytest.raises(ValueError, match="onset"):
+        detect_camera_movements(_camera_with_ramps([(100, 150)]), FS, onset="late")

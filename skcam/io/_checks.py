@@ -15,6 +15,8 @@ from numbers import Real
 
 import numpy as np
 
+from ..utils import true_runs
+
 __all__ = ["SampleChecks", "regularize"]
 
 _OPTIONS = {
@@ -136,15 +138,9 @@ def nominal_rate(rate):
     return float(np.round(rate, 3))
 
 
-def _runs(mask):
-    """``(start, stop)`` index pairs of the runs of True in a 1-D boolean mask."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-
-
 def _longest_repeat(t, same):
     """Duration and start time of the longest run of rows equal to their predecessor."""
-    starts, stops = _runs(same)
+    starts, stops = true_runs(same)
     if not starts.size:
         return 0.0, None
     k = int(np.argmax(t[stops] - t[starts]))

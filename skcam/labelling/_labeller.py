@@ -102,20 +102,17 @@ class HorizonLabeller(BaseEstimator):
     threshold, hysteresis, min_movement, merge_gap : float
         Camera-movement detection, see :func:`detect_camera_movements` (``threshold``
         in m/s, ``min_movement`` = its ``min_duration`` and ``merge_gap`` in seconds).
-    margin : float, default=0.2
+    margin : float, default=0.0
         Seconds by which each *detected* movement is widened on both sides
         (``movements="detect"`` only; ``movements_`` holds the widened intervals, and
-        positives are anchored ``horizon`` before the widened onset). A detector on the
-        camera trajectory finds a smooth start late by the part of it hidden under the
-        endpoint noise, while the instruments are already held (the da Vinci freezes
-        them as the camera moves): without a margin, the windows of late-found onsets
-        end in frozen samples of the movement they are to predict, which a model reads
-        on kinematics whose camera timing carries no information (measured on
-        :func:`~skcam.datasets.overlay_camera`: 15 % of positives ended in 1-7 frozen
-        samples, i.e. onsets found up to 0.14 s late at 50 Hz, and gradient boosting
-        scored 0.53, 3.4 standard errors above chance, on a negative control;
-        ``tests/test_overlay.py``, ``benchmarks/overlay_jigsaws.py``). 0.2 s covers the
-        latest onset measured there with a margin. 0 is the detector's own estimate.
+        positives are anchored ``horizon`` before the widened onset). The detector
+        locates each onset (:func:`detect_camera_movements`, ``onset="located"``), so no
+        pad is needed: measured against true onsets (``benchmarks/onset_lateness.py``,
+        three seeds), the 95th percentile of its lateness is 0 samples on minimum-jerk,
+        abrupt and overlaid starts, and at most 0.6 % of onsets are found 1-2 samples
+        late; a pad would turn horizon 0 (the movement begins right after the window,
+        the paper's task) into a later horizon for every exactly-found onset. Widen for
+        a camera whose starts the detector finds later (measure them first).
     movements : {"detect", "metadata"}, default="detect"
         Where camera movements come from: detected on the camera trajectory, or read
         from ``recording.metadata["camera_movements"]`` (an ``(n, 2)`` array of
@@ -201,7 +198,7 @@ class HorizonLabeller(BaseEstimator):
 
     def __init__(self, horizon=0.0, history=4.0, *, negatives_per_positive=20, guard=0.0,
                  threshold=0.005, hysteresis=0.4, min_movement=0.2, merge_gap=0.3,
-                 margin=0.2, movements="detect", group_by="surgeon", fs=None, dtype="float32",
+                 margin=0.0, movements="detect", group_by="surgeon", fs=None, dtype="float32",
                  random_state=None):
         self.horizon = horizon
         self.history = history
@@ -265,16 +262,49 @@ class HorizonLabeller(BaseEstimator):
         return recordings
 
     # -- labelling ----------------------------------------------------------------------
+    def find_movements(self, recording):
+        """The camera movements of ``recording``, found as this labeller labels them.
+
+        The one path to a recording's movements: the labels, the event-level scores
+        (:func:`~skcam.online.recording_traces`), the streaming net's step targets
+        (:func:`~skcam.nn.make_step_sequences`) and a saved model's streamed events
+        (:meth:`~skcam.workflow.CameraModel.movements`) all call it. Needs no fit.
+
+        Parameters
+        ----------
+        recording : Recording
+
+        Returns
+        -------
+        movements : ndarray of shape (n_movements, 2), dtype int
+            ``[onset, end)`` sample indices: detected with this labeller's settings
+            (``threshold``, ``hysteresis``, ``min_movement``, ``merge_gap``, ``margin``)
+            or read from ``metadata["camera_movements"]`` (``movements="metadata"``).
+
+        Examples
+        --------
+        >>> from skcam import HorizonLabeller, simulate_recordings
+        >>> rec = simulate_recordings(n_experts=1, n_novices=0, duration=60.0,
+        ...                           random_state=0)[0]
+        >>> found = HorizonLabeller().find_movements(rec)
+        >>> found.shape[1], bool((found[:, 1] > found[:, 0]).all())
+        (2, True)
+        """
+        self._validate_params()
+        if not isinstance(recording, Recording):
+            raise ValueError(f"find_movements takes a Recording; got "
+                             f"{type(recording).__name__}.")
+        if self.movements == "metadata":
+            return _movements_from_metadata(recording)
+        return detect_camera_movements(
+            recording.camera, recording.fs, threshold=self.threshold,
+            hysteresis=self.hysteresis, min_duration=self.min_movement,
+            merge_gap=self.merge_gap, margin=self.margin,
+        )
+
     def _label_one(self, rec, rng, n_hist, n_horizon, n_guard):
         """Positive and negative anchors (sample indices) of one recording."""
-        if self.movements == "metadata":
-            movements = _movements_from_metadata(rec)
-        else:
-            movements = detect_camera_movements(
-                rec.camera, rec.fs, threshold=self.threshold, hysteresis=self.hysteresis,
-                min_duration=self.min_movement, merge_gap=self.merge_gap,
-                margin=self.margin,  # a smooth start is found late (see margin)
-            )
+        movements = self.find_movements(rec)
         n = rec.n_samples
         info = {"recording": rec.name, "n_samples": n, "movements": len(movements),
                 "positives": 0, "positives_dropped_overlap": 0, "valid_negative_anchors": 0,
@@ -463,3 +493,43 @@ class HorizonLabeller(BaseEstimator):
         widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
         fmt = "  ".join(f"{{:<{w}}}" for w in widths)
         return "\n".join([fmt.format(*cols)] + [fmt.format(*r) for r in rows])
+
+
+def movements_of(recordings, movements=None):
+    """Each recording's camera movements, from one source: the labelling's own path.
+
+    Parameters
+    ----------
+    recordings : iterable of Recording
+    movements : None, HorizonLabeller or dict of str to array, default=None
+        None: found as a default :class:`HorizonLabeller` labels them; a labeller (or
+        any object with ``find_movements(recording)``): found as it labels them; a
+        dict: ``[onset, end)`` sample intervals per recording name (e.g. a fitted
+        labeller's ``movements_``), which must name every recording.
+
+    Returns
+    -------
+    movements : dict of str to ndarray of shape (n_movements, 2)
+        ``[onset, end)`` sample intervals per recording name.
+
+    Examples
+    --------
+    >>> from skcam import HorizonLabeller, simulate_recordings
+    >>> from skcam.labelling import movements_of
+    >>> recs = simulate_recordings(n_experts=1, n_novices=0, duration=60.0, random_state=0)
+    >>> found = movements_of(recs)
+    >>> all((found[r.name] == HorizonLabeller().find_movements(r)).all() for r in recs)
+    True
+    """
+    recordings = list(recordings)
+    if movements is None:
+        movements = HorizonLabeller()
+    if hasattr(movements, "find_movements"):
+        return {rec.name: movements.find_movements(rec) for rec in recordings}
+    if not isinstance(movements, dict):
+        raise ValueError(f"movements must be None, a HorizonLabeller or a dict of intervals "
+                         f"per recording name; got {type(movements).__name__}.")
+    missing = [rec.name for rec in recordings if rec.name not in movements]
+    if missing:
+        raise ValueError(f"movements has no intervals for recordings {missing}.")
+    return {rec.name: np.asarray(movements[rec.name]).reshape(-1, 2) for rec in recordings}

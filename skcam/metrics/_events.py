@@ -11,6 +11,8 @@ import numpy as np
 from sklearn.utils import Bunch
 from sklearn.utils._param_validation import Interval, validate_params
 
+from ..utils import true_runs
+
 __all__ = ["check_traces", "default_thresholds", "detect_alarms", "event_curve", "event_scores",
            "movement_mask", "onset_targets", "oracle_trace", "plot_event_curve",
            "plot_probability_trace", "pool_event_scores", "random_alarm_recall", "recall_at",
@@ -69,9 +71,9 @@ def _check_moving(moving, times):
 
 
 def _runs(mask):
-    """First and last index of each run of True in ``mask``."""
-    edges = np.diff(np.concatenate([[False], mask, [False]]).astype(np.int8))
-    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    """First and last (inclusive) index of each run of True in ``mask``."""
+    starts, stops = true_runs(mask)
+    return starts, stops - 1
 
 
 # Tolerance on time comparisons: tick times are k / fs, sums of them are off by ulps.

@@ -25,7 +25,7 @@ from skorch.dataset import unpack_data
 from skorch.utils import TeeGenerator, to_tensor
 from torch import nn
 
-from ..labelling import detect_camera_movements
+from ..labelling import movements_of
 from ..metrics import onset_targets
 from ..utils import (
     MAX_SEED,
@@ -289,9 +289,10 @@ def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, str
         Steps before them that only warm the state up.
     stride : int or None, default=None
         Samples between chunk starts; None: ``length`` (each step is scored once).
-    movements : dict of str to array, default=None
-        ``[onset, end)`` sample intervals per recording name (a fitted labeller's
-        ``movements_``); None: :func:`skcam.labelling.detect_camera_movements`.
+    movements : None, HorizonLabeller or dict of str to array, default=None
+        Where the movements come from (:func:`skcam.labelling.movements_of`): None, as
+        a default labeller finds them; a labeller, as it finds them; or ``[onset, end)``
+        sample intervals per recording name (a fitted labeller's ``movements_``).
     dtype : dtype, default=np.float32
 
     Returns
@@ -321,10 +322,10 @@ def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, str
         raise ValueError(f"stride must be a positive int (samples); got {stride!r}.")
     total = burn_in + length
     Xs, ys, groups = [], [], []
+    recordings = list(recordings)
+    found = movements_of(recordings, movements)
     for rec in recordings:
-        found = detect_camera_movements(rec.camera, rec.fs) if movements is None else \
-            movements[rec.name]
-        seconds = np.asarray(found, dtype=np.float64).reshape(-1, 2) / rec.fs
+        seconds = np.asarray(found[rec.name], dtype=np.float64).reshape(-1, 2) / rec.fs
         times = np.arange(1, rec.n_samples + 1) / rec.fs
         target, valid = onset_targets(times, seconds, horizon=horizon)
         target = np.where(valid, target, MASKED).astype(dtype)

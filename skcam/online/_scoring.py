@@ -5,7 +5,7 @@ from numbers import Real
 import numpy as np
 from sklearn.utils._param_validation import Interval, validate_params
 
-from ..labelling import detect_camera_movements
+from ..labelling import movements_of
 from ..metrics import event_curve, recall_at
 from ._streaming import StreamingPredictor
 
@@ -20,10 +20,11 @@ def recording_traces(predictor, recordings, *, movements=None):
     predictor : StreamingPredictor or object with ``predict_recording(rec, movements)``
         Makes each trace (e.g. a :class:`~skcam.nn.StreamingLSTMClassifier`).
     recordings : list of Recording
-    movements : dict of str to array, default=None
-        ``[onset, end)`` sample intervals per recording name (a fitted labeller's
-        ``movements_``); None: :func:`skcam.labelling.detect_camera_movements` on
-        each camera trajectory.
+    movements : None, HorizonLabeller or dict of str to array, default=None
+        Where the movements come from (:func:`skcam.labelling.movements_of`): None, as
+        a default labeller finds them; a labeller, as it finds them (pass the one the
+        model's labels came from); or ``[onset, end)`` sample intervals per recording
+        name (a fitted labeller's ``movements_``).
 
     Returns
     -------
@@ -43,11 +44,11 @@ def recording_traces(predictor, recordings, *, movements=None):
     >>> sorted(traces[0])
     ['anchor_index', 'movements', 'proba', 'time']
     """
+    recordings = list(recordings)
+    found = movements_of(recordings, movements)
     traces = []
     for rec in recordings:
-        found = detect_camera_movements(rec.camera, rec.fs) if movements is None else \
-            movements[rec.name]
-        seconds = np.asarray(found, dtype=np.float64).reshape(-1, 2) / rec.fs
+        seconds = np.asarray(found[rec.name], dtype=np.float64).reshape(-1, 2) / rec.fs
         traces.append(predictor.predict_recording(rec, movements=seconds))
     return traces
 
@@ -55,7 +56,7 @@ def recording_traces(predictor, recordings, *, movements=None):
 @validate_params({"rate": [Interval(Real, 0, None, closed="neither")]},
                  prefer_skip_nested_validation=True)
 def make_event_scorer(rate=1.0, *, lead_window=(0.25, 1.0), hop=5, refractory=2.0,
-                      movement_refractory=1.0, backend="auto", n_threads=1):
+                      movement_refractory=1.0, backend="auto", n_threads=1, movements=None):
     """A scorer: the fraction of movements anticipated at ``rate`` false alarms/min.
 
     ``scorer(estimator, recordings)`` streams each recording through the fitted
@@ -78,6 +79,9 @@ def make_event_scorer(rate=1.0, *, lead_window=(0.25, 1.0), hop=5, refractory=2.
         Network runtime, see :func:`compile_classifier`.
     n_threads : int, default=1
         Runtime threads.
+    movements : None or HorizonLabeller, default=None
+        Where the scored movements come from (see :func:`recording_traces`): pass the
+        labeller the model's training labels came from, so both use the same onsets.
 
     Returns
     -------
@@ -110,7 +114,7 @@ def make_event_scorer(rate=1.0, *, lead_window=(0.25, 1.0), hop=5, refractory=2.
     def scorer(estimator, recordings, y=None):
         predictor = estimator if hasattr(estimator, "predict_recording") else \
             StreamingPredictor(estimator, hop=hop, backend=backend, n_threads=n_threads)
-        curve = event_curve(recording_traces(predictor, list(recordings)),
+        curve = event_curve(recording_traces(predictor, list(recordings), movements=movements),
                             lead_window=lead_window, refractory=refractory,
                             movement_refractory=movement_refractory)
         return recall_at(curve, rate)

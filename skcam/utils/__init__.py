@@ -9,6 +9,7 @@ from ._fitted import (
     fitted_declaration,
 )
 from ._optional import import_optional
+from ._runs import true_runs
 from ._seeds import MAX_SEED
 from ._torch import torch_threads
 from ._validation import (
@@ -38,5 +39,6 @@ __all__ = [
     "import_optional",
     "to_aeon",
     "torch_threads",
+    "true_runs",
     "validate_sequences",
 ]

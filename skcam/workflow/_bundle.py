@@ -14,7 +14,7 @@ from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
 
 from ..datasets import Recording
-from ..labelling import HorizonLabeller, detect_camera_movements
+from ..labelling import HorizonLabeller
 from ..metrics import movement_mask
 from ..online import AlarmPolicy, BaseRateCalibrator, StreamingPredictor
 from ..persistence import load_model, model_info, save_model
@@ -126,21 +126,13 @@ class CameraModel(BaseEstimator):
             raise ValueError(f"Expected a Recording; got {type(recording).__name__}.")
         if recording.metadata.get("labelled") is False:
             return None
-        lab = self.make_labeller().get_params()
-        if lab["movements"] == "metadata":
-            found = recording.metadata.get("camera_movements")
-            if found is None:
-                raise ValueError(f"Recording {recording.name!r} has no "
-                                 "metadata['camera_movements'], which the model's labels were "
-                                 "read from (movements='metadata').")
-            found = np.asarray(found, dtype=np.float64).reshape(-1, 2)
-            if recording.metadata.get("camera_movements_unit") == "seconds":
-                return found
-        else:
-            found = detect_camera_movements(
-                recording.camera, recording.fs, threshold=lab["threshold"],
-                hysteresis=lab["hysteresis"], min_duration=lab["min_movement"],
-                merge_gap=lab["merge_gap"], margin=lab["margin"])  # as the labels were
+        labeller = self.make_labeller()
+        if labeller.movements == "metadata" and recording.metadata.get(
+                "camera_movements") is None:
+            raise ValueError(f"Recording {recording.name!r} has no "
+                             "metadata['camera_movements'], which the model's labels were "
+                             "read from (movements='metadata').")
+        found = labeller.find_movements(recording)  # the labels' own path
         return np.asarray(found, dtype=np.float64).reshape(-1, 2) / recording.fs
 
     def streaming_predictor(self, **kwargs):
