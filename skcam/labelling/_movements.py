@@ -8,7 +8,6 @@ from sklearn.utils._param_validation import Interval, StrOptions, validate_param
 
 from ..utils import true_runs
 
-
 #: Powers of the displacement's first term after the onset, tried by :func:`_locate_onset`:
 #: 1 a start at constant velocity (abrupt), 3 a minimum-jerk start; each model also has
 #: the next power, so a constant-acceleration start (power 2) is covered by the first.
