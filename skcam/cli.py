@@ -23,7 +23,7 @@ KEY_ENV = "SKCAM_MODEL_KEY"
 
 
 def demo(seed=0, model=None, n_estimators=None, duration=None, quick=False,
-         event_level=False, simulator_version=2, out=sys.stdout):
+         event_level=False, simulator_version=3, out=sys.stdout):
     """Simulate, label, hold out two surgeons, and compare models beside the ceiling.
 
     By default the package's LSTM ensemble (the paper's method) and ``"best"`` are fitted
@@ -52,9 +52,10 @@ def demo(seed=0, model=None, n_estimators=None, duration=None, quick=False,
         Also stream the held-out recordings and score alarms (recall at 0.5, 1 and 2
         false alarms per minute, beside the event-level ceiling and rate-matched random
         alarms); slower for window networks.
-    simulator_version : {2, 3}, default=2
+    simulator_version : {2, 3}, default=3
         ``simulate_recordings(version=...)``: 3 simulates surgeons with traits, and the
-        table adds the population ceiling beside the oracle's.
+        table adds the population ceiling beside the oracle's; 2 is the earlier
+        simulator, kept to reproduce figures measured on it.
     out : file-like, default=sys.stdout
         Where to print.
 
@@ -704,9 +705,9 @@ data:
   manifest). The protocol and leak experiments, the model comparison's negative
   control (coupling 0) and the event level (online: its ceiling needs the simulator's
   true decision intensity) always simulate (they need a known coupling between the
-  instruments and the camera). --simulator-version 3 simulates surgeons with traits
-  (simulate_recordings(version=3)); its report adds the population ceiling beside the
-  oracle's.
+  instruments and the camera). The simulator is version 3 (surgeons with traits;
+  the report shows the population ceiling beside the oracle's); --simulator-version 2
+  runs the earlier simulator, kept to reproduce figures measured on it.
 
 Results go to --out: runs.csv (the rows of each cell, appended as cells finish, so a
 rerun resumes), report.md and figures (PNG at 300 dpi and SVG).
@@ -820,9 +821,10 @@ def build_parser():
     p_demo.add_argument("--event-level", action="store_true",
                         help="also stream the held-out recordings and score alarms (slower)")
     p_demo.add_argument("--quick", action="store_true", help="small smoke run")
-    p_demo.add_argument("--simulator-version", type=int, choices=(2, 3), default=2,
-                        help="version of the built-in simulator (default 2; 3: surgeons "
-                             "with traits, and the population ceiling beside the oracle's)")
+    p_demo.add_argument("--simulator-version", type=int, choices=(2, 3), default=3,
+                        help="version of the built-in simulator (default 3: surgeons with "
+                             "traits, and the population ceiling beside the oracle's; 2: the "
+                             "earlier simulator)")
     p_demo.add_argument("--results", metavar="FILE.json", default=None,
                         help="also write the table (JSON with command, versions, machine and "
                              "date, and a CSV table)")
@@ -841,10 +843,10 @@ def build_parser():
                               "ADDRESS (e.g. tcp://10.0.0.5:8786; needs skcam[dask])")
     p_study.add_argument("--seed", type=int, default=0,
                          help="seeds the labeller and the simulated data (default 0)")
-    p_study.add_argument("--simulator-version", type=int, choices=(2, 3), default=2,
-                         help="version of the built-in simulator (default 2; 3: surgeons "
-                              "with traits, and the population ceiling beside the "
-                              "oracle's; see the simulator page)")
+    p_study.add_argument("--simulator-version", type=int, choices=(2, 3), default=3,
+                         help="version of the built-in simulator (default 3: surgeons with "
+                              "traits, and the population ceiling beside the oracle's; 2: "
+                              "the earlier simulator; see the simulator page)")
     p_study.add_argument("--no-resume", action="store_true",
                          help="start again instead of skipping cells already in runs.csv")
     p_study.add_argument("--experiments", nargs="+", default=None, metavar="NAME",

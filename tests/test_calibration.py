@@ -23,8 +23,12 @@ def test_sklearn_compatible(estimator, check):
 def split_traces():
     """A balanced window model's traces on validation and held-out surgeons."""
     # one expert and one novice per split: experts move the camera more often, so the
-    # validation and held-out streams share a base rate only with the same mix
-    recs = simulate_recordings(n_experts=3, n_novices=3, duration=240.0, random_state=1)
+    # validation and held-out streams share a base rate only with the same mix. Simulator
+    # v2: every surgeon of a level has the same expected rate, so the splits' base rates
+    # differ only by Poisson noise (the bound below); v3's surgeons differ in rate
+    # (between-surgeon CV 0.3-0.5), which no calibrator fitted on others can know.
+    recs = simulate_recordings(n_experts=3, n_novices=3, duration=240.0, random_state=1,
+                               version=2)
     by = {}
     for rec in recs:
         by.setdefault(rec.surgeon, []).append(rec)

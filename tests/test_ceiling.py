@@ -167,7 +167,7 @@ def test_ceiling_equals_random_alarms_at_coupling_zero():
     # Noise: the tiled point's recall is binomial over n onsets (relative sd
     # sqrt((1 - R) / (R n))) and its false alarms Poisson (relative sd 1 / sqrt(N)).
     recs = simulate_recordings(n_experts=2, n_novices=0, duration=600.0, coupling=0.0,
-                               movement_rate=4.0, random_state=0)
+                               movement_rate=4.0, random_state=0, version=2)
     curve = event_ceiling([dict(r.metadata, fs=r.fs) for r in recs], start=START, hop=HOP)
     nu = curve.n_onsets / curve.non_moving_minutes
     tiled = curve.vertices[-1]

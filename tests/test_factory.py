@@ -15,7 +15,8 @@ BUILT_IN = ("best", "lstm-ensemble", "paper", "minirocket", "features-logreg", "
 
 @pytest.fixture(scope="module")
 def histories():
-    recs = simulate_recordings(n_experts=1, n_novices=1, duration=120.0, random_state=0)
+    # ~80 positives: gradient boosting's leaves need 20 samples (16 left it unsplit)
+    recs = simulate_recordings(n_experts=2, n_novices=1, duration=240.0, random_state=0)
     X, y, groups = HorizonLabeller(history=1.5, negatives_per_positive=3,
                                    random_state=0).fit_resample(recs)
     return X, y, groups

@@ -333,7 +333,8 @@ def _simulated(population, blur=True):
     """Short simulated (v2) recordings, with population keys made from the oracle's."""
     from skcam import simulate_recordings
 
-    recs = simulate_recordings(n_experts=2, n_novices=1, duration=120.0, random_state=0)
+    recs = simulate_recordings(n_experts=2, n_novices=1, duration=120.0, random_state=0,
+                              version=2)
     if population:
         for rec in recs:
             m = rec.metadata

@@ -1,4 +1,6 @@
-"""The built-in simulator reproduces the published figures it is grounded on.
+"""Simulator v2 (the earlier simulator, ``version=2``) reproduces the published figures it
+is grounded on. v3, the default, has its own tests (``tests/test_simulator_v3.py``); the
+figures measured on v2 are kept reproducible, so its grounding stays tested.
 
 Tolerances: the published figures are the ranges of issue #2 (themselves the JIGSAWS and
 paper figures with a margin for a different task); where a figure is a mean count the
@@ -9,6 +11,8 @@ import numpy as np
 import pytest
 from scipy import signal, stats
 
+import functools
+
 from skcam.datasets import (
     MOVEMENTS_PER_10_MIN,
     TASKS,
@@ -16,8 +20,22 @@ from skcam.datasets import (
     PedalFreeze,
     Recentre,
     Unprompted,
-    simulate_recordings,
 )
+from skcam.datasets import simulate_recordings as _simulate
+
+simulate_recordings = functools.partial(_simulate, version=2)
+
+
+@pytest.fixture(scope="module")
+def default_recordings():
+    """Simulator v2's default data set, seed 0."""
+    return simulate_recordings(random_state=0)
+
+
+@pytest.fixture(scope="module")
+def small_recordings():
+    """Simulator v2: two surgeons x two tasks, 3 minutes each."""
+    return simulate_recordings(n_experts=1, n_novices=1, duration=180.0, random_state=0)
 
 
 def _moving_mask(rec):

@@ -25,22 +25,25 @@ from skcam.metrics import event_ceiling, population_survival, recall_at
 SHORT = dict(n_experts=1, n_novices=1, duration=120.0)
 
 
-def test_version_2_is_the_default():
+def test_version_3_is_the_default_and_version_2_stays_reachable():
     a = simulate_recordings(random_state=4, **SHORT)
-    b = simulate_recordings(random_state=4, version=2, **SHORT)
+    b = simulate_recordings(random_state=4, version=3, **SHORT)
     for ra, rb in zip(a, b, strict=True):
         for attr in ("position", "gripper", "camera"):
             np.testing.assert_array_equal(getattr(ra, attr), getattr(rb, attr))
         assert ra.metadata.keys() == rb.metadata.keys()
         np.testing.assert_array_equal(ra.metadata["onset_probability"],
                                       rb.metadata["onset_probability"])
-        assert "population_onset_probability" not in ra.metadata
+        assert "population_onset_probability" in ra.metadata
+    v2 = simulate_recordings(random_state=4, version=2, **SHORT)
+    assert all("population_onset_probability" not in r.metadata for r in v2)
+    assert not np.array_equal(v2[0].camera, a[0].camera)
 
 
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        (dict(trait_spread=0.5), "trait_spread is a setting of simulator v3"),
+        (dict(version=2, trait_spread=0.5), "trait_spread is a setting of simulator v3"),
         (dict(version=3, movement_rate=2.0, tasks=["suturing"]), "movement_rate='paper'"),
         (dict(version=4), "version"),
         (dict(version=3, trait_spread=-1.0), "trait_spread"),

@@ -42,7 +42,8 @@ def test_online_cells_are_couplings_by_seeds_and_the_quick_preset_stays_cheap():
 
 def test_online_rows_resume_and_the_ceiling_tops_every_model(study):
     out, recs, rows = study
-    models = {"tracking", "features-logreg", "ceiling"}
+    # simulator v3 (the default) carries the population ceiling beside the oracle's
+    models = {"tracking", "features-logreg", "ceiling", "population ceiling"}
     assert {(r["model"], float(r["coupling"])) for r in rows} == {
         (m, c) for m in models for c in (0.0, 1.0)}
     before = (out / "runs.csv").read_text()

@@ -116,7 +116,8 @@ class CameraMechanism:
     ...     def drive(self, view, params):
     ...         gap = np.linalg.norm(view["tools"][:, 0] - view["tools"][:, 1], axis=-1)
     ...         return np.maximum(0.04 - gap, 0.0) / 0.04
-    >>> recs = simulate_recordings(n_experts=1, n_novices=0, duration=120.0,
+    >>> # a new mechanism has no population base rate: simulator v2 calibrates it per recording
+    >>> recs = simulate_recordings(n_experts=1, n_novices=0, duration=120.0, version=2,
     ...                            scenario=[ToolsMeet(0.5), Recentre(0.5)], random_state=0)
     >>> set(recs[0].metadata["movement_causes"]) <= {"tools_meet", "recentre", "unprompted"}
     True

@@ -418,7 +418,7 @@ def _onset_probability(intensity, onsets, ends, fs, delay_pmf):
 )
 def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, fs=50.0,
                         n_arms=3, coupling=1.0, movement_rate="paper", camera_start="smooth",
-                        scenario=None, random_state=None, version=2, trait_spread=1.0):
+                        scenario=None, random_state=None, version=3, trait_spread=1.0):
     """Simulate da Vinci training recordings with camera movements (the built-in data set).
 
     Each surgeon performs each task once. Kinematics are generated in the world frame,
@@ -513,13 +513,15 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
         stays zero throughout a recording passes its share to unprompted re-views.
     random_state : int, RandomState instance or None, default=None
         Makes the data set reproducible.
-    version : {2, 3}, default=2
-        The simulator. **2** (the default; every published figure of the project was
-        measured on it) calibrates each mechanism's rate per recording, so that every
-        recording makes exactly its share of the paper's mean count: every surgeon of a
-        level makes the same expected count, and the rates, not the counts, vary
-        between recordings. **3** gives surgeons *traits*, drawn once per surgeon from
-        per-level population distributions and kept across that surgeon's tasks
+    version : {2, 3}, default=3
+        The simulator. **2** (the earlier simulator, kept to reproduce the figures
+        measured on it before this version became the default) calibrates each
+        mechanism's rate per recording, so that every recording makes exactly its share
+        of the paper's mean count: every surgeon of a level makes the same expected
+        count, and the rates, not the counts, vary between recordings (so its oracle
+        knows per-recording quotas no model can know). **3** (the default) gives
+        surgeons *traits*, drawn once per surgeon from per-level population
+        distributions and kept across that surgeon's tasks
         (:func:`~skcam.datasets.draw_surgeon_traits`: a lognormal sensitivity ``s_m``
         to each decision mechanism, the mechanisms' thresholds and dwell times, the
         reaction delay and coupling gain; distributions and sources there). The

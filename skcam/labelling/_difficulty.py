@@ -172,12 +172,12 @@ def oracle_scores(labeller, *, kind="sample", ceiling="oracle"):
     >>> 0.5 < auc <= 1.0
     True
 
-    Version 2 recordings (the default) carry only the oracle:
+    Simulator v3 (the default) also carries the population ceiling, which knows the
+    population's traits but not the surgeon's:
 
-    >>> oracle_scores(lab, ceiling="population")
-    Traceback (most recent call last):
-    ...
-    ValueError: oracle_scores with ceiling='population' needs ...
+    >>> population = oracle_scores(lab, ceiling="population")
+    >>> bool(bayes_ceiling(y, population)[1] <= auc + 0.05)
+    True
     """
     check_is_fitted(labeller, "anchors_")
     truth = getattr(labeller, "ground_truth_", {})

@@ -134,13 +134,11 @@ class StudyData:
         if not self._hit(key):
             cfg = self.config
             recs = self.recordings_for(coupling, camera_start, data_seed)
-            # margin=0: the study's detected onsets are the paper's (its findings and
-            # stored runs were measured so); the labeller's default widens them by 0.2 s
-            # (see HorizonLabeller's margin: late-found onsets of smooth starts).
+            # The labeller's default detection: located onsets, no pad.
             lab = HorizonLabeller(horizon=horizon, history=cfg.history,
                                   negatives_per_positive=cfg.negatives_per_positive,
                                   movements="metadata" if onsets == "exact" else "detect",
-                                  margin=0.0, random_state=self.random_state)
+                                  random_state=self.random_state)
             X, y, groups = lab.fit_resample(recs)
             oracle, exact = (_oracle(lab) if onsets == "exact" else None), None
             population = _oracle(lab, "population") if onsets == "exact" else None
