@@ -270,3 +270,19 @@ def test_bundle_predicts_recordings_without_movements_or_camera(bundle, recordin
     trace = model.predict_recording(blind)
     assert trace.movements is None and trace.moving is None
     assert trace.alarm.shape == trace.time.shape
+
+
+def test_card_and_file_manifest_record_the_same_versions(bundle, tmp_path):
+    # Three helpers had recorded versions, disagreeing: the card lacked torch, skorch
+    # and skops, which the file manifest had (issue 29); now one, library_versions.
+    import importlib.metadata
+
+    from skcam.utils import library_versions
+
+    model, _ = bundle
+    path = save_camera_model(model, tmp_path / "v.skcam")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        info = model_info(path)
+    assert info["versions"] == model.card["versions"] == library_versions()
+    assert model.card["versions"]["torch"] == importlib.metadata.version("torch")

@@ -1,8 +1,7 @@
 """The paper's LSTM network, its scikit-learn classifier, batched member training, and the
 streaming-native net."""
 
-from ._batched import fit_batched
-from ._classifier import PAPER_PARAMS, LSTMClassifier
+from ._classifier import PAPER_PARAMS, LSTMClassifier, fit_batched
 from ._module import LSTMNetwork, batchnorm_slots
 from ._precision import PRECISION_OPTIONS, native_precisions, resolve_device, resolve_precision
 from ._stacked import StackedLSTMNetwork

@@ -28,6 +28,7 @@ from ..utils import (
     torch_threads,
     validate_sequences,
 )
+from ._batched import train_batched
 from ._module import LSTMNetwork
 from ._precision import PRECISION_OPTIONS, AutocastMixin, resolve_device, resolve_precision
 from ._state import (
@@ -37,7 +38,7 @@ from ._state import (
     state_weights,
 )
 
-__all__ = ["LSTMClassifier", "PAPER_PARAMS"]
+__all__ = ["LSTMClassifier", "PAPER_PARAMS", "fit_batched"]
 
 
 #: The final network of the paper (section "Hyperparameter Tuning" of RESULTS).
@@ -369,8 +370,6 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         >>> [m.n_iter_ for m in LSTMClassifier.fit_batched(members, Xs, ys)]
         [2, 2]
         """
-        from ._batched import fit_batched  # _batched builds on this module
-
         return fit_batched(members, Xs, ys, X_valid=X_valid, y_valid=y_valid)
 
     @property
@@ -748,3 +747,105 @@ class LSTMClassifier(ClassifierMixin, BaseEstimator):
         """
         logits = self._logits(X)
         return logits[:, 1] - logits[:, 0] if logits.shape[1] == 2 else logits
+
+
+def fit_batched(classifiers, Xs, ys, X_valid=None, y_valid=None):
+    """Train LSTMClassifier members of one architecture together, as one batched network.
+
+    The members' weights are stacked into a :class:`StackedLSTMNetwork`, so one
+    forward/backward pass per mini-batch trains all of them; each member still
+    sees only its own data, in its own shuffled order, with its own
+    initialisation, dropout masks, validation split, learning-rate schedule and
+    early stopping. A member that stops early is frozen at its best epoch and
+    leaves the batch (the others train on without it). The result equals
+    fitting each classifier on its own data (``clf.fit(X, y)``), to float
+    rounding: the same random streams are replayed per member (see Notes).
+
+    Parameters
+    ----------
+    classifiers : list of LSTMClassifier
+        Unfitted members with identical parameters except ``random_state``. They
+        are fitted in place.
+    Xs : list of array-like of shape (n_windows, n_timesteps, n_channels)
+        Each member's training windows; all members need the same shape, the
+        same number of classes and (with early stopping) all or none of them a
+        validation split, as the members of a
+        :class:`~skcam.ensemble.BalancedEnsembleClassifier` have.
+    ys : list of array-like of shape (n_windows,)
+        Each member's labels.
+    X_valid, y_valid : array-like, default=None
+        One fixed validation set for early stopping, shared by all members: each
+        member is trained as by ``clf.fit(X, y, X_valid=X_valid, y_valid=y_valid)``
+        (all of its ``X`` is trained on). None: each member's own random
+        ``validation_fraction`` split.
+
+    Returns
+    -------
+    classifiers : list of LSTMClassifier
+        The same objects, fitted: ordinary LSTMClassifiers whose ``net_`` holds
+        the member's trained weights and a skorch ``History`` of its epochs.
+
+    Raises
+    ------
+    ValueError
+        If a member is not an LSTMClassifier, parameters other than
+        ``random_state`` differ, extra skorch ``callbacks`` are set, or the
+        members' data differ in shape.
+
+    See Also
+    --------
+    skcam.ensemble.BalancedEnsembleClassifier : ``member_training="batched"``
+        trains its members through this function.
+
+    Notes
+    -----
+    **Equal to sequential training.** Each member's seeds are drawn from its
+    ``random_state`` as :meth:`LSTMClassifier.fit` draws them; its network is
+    built and initialised by the same code under the same torch seed; its
+    validation set is the same (the fixed ``X_valid``, or the same
+    :class:`skorch.dataset.ValidSplit`), and so are its class weights; its
+    training order is drawn by the same shuffled ``DataLoader`` on its own
+    generator; its dropout masks come from a :class:`torch.Generator` holding the
+    global random state the sequential fit would have at that point (on CUDA:
+    the CUDA generator's), including the seed each validation ``DataLoader``
+    draws from it. Adam's update is element-wise, so stacked parameters get the
+    members' own updates. What differs is float rounding: the hand-written
+    batched LSTM sums in another order than ``nn.LSTM``'s fused kernel
+    (differences of about 1e-6 per step that training can grow), and an epoch's
+    ``dur`` in the history is the batched epoch's time, shared by all members.
+    skorch's optimizer state is not kept in ``net_.optimizer_`` (it is fresh), so
+    ``warm_start``/``partial_fit`` continuation differs from a sequential fit.
+
+    **Speed.** On the CPU ``nn.LSTM``'s fused kernel is faster than this batched
+    products path (see ``benchmarks/bench_batched.py``); batching pays on GPUs,
+    where members trained one after another leave the device idle.
+
+    **Devices.** Data go to the device once; per epoch, one copy of the members'
+    shuffled index order goes to it and one read-back of the epoch's losses comes
+    from it (early stopping needs them); nothing crosses per mini-batch, except
+    float16's loss-scale check. With ``precision="float16"`` one
+    :class:`torch.amp.GradScaler` serves all members, so an overflow in one
+    member skips that step for all of them; bfloat16 needs no scaling.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skcam.nn import LSTMClassifier, fit_batched
+    >>> rng = np.random.default_rng(0)
+    >>> Xs = [rng.normal(size=(40, 8, 2)) for _ in range(3)]
+    >>> ys = [(X[:, -1, 0] > 0).astype(int) for X in Xs]
+    >>> members = [LSTMClassifier(hidden_sizes=(4,), max_epochs=2, random_state=s)
+    ...            for s in range(3)]
+    >>> fitted = fit_batched(members, Xs, ys)
+    >>> alone = LSTMClassifier(hidden_sizes=(4,), max_epochs=2, random_state=1).fit(Xs[1], ys[1])
+    >>> bool(np.allclose(fitted[1].predict_proba(Xs[1]), alone.predict_proba(Xs[1]), atol=1e-5))
+    True
+    """
+    classifiers = list(classifiers)
+    for clf in classifiers:
+        if type(clf) is not LSTMClassifier:
+            raise ValueError(
+                f"Batched training trains LSTMClassifier members only; got "
+                f"{type(clf).__name__}. Use member_training='sequential' for other members."
+            )
+    return train_batched(classifiers, Xs, ys, X_valid=X_valid, y_valid=y_valid)

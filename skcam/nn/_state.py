@@ -6,29 +6,11 @@ plain data before a tensor is allocated, and the expected array shapes come from
 network built on torch's ``meta`` device, which allocates nothing.
 """
 
-import math
-from numbers import Integral, Real
 
 import numpy as np
 import torch
 
-from ..utils import check_fitted_state
-
-
-def json_plain(value):
-    """JSON-able copy of nested lists/dicts of numbers and strings (non-finite -> None)."""
-    if isinstance(value, dict):
-        return {str(k): json_plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_plain(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (Integral, np.integer)):
-        return int(value)
-    if isinstance(value, (Real, np.floating)):
-        value = float(value)
-        return value if math.isfinite(value) else None
-    return value if value is None or isinstance(value, str) else str(value)
+from ..utils import check_fitted_state, json_plain
 
 
 def export_state(estimator, **attributes):

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from ..utils import import_optional
+from ..utils import import_optional, library_versions
 from ._restored import check_restored, restored_params
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "LIMITS", "MIN_KEY_BYTES", "TRUSTED_CLASSES",
@@ -488,23 +488,6 @@ def _key_bytes(key):
     return key
 
 
-def _versions():
-    import platform
-
-    import sklearn
-
-    import skcam
-
-    versions = {"skcam": skcam.__version__, "scikit-learn": sklearn.__version__,
-                "numpy": np.__version__, "python": platform.python_version()}
-    for module in ("torch", "skorch", "skops"):
-        try:
-            versions[module] = importlib.import_module(module).__version__
-        except ImportError:
-            pass
-    return versions
-
-
 def _summary(est, depth=0):
     """JSON summary of an estimator for :func:`model_info`: class and simple parameters."""
     node = {"class": _public_name(type(est)), "params": {}}
@@ -669,7 +652,7 @@ def save_model(model, path, *, key=None, trusted=(), metadata=None):
     manifest = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
-        "versions": _versions(),
+        "versions": library_versions(),
         "trusted": sorted(set(allowed) - TRUSTED_CLASSES),
         "files": {"model.skops": _sha256(inner)},
         "model": _summary(model),
@@ -889,7 +872,7 @@ def load_model(path, *, key=None, trusted=(), limits=None):
     _check_calls(tree, set(untrusted) & caller, where)
     saved = manifest.get("versions")
     saved = saved if isinstance(saved, dict) else {}
-    current = _versions()
+    current = library_versions()
     differ = [f"{lib} {saved[lib]} (now {current[lib]})" for lib in ("scikit-learn", "torch")
               if lib in saved and lib in current and saved[lib] != current[lib]]
     if differ:

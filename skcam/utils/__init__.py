@@ -1,5 +1,6 @@
 """Shared helpers: validation of sequence arrays, their layout and the sampling rate they carry,
-optional dependencies, seeds and torch threads, and the declarations of fitted state."""
+optional dependencies, seeds and torch threads, the declarations of fitted state, and the
+records every JSON writer shares (plain JSON data, library versions)."""
 
 from ._fitted import (
     FEATURE_NAMES_IN,
@@ -8,6 +9,7 @@ from ._fitted import (
     check_fitted_state,
     fitted_declaration,
 )
+from ._json import json_plain
 from ._optional import import_optional
 from ._seeds import MAX_SEED
 from ._torch import torch_threads
@@ -21,6 +23,7 @@ from ._validation import (
     to_aeon,
     validate_sequences,
 )
+from ._versions import library_versions
 
 __all__ = [
     "FEATURE_NAMES_IN",
@@ -36,6 +39,8 @@ __all__ = [
     "check_sampling_rate",
     "from_aeon",
     "import_optional",
+    "json_plain",
+    "library_versions",
     "to_aeon",
     "torch_threads",
     "validate_sequences",

@@ -1,9 +1,7 @@
 """`CameraModel`: what a controller needs from one fit, in one signed file."""
 
 import datetime
-import math
-import platform
-from numbers import Integral, Real
+from numbers import Integral
 
 import numpy as np
 from sklearn.base import BaseEstimator, clone
@@ -18,6 +16,7 @@ from ..labelling import HorizonLabeller, detect_camera_movements
 from ..metrics import movement_mask
 from ..online import AlarmPolicy, BaseRateCalibrator, StreamingPredictor
 from ..persistence import load_model, model_info, save_model
+from ..utils import json_plain, library_versions
 from ._compare import REFERENCES, _fit_estimator, _models, compare_models
 
 __all__ = ["CameraModel", "camera_model_card", "fit_camera_model", "load_camera_model",
@@ -212,34 +211,6 @@ def _data_summary(recordings, labeller, y, groups):
             "groups": sorted(set(map(str, groups)))}
 
 
-def _versions():
-    import sklearn
-
-    import skcam
-
-    return {"skcam": skcam.__version__, "scikit-learn": sklearn.__version__,
-            "numpy": np.__version__, "python": platform.python_version()}
-
-
-def _json(value):
-    """JSON-plain data: numpy scalars to Python, NaN and infinity to None."""
-    if isinstance(value, dict):
-        return {str(k): _json(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _json(value.tolist())
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (Integral, np.integer)):
-        return int(value)
-    if isinstance(value, (Real, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if value is None or isinstance(value, str):
-        return value
-    return repr(value)
-
-
 #: Window durations (s) ``fit_camera_model(grid=True)`` searches, up to the history.
 GRID_DURATIONS = (0.5, 1.0, 2.0)
 
@@ -248,7 +219,7 @@ def _grid_search(pipe, model, history, n_splits):
     """``GridSearchCV`` over window durations and the model's declared grid, grouped."""
     from sklearn.model_selection import GridSearchCV
 
-    from .. import camera_model_grid
+    from .._factory import camera_model_grid
 
     grid = camera_model_grid(model) if isinstance(model, str) else {}
     if "window" in pipe.named_steps and "duration" in pipe.named_steps["window"].get_params():
@@ -361,7 +332,7 @@ movement_refractory, lead_window, n_jobs, random_state, progress
     policy = AlarmPolicy(target_rate=policy_rate, refractory=refractory,
                          movement_refractory=movement_refractory,
                          lead_window=lead_window).fit(traces)
-    card = _json({
+    card = json_plain({
         "model": label,
         "description": _describe(model),
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
@@ -380,16 +351,16 @@ movement_refractory, lead_window, n_jobs, random_state, progress
                                                  "horizon": lead_window[1]},
         "hop": hop,
         "best_params": best_params,
-        "versions": _versions(),
+        "versions": library_versions(),
     })
-    bundle = CameraModel(final, labeller=_json(fitted.get_params()), calibration=cal,
+    bundle = CameraModel(final, labeller=json_plain(fitted.get_params()), calibration=cal,
                          policy=policy, hop=hop, card=card)
     return bundle, comparison
 
 
 def _describe(model):
     if isinstance(model, str):
-        from .. import camera_model_names
+        from .._factory import camera_model_names
 
         return camera_model_names().get(model, "")
     return repr(model[1])[:500]
@@ -432,7 +403,7 @@ def save_camera_model(model, path, *, key=None):
     if not isinstance(model, CameraModel):
         raise ValueError(f"save_camera_model saves a CameraModel; got {type(model).__name__}.")
     model._check()
-    return save_model(model, path, key=key, metadata={"card": _json(model.card or {})})
+    return save_model(model, path, key=key, metadata={"card": json_plain(model.card or {})})
 
 
 def load_camera_model(path, *, key=None, limits=None):

@@ -14,7 +14,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.utils import Bunch
 from threadpoolctl import threadpool_limits
 
-from .. import make_camera_pipeline
+from .._factory import make_camera_pipeline
 from ..baselines import TrackingRule
 from ..labelling import HorizonLabeller, bayes_ceiling, oracle_scores
 from ..metrics import (
@@ -29,6 +29,7 @@ from ..metrics import (
 from ..model_selection import balanced_subset
 from ..online import AlarmPolicy, StreamingPredictor, recording_traces
 from ..preprocessing import KinematicFilter, Windower
+from ..utils import json_plain
 
 __all__ = ["REFERENCES", "ModelComparison", "compare_models", "cross_fitted_policy",
            "reference_pipeline"]
@@ -150,7 +151,7 @@ def _fit_estimator(est, X, y, rows, recording_of, groups):
         inner = est.estimator
         params = {k: v for k, v in _fit_params(inner, rows, recording_of).items()}
         est.fit(X[rows], y[rows], groups=groups[rows], **params)
-        return est.best_estimator_, _plain(dict(est.best_params_))
+        return est.best_estimator_, json_plain(dict(est.best_params_))
     return est.fit(X[rows], y[rows], **_fit_params(est, rows, recording_of)), None
 
 
@@ -264,7 +265,7 @@ class ModelComparison(Bunch):
         """JSON-plain summary: rows, folds, counts (no traces, no labeller)."""
         keep = ("rows", "folds", "group_by", "rates", "policy_rate", "n_windows",
                 "n_onsets", "non_moving_minutes", "seconds")
-        return {k: _plain(self[k]) for k in keep if k in self}
+        return {k: json_plain(self[k]) for k in keep if k in self}
 
     def format(self, *, confusion=True):
         """The comparison as text: the window-level and event-level tables.
@@ -282,20 +283,6 @@ class ModelComparison(Bunch):
 
     def __str__(self):
         return self.format()
-
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        return None if not math.isfinite(value) else float(value)
-    return value
 
 
 def _fmt(value, spec=".3f"):

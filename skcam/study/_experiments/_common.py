@@ -13,7 +13,7 @@ from sklearn.model_selection import GroupKFold
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from ... import camera_model_names, make_camera_pipeline
+from ..._factory import camera_model_names, make_camera_pipeline
 from ...baselines import TrackingRule, WindowFeatures
 from ...ensemble import BalancedEnsembleClassifier
 from ...metrics import true_negative_rate, true_positive_rate

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 
-from ... import camera_model_names
+from ..._factory import camera_model_names
 from .._figures import label, plot_comparison
 from .._registry import Experiment
 from .._report import POPULATION_NOTE, ceiling_note, msd

@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from ... import camera_model_names
+from ..._factory import camera_model_names
 from .._figures import label
 from .._registry import Experiment
 from .._report import msd
