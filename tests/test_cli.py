@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from skcam import __version__, simulate_recordings
-from skcam.cli import build_parser, demo, main
+from skcam.cli import build_parser, main
+from skcam.cli.demo import demo
 from skcam.io import write_folder
 from skcam.study import EXPERIMENTS
 
@@ -37,7 +38,7 @@ def test_quick_demo_reports_consistent_paper_metrics(capfd):
 
 def test_main_dispatches_demo(capsys, monkeypatch):
     calls = {}
-    monkeypatch.setattr("skcam.cli.demo", lambda **kw: calls.update(kw) or {})
+    monkeypatch.setattr("skcam.cli.demo.demo", lambda **kw: calls.update(kw) or {})
     assert main(["demo", "--seed", "3", "--members", "5", "--quick"]) == 0
     assert calls == {"seed": 3, "model": None, "n_estimators": 5, "duration": None,
                      "quick": True, "event_level": False, "simulator_version": 2}
@@ -65,9 +66,9 @@ def test_demo_on_simulator_v3_shows_both_ceilings_and_reads_shares_on_the_popula
 def test_demo_fits_any_factory_model_and_shows_the_ceiling(tmp_path):
     out = io.StringIO()
     res = demo(seed=1, model="geometry-logreg", quick=True, out=out)
-    from skcam.cli import _write_results
+    from skcam.cli._common import write_results
 
-    _write_results(tmp_path / "demo.json", ["demo"], res["comparison"])
+    write_results(tmp_path / "demo.json", ["demo"], res["comparison"])
     import csv
 
     with open(tmp_path / "demo.csv") as handle:
@@ -112,7 +113,7 @@ def test_user_errors_are_one_line_before_any_work(argv, message, capsys, monkeyp
         raise AssertionError("work started before the arguments were checked")
 
     monkeypatch.setattr("skcam.study.run_study", fail)
-    monkeypatch.setattr("skcam.cli.demo", fail)
+    monkeypatch.setattr("skcam.cli.demo.demo", fail)
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2

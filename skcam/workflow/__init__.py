@@ -9,7 +9,9 @@ The Python side of ``skcam fit | predict | stream | info`` (the commands compose
 * :func:`fit_camera_model`: that comparison, the refit on every recording, and a
   :class:`CameraModel` (labelling settings, fitted pipeline, calibration, alarm policy,
   model card) saved and loaded with :func:`save_camera_model` / :func:`load_camera_model`
-  through :mod:`skcam.persistence` (``pip install "skcam[persist]"``).
+  through :mod:`skcam.persistence` (``pip install "skcam[persist]"``);
+* :func:`demo_setup`: the simulated data, labeller, models and split ``skcam demo``
+  compares.
 """
 
 from ._bundle import (
@@ -26,7 +28,8 @@ from ._compare import (
     cross_fitted_policy,
     reference_pipeline,
 )
+from ._demo import DEMO_MODELS, demo_setup
 
-__all__ = ["REFERENCES", "CameraModel", "ModelComparison", "camera_model_card",
-           "compare_models", "cross_fitted_policy", "fit_camera_model", "load_camera_model",
-           "reference_pipeline", "save_camera_model"]
+__all__ = ["DEMO_MODELS", "REFERENCES", "CameraModel", "ModelComparison", "camera_model_card",
+           "compare_models", "cross_fitted_policy", "demo_setup", "fit_camera_model",
+           "load_camera_model", "reference_pipeline", "save_camera_model"]
