@@ -473,3 +473,14 @@ def test_members_without_a_validation_parameter_use_all_samples():
     ens = BalancedEnsembleClassifier(LogisticRegression(), n_estimators=2,
                                      random_state=0).fit(X, y)
     assert ens.validation_samples_.size == 0
+
+
+@pytest.mark.parametrize("n_jobs", [0, 1.5])
+def test_n_jobs_zero_is_refused_by_parameter_validation(n_jobs):
+    # joblib refuses n_jobs=0 ("has no meaning") only once members are fitted
+    X, y = np.random.default_rng(0).normal(size=(30, 4)), np.arange(30) % 2
+    ens = BalancedEnsembleClassifier(LogisticRegression(), n_estimators=2, n_jobs=n_jobs)
+    with pytest.raises(ValueError, match=r"'n_jobs' parameter of BalancedEnsembleClassifier"):
+        ens.fit(X, y)
+    for ok in (None, 1, 2, -1, -2):
+        BalancedEnsembleClassifier(LogisticRegression(), n_estimators=2, n_jobs=ok).fit(X, y)

@@ -123,6 +123,10 @@ def test_bad_arguments_are_named(recordings):
         compare_models(recordings, MODEL, rates=(0.0,))
     with pytest.raises(ValueError, match="cv=9 folds"):
         compare_models(recordings, MODEL, labeller=_labeller(), cv=9)
+    # n_jobs=0 has no meaning: refused before the labelling, not by joblib after it
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match=f"n_jobs must be .* got {bad!r}"):
+            compare_models(recordings, MODEL, labeller=_labeller(), n_jobs=bad)
 
 
 def test_ceiling_row_needs_and_uses_the_ground_truth(recordings):

@@ -113,7 +113,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         ``random_state`` parameter of a member (nested ones too) is set from it,
         overriding the estimator's own value so that members differ.
     n_jobs : int or None, default=None
-        Members fitted (and predicting) in parallel with joblib; None means 1.
+        Members fitted (and predicting) in parallel with joblib; None means 1, -1 all
+        CPUs (joblib's convention); 0 is refused.
         When more than one job runs, a member's ``n_threads`` left at None is set
         to 1, so parallel torch fits do not oversubscribe the cores. Use joblib's
         default process-based backend with torch members: torch's thread count is
@@ -232,7 +233,10 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
             Interval(Real, 0, None, closed="neither"),
         ],
         "random_state": ["random_state"],
-        "n_jobs": [Integral, None],
+        # joblib's meaning: a positive count, or -1, -2, ... (all CPUs, all but one, ...);
+        # 0 has none, and joblib said so only when the members were fitted
+        "n_jobs": [Interval(Integral, 1, None, closed="left"),
+                   Interval(Integral, None, -1, closed="right"), None],
         "verbose": ["verbose"],
         "validation": [StrOptions({"shared", "member"})],
         "validation_fraction": [Interval(Real, 0, 1, closed="neither")],

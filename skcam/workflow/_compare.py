@@ -403,7 +403,8 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         (model, fold) cells run in parallel with joblib, each limited to one thread
         (``threadpoolctl``: gradient boosting's OpenMP threads slow down many times over
         when another process holds a core) (any backend, e.g. Dask with
-        ``joblib.parallel_config(backend="dask")``).
+        ``joblib.parallel_config(backend="dask")``). None: 1; negative: joblib's
+        convention (-1 every CPU); 0 is refused.
     random_state : int, default=0
         Seeds the labeller (when None is given), the models, the stratified guess and
         the balanced test sets.
@@ -455,6 +456,10 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         raise ValueError(f"hop must be a positive int (samples); got {hop!r}.")
     if policy_rate is not None and not (isinstance(policy_rate, Real) and policy_rate > 0):
         raise ValueError(f"policy_rate must be a positive rate or None; got {policy_rate!r}.")
+    if n_jobs is not None and (not isinstance(n_jobs, Integral) or isinstance(n_jobs, bool)
+                               or n_jobs == 0):
+        raise ValueError(f"n_jobs must be a positive int, a negative one (joblib's "
+                         f"convention: -1 is every CPU) or None; got {n_jobs!r}.")
     labeller = clone(labeller) if labeller is not None else HorizonLabeller(
         horizon=0.0, history=2.0, random_state=random_state)
     if not isinstance(labeller, HorizonLabeller):
