@@ -178,9 +178,12 @@ FIT = ["--model", "geometry-logreg", "--hop", "10", "--negatives", "5", "--quiet
 
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
+    from skcam.io import write_rosbag
+
     root = tmp_path_factory.mktemp("own")
     recs = simulate_recordings(n_experts=2, n_novices=1, duration=120.0, random_state=0)
     write_folder(recs, root / "data")
+    write_rosbag(recs[0], root / "trial.bag", ros_version=1)
     return root
 
 
@@ -355,6 +358,28 @@ def test_missing_surgeon_column_is_named_unless_grouping_by_recording(folder, tm
     (["info", "{tmp}/none.skcam"], "No model file"),
     (["study", "--dask", "tcp://127.0.0.1:1", "--experiments", "nonsense"],
      "Unknown experiments"),
+    # options that cannot act on the sources given are refused, named (issue 29)
+    (["stream", "{tmp}/none.skcam", "{table}", "--arms", "PSM1"],
+     "--arms names the instrument arms of a ROS bag; SOURCE"),
+    (["predict", "{tmp}/none.skcam", "--data", "{table}", "--out", "{tmp}/p", "--arms", "PSM1"],
+     "--arms names the instrument arms of a ROS bag; --data has no bag"),
+    (["fit", "--data", "{data}", "--arms", "PSM1", "PSM2", "--out", "{tmp}/m"],
+     "--arms names the instrument arms"),
+    (["stream", "{tmp}/none.skcam", "{bag}", "--column-map", '{{"a": "b"}}'],
+     "--column-map: how a table is read; SOURCE"),
+    (["stream", "{tmp}/none.skcam", "{bag}", "--length-unit", "mm"], "--length-unit: how a"),
+    (["predict", "{tmp}/none.skcam", "--data", "{bag}", "--out", "{tmp}/p", "--angle-unit",
+      "deg", "--time-unit", "ms"], "--angle-unit, --time-unit: how a table is read"),
+    (["fit", "--data", "{bag}", "--groups", "recording", "--manifest", "m.csv", "--out",
+      "{tmp}/m"], "--manifest names the manifest of a folder of tables; --data has no"),
+    (["study", "--length-unit", "mm"], "--length-unit needs --data FOLDER"),
+    (["study", "--manifest", "m.csv", "--fs", "100"], "--manifest, --fs need --data FOLDER"),
+    (["study", "--angle-unit", "deg", "--time-unit", "ms"], "--angle-unit, --time-unit need"),
+    (["study", "--no-calibration"], "--no-calibration: how --dry-run costs the cells"),
+    (["study", "--calibration-seconds", "2"], "--calibration-seconds: how --dry-run costs"),
+    (["study", "--dry-run", "--no-calibration", "--calibration-seconds", "2"], "pass one"),
+    (["study", "--dry-run", "--dask", "tcp://127.0.0.1:1"], "--dask: how the cells run"),
+    (["study", "--dry-run", "--no-resume"], "--no-resume: how the cells run"),
 ])
 def test_fit_predict_stream_info_errors_are_one_line_before_any_work(
         argv, message, folder, tmp_path, capsys, monkeypatch):
@@ -362,9 +387,11 @@ def test_fit_predict_stream_info_errors_are_one_line_before_any_work(
         raise AssertionError("work started before the arguments were checked")
 
     for target in ("skcam.workflow.fit_camera_model", "skcam.workflow.load_camera_model",
-                   "skcam.io.read_folder", "skcam.io.read_table", "skcam.study.run_study"):
+                   "skcam.io.read_folder", "skcam.io.read_table", "skcam.io.read_rosbag",
+                   "skcam.study.run_study", "skcam.study.calibrate", "skcam.study.dry_run"):
         monkeypatch.setattr(target, fail)
-    argv = [a.format(data=folder / "data", tmp=tmp_path) for a in argv]
+    argv = [a.format(data=folder / "data", tmp=tmp_path, bag=folder / "trial.bag",
+                     table=folder / "data" / "E1_simulated_cuff_closure.csv") for a in argv]
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2
@@ -458,3 +485,66 @@ def test_study_dask_address_runs_the_cells_on_that_cluster(tmp_path, monkeypatch
                      cluster.scheduler_address]) == 0
         assert seen == {"backend": "DaskDistributedBackend", "n_jobs": -1,
                         "scheduler": cluster.scheduler_address}
+
+
+def test_stream_has_no_manifest_option(folder, capsys):
+    # SOURCE is one table or one bag (a folder is refused): a manifest could not act
+    with pytest.raises(SystemExit) as exc:
+        main(["stream", "m.skcam", str(folder / "trial.bag"), "--manifest", "m.csv"])
+    assert exc.value.code == 2
+    assert "unrecognized arguments: --manifest m.csv" in capsys.readouterr().err
+
+
+def test_reading_options_given_reach_the_reader(folder, tmp_path, monkeypatch):
+    # the options a check refuses where they cannot act still act where they can: their
+    # parser defaults are None (so a check sees them given), the reader gets the values
+    seen = []
+
+    def read_folder(path, **kwargs):
+        seen.append(kwargs)
+        raise _Reached
+
+    monkeypatch.setattr("skcam.io.read_folder", read_folder)
+    base = ["--data", str(folder / "data"), *FIT, "--out", str(tmp_path / "m.skcam")]
+    for extra in ([], ["--manifest", "manifest.csv", "--length-unit", "mm", "--angle-unit",
+                       "deg", "--time-unit", "ms"]):
+        with pytest.raises(_Reached):
+            main(["fit", *base, *extra])
+    units = ("manifest", "length_unit", "angle_unit", "time_unit")
+    assert [tuple(k[u] for u in units) for k in seen] == [
+        ("manifest.csv", "m", "rad", "s"), ("manifest.csv", "mm", "deg", "ms")]
+    seen.clear()
+    with pytest.raises(_Reached):  # study --data: the same options, the same reader
+        main(["study", "--data", str(folder / "data"), "--length-unit", "cm", "--quiet",
+              "--out", str(tmp_path / "r")])
+    assert [tuple(k[u] for u in units) for k in seen] == [("manifest.csv", "cm", "rad", "s")]
+
+
+def test_study_calibration_seconds_act_with_dry_run(monkeypatch, capsys):
+    from skcam.study import Throughput
+
+    budgets = []
+
+    def calibrate(config, budget):
+        budgets.append(budget)
+        return Throughput.nominal(config)
+
+    monkeypatch.setattr("skcam.study.calibrate", calibrate)
+    for extra, budget in (([], 5.0), (["--calibration-seconds", "2"], 2.0)):
+        assert main(["study", "--dry-run", "--experiments", "baselines", *extra]) == 0
+        assert budgets[-1] == budget
+    assert f"for about {budget:g} s" in capsys.readouterr().out
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_a_signed_model_loaded_without_its_key_is_noted_once(fitted, folder, capsys,
+                                                              monkeypatch):
+    monkeypatch.delenv("SKCAM_MODEL_KEY", raising=False)
+    table = str(folder / "data" / "E1_simulated_cuff_closure.csv")
+    assert main(["stream", str(fitted[0]), table, "--speed", "0"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("is signed, but no key was given: its signature is not verified") == 1
+    assert "load_model" not in err  # the loader's words (its Python API) are not repeated
+    assert main(["stream", str(fitted[0]), table, "--speed", "0", "--key",
+                 "k1-0123456789abcdef"]) == 0
+    assert "signed" not in capsys.readouterr().err

@@ -35,3 +35,39 @@ def test_help_text_is_unchanged(texts, name):
                                         f"{name}.txt", "today"))
     assert texts[name] == expected, diff
 
+
+
+def _rest_messages(text):
+    """docutils' messages on ``text`` parsed as reST, as sphinx-argparse parses a
+    command's description and epilog for the CLI page (``sphinx -W`` fails on them)."""
+    import io
+
+    import docutils.core
+    import docutils.nodes
+
+    stream = io.StringIO()
+    tree = docutils.core.publish_doctree(text, settings_overrides={
+        "warning_stream": stream, "report_level": 1, "halt_level": 5})
+    return stream.getvalue() + "".join(
+        node.astext() for node in tree.findall(docutils.nodes.system_message))
+
+
+def test_descriptions_and_epilogs_are_valid_rest():
+    # issue 28: study's epilog padded each name beside its text, which docutils read as
+    # a definition list broken by the one-line entries ("Unexpected indentation")
+    from skcam.cli import build_parser
+
+    commands = next(a for a in build_parser()._actions if a.dest == "command")
+    texts = {f"{name} {part}": getattr(sub, part) for name, sub in commands.choices.items()
+             for part in ("description", "epilog") if getattr(sub, part)}
+    assert "study epilog" in texts and "fit epilog" in texts
+    assert {name: _rest_messages(text) for name, text in texts.items()} == dict.fromkeys(
+        texts, "")
+
+
+def test_the_rest_check_sees_the_old_padded_entries():
+    old = ("experiments:\n  leak           camera start x onsets, at horizons 0 and\n"
+           "                 0.25 s\n  undersampling  majority samples per minority sample\n"
+           "  baselines      the LSTM ensemble against a stratified guess and\n"
+           "                 the tracking rule\n")
+    assert "Unexpected indentation" in _rest_messages(old)

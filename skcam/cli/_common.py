@@ -12,17 +12,24 @@ KEY_ENV = "SKCAM_MODEL_KEY"
 
 _TABLES = (".csv", ".parquet")
 
+#: What the reading options default to. The parser's defaults are None, so that a check
+#: can tell an option given (and refuse one that cannot act) from one left out.
+DEFAULTS = {"manifest": "manifest.csv", "length_unit": "m", "angle_unit": "rad",
+            "time_unit": "s"}
+
 
 # -- options ---------------------------------------------------------------------------------
 def add_data_options(parser, *, many=True):
+    """The reading options; ``many=False`` (one SOURCE, never a folder): no ``--data``
+    and no ``--manifest``."""
     own = parser.add_argument_group("recordings (skcam.io)")
     if many:
         own.add_argument("--data", nargs="+", required=True, metavar="PATH",
                          help="folders of tables with a manifest, ROS 1 .bag files, ROS 2 bag "
                               "folders, or single CSV/Parquet tables")
-    own.add_argument("--manifest", metavar="FILE", default="manifest.csv",
-                     help="manifest of a folder, relative to it or absolute (default "
-                          "manifest.csv)")
+        own.add_argument("--manifest", metavar="FILE", default=None,
+                         help="manifest of a folder, relative to it or absolute (default "
+                              "manifest.csv)")
     add_table_options(own)
     own.add_argument("--arms", nargs="+", default=None, metavar="ARM",
                      help="instrument arms of ROS bags (default PSM1 PSM2 for fit; the "
@@ -40,14 +47,30 @@ def add_table_options(group):
     ``skcam study --data`` and ``skcam fit/predict --data`` share."""
     group.add_argument("--column-map", metavar="JSON",
                        help='file column -> channel, e.g. \'{"PSM1_X": "psm1_x"}\'')
-    group.add_argument("--length-unit", choices=("m", "cm", "mm"), default="m",
+    group.add_argument("--length-unit", choices=("m", "cm", "mm"), default=None,
                        help="unit of the position columns (default m)")
-    group.add_argument("--angle-unit", choices=("rad", "deg"), default="rad",
+    group.add_argument("--angle-unit", choices=("rad", "deg"), default=None,
                        help="unit of the gripper angle (default rad)")
-    group.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), default="s",
+    group.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), default=None,
                        help="unit of the time column (default s)")
     group.add_argument("--fs", type=float, default=None,
                        help="sampling rate in Hz (default: the manifest's or each file's)")
+
+
+def given(args, *names):
+    """The options among ``names`` (attribute names) given on the command line."""
+    return [f"--{n.replace('_', '-')}" for n in names
+            if getattr(args, n, None) not in (None, False)]
+
+
+def setting(args, name):
+    """An option's value, or its default (:data:`DEFAULTS`) where it was left out."""
+    value = getattr(args, name, None)
+    return DEFAULTS[name] if value is None else value
+
+
+def table_units(args):
+    return {n: setting(args, n) for n in ("length_unit", "angle_unit", "time_unit")}
 
 
 def positive(name, value, *, integer=False, allow_zero=False):
@@ -93,18 +116,34 @@ def column_map(text):
     return mapping
 
 
+def check_sources(args, kinds, where="--data"):
+    """Refuse the reading options that cannot act on these kinds of source."""
+    if "folder" not in kinds and given(args, "manifest"):
+        raise ValueError(f"--manifest names the manifest of a folder of tables; {where} "
+                         "has no folder.")
+    if "bag" not in kinds and given(args, "arms"):
+        raise ValueError(f"--arms names the instrument arms of a ROS bag; {where} has no "
+                         "bag (a table names its arms by its columns: --column-map).")
+    if set(kinds) == {"bag"}:
+        table_only = given(args, "column_map", "length_unit", "angle_unit", "time_unit")
+        if table_only:
+            raise ValueError(f"{', '.join(table_only)}: how a table is read; {where} is "
+                             "only ROS bags, whose messages name their fields and carry SI "
+                             "units and their own time stamps.")
+
+
 def check_data(args, *, need_surgeons):
-    """The kinds of ``--data`` sources; ValueError naming a missing surgeon column."""
+    """The kinds of ``--data`` sources; ValueError naming a missing surgeon column or an
+    option that cannot act on them."""
     from ..io import read_manifest
 
     if args.fs is not None and not 0 < args.fs <= 1e5:
         raise ValueError(f"--fs must be a sampling rate in Hz; got {args.fs}.")
-    kinds = []
-    for path in args.data:
-        kind = source_kind(path)
-        kinds.append(kind)
+    kinds = [source_kind(path) for path in args.data]
+    check_sources(args, kinds)
+    for path, kind in zip(args.data, kinds, strict=True):
         if kind == "folder":
-            manifest = Path(args.manifest)
+            manifest = Path(setting(args, "manifest"))
             manifest = manifest if manifest.is_absolute() else Path(path) / manifest
             if not manifest.is_file():
                 raise ValueError(f"--data {path!r}: no manifest {str(manifest)!r} (columns "
@@ -128,12 +167,11 @@ def read_data(args, kinds, mapping=None, say=None):
     """Recordings of every ``--data`` source, through :mod:`skcam.io`."""
     from ..io import read_folder, read_rosbag, read_table
 
-    units = dict(length_unit=args.length_unit, angle_unit=args.angle_unit,
-                 time_unit=args.time_unit)
+    units = table_units(args)
     recordings = []
     for path, kind in zip(args.data, kinds, strict=True):
         if kind == "folder":
-            recs = read_folder(path, manifest=args.manifest, column_map=mapping,
+            recs = read_folder(path, manifest=setting(args, "manifest"), column_map=mapping,
                                fs=args.fs, **units)
         elif kind == "bag":
             arms = getattr(args, "arms", None) or ("PSM1", "PSM2")
@@ -166,16 +204,25 @@ def model_key(args):
 
 
 def load_model(args):
+    """The model file and its key; a signed file loaded without its key is said so."""
+    import sys
+
     from ..workflow import load_camera_model
 
     path = Path(args.model)
     if not path.is_file():
         raise ValueError(f"No model file at {args.model!r}.")
     key = model_key(args)
-    with warnings.catch_warnings():
-        if key is None:  # say it once, in our words, below
-            warnings.filterwarnings("ignore", message=".*is signed; pass its key")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         model = load_camera_model(path, key=key)
+    for w in caught:  # the loader's own words name its API (load_model's key): ours, once
+        if key is None and "is signed; pass its key" in str(w.message):
+            print(f"skcam: note: {args.model} is signed, but no key was given: its "
+                  f"signature is not verified (pass --key or set {KEY_ENV}).",
+                  file=sys.stderr, flush=True)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return model, key
 
 

@@ -29,13 +29,14 @@ what it does:
   with a 0.25-1 s lead at 0.5, 1 and 2 false alarms per minute); fits an alarm policy
   at --alarm-rate on cross-fitted traces (each recording streamed by a fold's model
   that did not see its surgeon) and reports the rate it holds on held-out folds; then
-  refits on everything and saves one signed bundle (skcam.workflow.CameraModel): the
-  labelling settings, the fitted pipeline, the calibration, the alarm policy and a
-  model card.
+  refits on everything and saves one bundle (skcam.workflow.CameraModel), signed when
+  a key is given: the labelling settings, the fitted pipeline, the calibration, the
+  alarm policy and a model card.
 
 signing:
   --key KEY or the environment variable {key_env} signs the file with HMAC-SHA256;
-  predict, stream and info given the same key refuse a modified or unsigned file.
+  without either the file is saved unsigned. predict, stream and info given the same
+  key refuse a modified or unsigned file.
 """
 
 
@@ -46,7 +47,8 @@ def add_parser(sub, parents):
         "fit", help="evaluate a model on your recordings beside the references, save it",
         parents=parents, formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Label your recordings, evaluate a model by grouped folds beside the "
-                    "trivial references, refit it and save a signed model file.",
+                    "trivial references, refit it and save a model file (signed with "
+                    "--key).",
         epilog=EPILOG.format(key_env=KEY_ENV))
     add_data_options(p_fit)
     p_fit.add_argument("--model", default="best",

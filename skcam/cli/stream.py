@@ -7,6 +7,7 @@ import time
 from ._common import (
     add_data_options,
     add_key,
+    check_sources,
     column_map,
     load_model,
     model_arms,
@@ -50,6 +51,7 @@ def _stream(args):
     kind = source_kind(args.source)
     if kind == "folder":
         raise ValueError(f"SOURCE {args.source!r} is a folder; stream one table or one bag.")
+    check_sources(args, [kind], where=f"SOURCE {args.source!r}")
     if args.follow:
         raise ValueError("--follow is not supported yet: replay a finished recording.")
     model, _ = load_model(args)

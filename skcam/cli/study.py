@@ -2,23 +2,29 @@
 
 from pathlib import Path
 
-from ._common import add_table_options, column_map, on_cluster
+from ._common import add_table_options, column_map, given, on_cluster, setting, table_units
 
+#: Seconds ``--dry-run`` times the networks for, without ``--calibration-seconds``.
+CALIBRATION_SECONDS = 5.0
+
+# Valid reST as well as plain text: sphinx-argparse parses the epilog as reST on the CLI
+# page, so each preset and experiment is a definition list item (its name on its own
+# line; issue 28: the names padded beside their text had made a broken list).
 EPILOG = """\
 presets:
-  quick     a smoke run: every experiment on tiny simulated data (4 surgeons, 2 min
-            a task), 2 seeds, ensembles of 2 tiny LSTMs, 2 grouped folds; minutes on
-            2 cores. It checks that the study runs and the report builds: its
-            figures are noise.
-  standard  every experiment at a small scale on the default simulated data set: 2
-            seeds, ensembles of 5 small one-layer LSTMs, 3 folds grouped by surgeon;
-            tens of minutes on 2 cores. Its report lists how it departs from the
-            paper.
-  paper     the paper's study: 10 seeds, 7 grouped folds, the nine architectures
-            (ensemble-size curve to 30 members), a halving search over the paper's
-            grid, and the paper's final network (LSTMClassifier.paper()) in the
-            horizon, ablation, under-sampling, baseline and protocol experiments.
-            Days on a CPU.
+  quick
+      a smoke run: every experiment on tiny simulated data (4 surgeons, 2 min a task),
+      2 seeds, ensembles of 2 tiny LSTMs, 2 grouped folds; minutes on 2 cores. It
+      checks that the study runs and the report builds: its figures are noise.
+  standard
+      every experiment at a small scale on the default simulated data set: 2 seeds,
+      ensembles of 5 small one-layer LSTMs, 3 folds grouped by surgeon; tens of minutes
+      on 2 cores. Its report lists how it departs from the paper.
+  paper
+      the paper's study: 10 seeds, 7 grouped folds, the nine architectures
+      (ensemble-size curve to 30 members), a halving search over the paper's grid, and
+      the paper's final network (LSTMClassifier.paper()) in the horizon, ablation,
+      under-sampling, baseline and protocol experiments. Days on a CPU.
 
 Estimate any preset's time first with --dry-run (with --n-jobs, the wall time).
 
@@ -53,13 +59,10 @@ def _experiment_help():
     except ImportError:  # pragma: no cover - without the study extra
         return "  (install skcam[study] to list them)"
 
-    # Names padded to the longest plus two spaces ('undersampling' had touched its text).
-    width = max(len(name) for name in EXPERIMENTS) + 2
     lines = []
-    for name, exp in EXPERIMENTS.items():
-        text = textwrap.wrap(exp.help or exp.title, width=70)
-        lines.append(f"  {name:<{width}}{text[0] if text else ''}")
-        lines += [" " * (width + 2) + t for t in text[1:]]
+    for name, exp in EXPERIMENTS.items():  # a definition list item each (see EPILOG)
+        lines.append(f"  {name}")
+        lines += ["      " + t for t in textwrap.wrap(exp.help or exp.title, width=80)]
     return "\n".join(lines)
 
 
@@ -109,12 +112,12 @@ def add_parser(sub, parents):
     gpu.add_argument("--no-calibration", action="store_true",
                      help="with --dry-run, cost the cells at the fixed development-CPU "
                           "rate instead of timing the networks on the device first")
-    gpu.add_argument("--calibration-seconds", type=float, default=5.0, metavar="S",
+    gpu.add_argument("--calibration-seconds", type=float, default=None, metavar="S",
                      help="with --dry-run, seconds to spend timing the networks (a "
                           "target; default 5)")
     own = p_study.add_argument_group("your own recordings (skcam.io.read_folder)")
     own.add_argument("--data", metavar="FOLDER", help="folder of recording tables")
-    own.add_argument("--manifest", metavar="FILE", default="manifest.csv",
+    own.add_argument("--manifest", metavar="FILE", default=None,
                      help="manifest, relative to FOLDER or absolute (default manifest.csv)")
     add_table_options(own)
     return p_study
@@ -142,21 +145,34 @@ def check_args(args):
         resolve_precision(args.precision, resolve_device(args.device))
     except ValueError as exc:
         raise ValueError(f"--precision {args.precision}: {exc}") from None
-    if not 0 < args.calibration_seconds <= 3600:
+    timing = given(args, "no_calibration", "calibration_seconds")
+    if timing and not args.dry_run:
+        raise ValueError(f"{', '.join(timing)}: how --dry-run costs the cells; without "
+                         "--dry-run nothing is costed. Add --dry-run, or leave "
+                         f"{'them' if len(timing) > 1 else 'it'} out.")
+    if len(timing) == 2:
+        raise ValueError("--no-calibration costs the cells without timing the networks, "
+                         "--calibration-seconds says how long to time them: pass one.")
+    if args.dry_run and given(args, "dask", "no_resume"):
+        raise ValueError(f"{', '.join(given(args, 'dask', 'no_resume'))}: how the cells run; "
+                         "--dry-run runs none.")
+    if args.calibration_seconds is not None and not 0 < args.calibration_seconds <= 3600:
         raise ValueError(f"--calibration-seconds must be in (0, 3600]; got "
                          f"{args.calibration_seconds}.")
     if args.fs is not None and not 0 < args.fs <= 1e5:
         raise ValueError(f"--fs must be a sampling rate in Hz; got {args.fs}.")
     mapping = column_map(args.column_map)
     if args.data is None:
-        own = [f"--{n.replace('_', '-')}" for n in ("column_map",) if getattr(args, n)]
+        own = given(args, "manifest", "column_map", "length_unit", "angle_unit", "time_unit",
+                    "fs")
         if own:
-            raise ValueError(f"{', '.join(own)} needs --data FOLDER.")
+            raise ValueError(f"{', '.join(own)} {'needs' if len(own) == 1 else 'need'} "
+                             "--data FOLDER: without it the study simulates its data.")
         return mapping
     folder = Path(args.data)
     if not folder.is_dir():
         raise ValueError(f"--data {args.data!r} is not a folder.")
-    manifest = Path(args.manifest)
+    manifest = Path(setting(args, "manifest"))
     manifest = manifest if manifest.is_absolute() else folder / manifest
     if not manifest.is_file():
         raise ValueError(f"--manifest {str(manifest)!r} does not exist.")
@@ -184,19 +200,20 @@ def run(args, argv):
     if args.data is not None:
         from ..io import read_folder
 
-        recordings = read_folder(args.data, manifest=args.manifest, column_map=mapping,
-                                 fs=args.fs, length_unit=args.length_unit,
-                                 angle_unit=args.angle_unit, time_unit=args.time_unit)
+        recordings = read_folder(args.data, manifest=setting(args, "manifest"),
+                                 column_map=mapping, fs=args.fs, **table_units(args))
         if not args.quiet:
             print(f"Read {len(recordings)} recordings from {args.data}.", flush=True)
     if args.dry_run:
         if args.no_calibration:
             throughput = Throughput.nominal(config)
         else:
+            seconds = (CALIBRATION_SECONDS if args.calibration_seconds is None
+                       else args.calibration_seconds)
             if not args.quiet:
                 print(f"Timing the study's networks on {args.device} for about "
-                      f"{args.calibration_seconds:g} s...", flush=True)
-            throughput = calibrate(config, budget=args.calibration_seconds)
+                      f"{seconds:g} s...", flush=True)
+            throughput = calibrate(config, budget=seconds)
         plan = dry_run(config=config, experiments=args.experiments, recordings=recordings,
                        random_state=args.seed, throughput=throughput)
         print(format_plan(plan, throughput, n_jobs=args.n_jobs))
