@@ -6,7 +6,7 @@ import pytest
 from skcam import __version__, simulate_recordings
 from skcam.cli import build_parser, main
 from skcam.cli.demo import demo
-from skcam.io import write_folder
+from skcam.io import read_folder, write_folder
 from skcam.study import EXPERIMENTS
 
 
@@ -548,3 +548,24 @@ def test_a_signed_model_loaded_without_its_key_is_noted_once(fitted, folder, cap
     assert main(["stream", str(fitted[0]), table, "--speed", "0", "--key",
                  "k1-0123456789abcdef"]) == 0
     assert "signed" not in capsys.readouterr().err
+
+
+def test_fit_reads_a_folder_of_symbolic_links(folder, tmp_path, monkeypatch):
+    # issue 29: tables linked from another disk were refused ("lists files outside")
+    linked = tmp_path / "linked"
+    linked.mkdir()
+    for table in (folder / "data").glob("*.csv"):
+        if table.name != "manifest.csv":
+            (linked / table.name).symlink_to(table)
+    (linked / "manifest.csv").write_text((folder / "data" / "manifest.csv").read_text())
+    seen = []
+
+    def fit_camera_model(recordings, *a, **k):
+        seen.extend(recordings)
+        raise _Reached
+
+    monkeypatch.setattr("skcam.workflow.fit_camera_model", fit_camera_model)
+    with pytest.raises(_Reached):
+        main(["fit", "--data", str(linked), *FIT, "--out", str(tmp_path / "m.skcam")])
+    assert sorted(r.name for r in seen) == sorted(
+        r.name for r in read_folder(folder / "data"))

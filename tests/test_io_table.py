@@ -440,22 +440,45 @@ def test_implausible_sampling_rates_are_refused(tmp_path, fs):
 
 
 @pytest.mark.parametrize("target", ["../outside/secret.csv", "ABSOLUTE", "../../../../etc/passwd",
-                                    "link.csv"])
+                                    "sub/../../outside/secret.csv", "LINK_BY_PATH"])
 def test_manifest_paths_must_stay_inside_the_folder(tmp_path, target, monkeypatch):
     folder, outside = tmp_path / "data", tmp_path / "outside"
     folder.mkdir()
     outside.mkdir()
+    (folder / "sub").mkdir()
     write_table(_recording(n=100), outside / "secret.csv")
     if target == "ABSOLUTE":
         target = str(outside / "secret.csv")
-    if target == "link.csv":  # a symbolic link inside the folder, pointing outside
+    if target == "LINK_BY_PATH":  # a link in the folder, named by an absolute path
         (folder / "link.csv").symlink_to(outside / "secret.csv")
+        target = str(folder / "link.csv")
     (folder / "manifest.csv").write_text(f"file\n{target}\n")
     opened = []
     monkeypatch.setattr(pd, "read_csv", lambda *a, **k: opened.append(a) or 1 / 0)
     with pytest.raises(ValueError, match="lists files outside"):
         read_folder(folder)
     assert not opened  # refused before anything is opened or parsed
+
+
+def test_tables_that_are_symbolic_links_in_the_folder_are_read(tmp_path):
+    # issue 29: a data set assembled from another disk by links was refused as "outside"
+    elsewhere, folder = tmp_path / "disk", tmp_path / "data"
+    elsewhere.mkdir()
+    (elsewhere / "trials").mkdir()
+    folder.mkdir()
+    rec = _recording(n=100)
+    write_table(rec, elsewhere / "a.csv")
+    write_table(rec, elsewhere / "trials" / "b.csv")
+    (folder / "a.csv").symlink_to(elsewhere / "a.csv")  # a linked table
+    (folder / "more").symlink_to(elsewhere / "trials", target_is_directory=True)  # a folder
+    (folder / "manifest.csv").write_text("file,surgeon\na.csv,S1\nmore/b.csv,S2\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # and no "not in the manifest" warning for the link
+        back = read_folder(folder)
+    direct = read_table(elsewhere / "a.csv")[0]
+    assert [r.surgeon for r in back] == ["S1", "S2"]
+    for r in back:
+        np.testing.assert_array_equal(r.raw_channels(), direct.raw_channels())
 
 
 def test_regularize_refuses_implausible_rates_of_any_reader():

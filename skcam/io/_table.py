@@ -463,11 +463,20 @@ def write_table(recording, path, *, format=None):
     return path
 
 
+def _leaves_folder(name):
+    """Whether a manifest path names something outside its folder: absolute, or with a
+    ``..`` component (``sub/../../x.csv`` too)."""
+    path = Path(name)
+    return path.is_absolute() or bool(path.anchor) or ".." in path.parts
+
+
 def read_manifest(path):
     """Read a manifest: one row per recording file, with its surgeon, expertise, task.
 
     A CSV file with a header row. Column ``file`` (required) is the path of a table,
-    relative to the manifest's folder. Optional columns: ``name``, ``surgeon``,
+    relative to the manifest's folder and inside it (:func:`read_folder` refuses an
+    absolute path or one with ``..``; a file or folder there may be a symbolic link to
+    one elsewhere). Optional columns: ``name``, ``surgeon``,
     ``expertise``, ``task``, ``fs`` (Hz), ``length_unit``, ``angle_unit``,
     ``time_unit`` (per-file units, overriding the reader's arguments). Any other
     column is kept, as a string, in the Recording's metadata. Empty cells are
@@ -578,13 +587,14 @@ def read_folder(folder, *, manifest="manifest.csv", column_map=None, fs=None, le
                 "surgeon, expertise, task) or pass manifest=None to read every table."
             )
         rows = read_manifest(manifest_path)
-        root = folder.resolve()
-        outside = [r["file"] for r in rows if not (folder / r["file"]).resolve().is_relative_to(
-            root)]
+        # The paths are checked as written, not resolved: a table that is a symbolic link
+        # in the folder (a data set assembled from another disk) is the folder's own.
+        outside = [r["file"] for r in rows if _leaves_folder(r["file"])]
         if outside:  # checked before anything is opened
             raise ValueError(
                 f"Manifest {str(manifest_path)!r} lists files outside {str(folder)!r}: "
-                f"{outside}. Manifest paths are relative to its folder and stay inside it."
+                f"{outside}. Manifest paths are relative to its folder and stay inside it "
+                "(no '..', not absolute; a symbolic link inside it may point anywhere)."
             )
         missing = [r["file"] for r in rows if not (folder / r["file"]).is_file()]
         if missing:
