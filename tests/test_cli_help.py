@@ -71,3 +71,14 @@ def test_the_rest_check_sees_the_old_padded_entries():
            "  baselines      the LSTM ensemble against a stratified guess and\n"
            "                 the tracking rule\n")
     assert "Unexpected indentation" in _rest_messages(old)
+
+
+def test_python_m_skcam_cli_runs_the_command():
+    import subprocess
+    import sys
+
+    from skcam import __version__
+
+    done = subprocess.run([sys.executable, "-m", "skcam.cli", "--version"], capture_output=True,
+                          text=True, timeout=120, cwd=Path(__file__).parents[1])
+    assert done.returncode == 0 and done.stdout.strip() == f"skcam {__version__}", done.stderr

@@ -41,11 +41,8 @@ def run(args, argv):
         return _stream(args)
 
 
-def _stream(args):
-    import numpy as np
-
-    from ..metrics import movement_mask
-
+def check_args(args):
+    """The kind of SOURCE (``"table"`` or ``"bag"``); ValueError for what cannot stream."""
     if args.speed < 0 or not math.isfinite(args.speed):
         raise ValueError(f"--speed must be >= 0 (0: as fast as possible); got {args.speed}.")
     kind = source_kind(args.source)
@@ -54,50 +51,71 @@ def _stream(args):
     check_sources(args, [kind], where=f"SOURCE {args.source!r}")
     if args.follow:
         raise ValueError("--follow is not supported yet: replay a finished recording.")
+    return kind
+
+
+def _stream(args):
+    kind = check_args(args)
     model, _ = load_model(args)
     model_arms(args, model)
     args.data = [args.source]
     recordings = read_data(args, [kind], column_map(args.column_map))
     alarms, latencies, glitches = [], [], {}
     for rec in recordings:
-        movements = model.movements(rec)
-        predictor = model.streaming_predictor(glitch="hold")
-        raw = rec.raw_channels()
-        # what the controller knows at each sample: whether the camera moves (the same
-        # convention as the offline trace: the state at the anchor's time)
-        moving = None if movements is None else movement_mask(
-            (np.arange(rec.n_samples) + 1) / rec.fs, movements)
-        onsets = None if movements is None else movements[:, 0]
-        print(f"Streaming {rec.name} ({rec.duration:.1f} s at {rec.fs:g} Hz, a tick every "
-              f"{model.hop / rec.fs:g} s, "
-              + ("as fast as possible" if args.speed == 0 else f"{args.speed:g}x real time")
-              + ")...", flush=True)
-        step = model.hop
-        started = time.perf_counter()
-        for i in range(0, rec.n_samples, step):
-            if args.speed > 0:
-                due = started + i / rec.fs / args.speed
-                pause = due - time.perf_counter()
-                if pause > 0:
-                    time.sleep(pause)
-            t0 = time.perf_counter()
-            res = predictor.update(raw[i:i + step], moving=None if moving is None
-                                   else moving[i:i + step])
-            if res.proba.size:
-                latencies.append((time.perf_counter() - t0) / res.proba.size)
-            for t, p in zip(res.time[res.alarm], res.proba[res.alarm], strict=True):
-                lead = ""
-                if onsets is not None:
-                    ahead = onsets[onsets >= t - 1e-9]
-                    lead = (f"   next movement in {ahead[0] - t:.2f} s" if ahead.size
-                            else "   no later movement")
-                alarms.append({"recording": rec.name, "time": float(t), "probability": float(p)})
-                print(f"ALARM  t={t:.3f} s  p={p:.3f}{lead}", flush=True)
-        for name, n in predictor.glitches_.items():
-            glitches[name] = glitches.get(name, 0) + n
+        _replay(model, rec, args.speed, alarms, latencies, glitches)
+    _print_summary(alarms, latencies, glitches)
+    return alarms
+
+
+def _replay(model, rec, speed, alarms, latencies, glitches):
+    """One recording through a fresh streaming predictor, paced at ``speed`` x real time
+    (0: as fast as possible), alarms printed as raised; appends to the three tallies."""
+    import numpy as np
+
+    from ..metrics import movement_mask
+
+    movements = model.movements(rec)
+    predictor = model.streaming_predictor(glitch="hold")
+    raw = rec.raw_channels()
+    # what the controller knows at each sample: whether the camera moves (the same
+    # convention as the offline trace: the state at the anchor's time)
+    moving = None if movements is None else movement_mask(
+        (np.arange(rec.n_samples) + 1) / rec.fs, movements)
+    onsets = None if movements is None else movements[:, 0]
+    print(f"Streaming {rec.name} ({rec.duration:.1f} s at {rec.fs:g} Hz, a tick every "
+          f"{model.hop / rec.fs:g} s, "
+          + ("as fast as possible" if speed == 0 else f"{speed:g}x real time")
+          + ")...", flush=True)
+    step = model.hop
+    started = time.perf_counter()
+    for i in range(0, rec.n_samples, step):
+        if speed > 0:
+            due = started + i / rec.fs / speed
+            pause = due - time.perf_counter()
+            if pause > 0:
+                time.sleep(pause)
+        t0 = time.perf_counter()
+        res = predictor.update(raw[i:i + step], moving=None if moving is None
+                               else moving[i:i + step])
+        if res.proba.size:
+            latencies.append((time.perf_counter() - t0) / res.proba.size)
+        for t, p in zip(res.time[res.alarm], res.proba[res.alarm], strict=True):
+            lead = ""
+            if onsets is not None:
+                ahead = onsets[onsets >= t - 1e-9]
+                lead = (f"   next movement in {ahead[0] - t:.2f} s" if ahead.size
+                        else "   no later movement")
+            alarms.append({"recording": rec.name, "time": float(t), "probability": float(p)})
+            print(f"ALARM  t={t:.3f} s  p={p:.3f}{lead}", flush=True)
+    for name, n in predictor.glitches_.items():
+        glitches[name] = glitches.get(name, 0) + n
+
+
+def _print_summary(alarms, latencies, glitches):
+    import numpy as np
+
     if latencies:
         q = np.percentile(np.asarray(latencies) * 1e3, [50, 90, 99])
         print(f"{len(alarms)} alarms. Latency per tick: p50 {q[0]:.3f} ms, p90 {q[1]:.3f} ms, "
               f"p99 {q[2]:.3f} ms. Glitches: "
               + ", ".join(f"{k} {v}" for k, v in glitches.items()) + ".")
-    return alarms
