@@ -123,6 +123,10 @@ def test_bad_arguments_are_named(recordings):
         compare_models(recordings, MODEL, rates=(0.0,))
     with pytest.raises(ValueError, match="cv=9 folds"):
         compare_models(recordings, MODEL, labeller=_labeller(), cv=9)
+    # n_jobs=0 has no meaning: refused before the labelling, not by joblib after it
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match=f"n_jobs must be .* got {bad!r}"):
+            compare_models(recordings, MODEL, labeller=_labeller(), n_jobs=bad)
 
 
 def test_ceiling_row_needs_and_uses_the_ground_truth(recordings):
@@ -271,3 +275,19 @@ def test_bundle_predicts_recordings_without_movements_or_camera(bundle, recordin
     trace = model.predict_recording(blind)
     assert trace.movements is None and trace.moving is None
     assert trace.alarm.shape == trace.time.shape
+
+
+def test_card_and_file_manifest_record_the_same_versions(bundle, tmp_path):
+    # Three helpers had recorded versions, disagreeing: the card lacked torch, skorch
+    # and skops, which the file manifest had (issue 29); now one, library_versions.
+    import importlib.metadata
+
+    from skcam.utils import library_versions
+
+    model, _ = bundle
+    path = save_camera_model(model, tmp_path / "v.skcam")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        info = model_info(path)
+    assert info["versions"] == model.card["versions"] == library_versions()
+    assert model.card["versions"]["torch"] == importlib.metadata.version("torch")

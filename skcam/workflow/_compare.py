@@ -14,7 +14,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.utils import Bunch
 from threadpoolctl import threadpool_limits
 
-from .. import make_camera_pipeline
+from .._factory import make_camera_pipeline
 from ..baselines import TrackingRule
 from ..labelling import HorizonLabeller, bayes_ceiling, oracle_scores
 from ..metrics import (
@@ -29,6 +29,7 @@ from ..metrics import (
 from ..model_selection import balanced_subset
 from ..online import AlarmPolicy, StreamingPredictor, recording_traces
 from ..preprocessing import KinematicFilter, Windower
+from ..utils import json_plain
 
 __all__ = ["REFERENCES", "ModelComparison", "compare_models", "cross_fitted_policy",
            "reference_pipeline"]
@@ -150,7 +151,7 @@ def _fit_estimator(est, X, y, rows, recording_of, groups):
         inner = est.estimator
         params = {k: v for k, v in _fit_params(inner, rows, recording_of).items()}
         est.fit(X[rows], y[rows], groups=groups[rows], **params)
-        return est.best_estimator_, _plain(dict(est.best_params_))
+        return est.best_estimator_, json_plain(dict(est.best_params_))
     return est.fit(X[rows], y[rows], **_fit_params(est, rows, recording_of)), None
 
 
@@ -264,7 +265,7 @@ class ModelComparison(Bunch):
         """JSON-plain summary: rows, folds, counts (no traces, no labeller)."""
         keep = ("rows", "folds", "group_by", "rates", "policy_rate", "n_windows",
                 "n_onsets", "non_moving_minutes", "seconds")
-        return {k: _plain(self[k]) for k in keep if k in self}
+        return {k: json_plain(self[k]) for k in keep if k in self}
 
     def format(self, *, confusion=True):
         """The comparison as text: the window-level and event-level tables.
@@ -282,20 +283,6 @@ class ModelComparison(Bunch):
 
     def __str__(self):
         return self.format()
-
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        return None if not math.isfinite(value) else float(value)
-    return value
 
 
 def _fmt(value, spec=".3f"):
@@ -416,7 +403,8 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         (model, fold) cells run in parallel with joblib, each limited to one thread
         (``threadpoolctl``: gradient boosting's OpenMP threads slow down many times over
         when another process holds a core) (any backend, e.g. Dask with
-        ``joblib.parallel_config(backend="dask")``).
+        ``joblib.parallel_config(backend="dask")``). None: 1; negative: joblib's
+        convention (-1 every CPU); 0 is refused.
     random_state : int, default=0
         Seeds the labeller (when None is given), the models, the stratified guess and
         the balanced test sets.
@@ -468,6 +456,10 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         raise ValueError(f"hop must be a positive int (samples); got {hop!r}.")
     if policy_rate is not None and not (isinstance(policy_rate, Real) and policy_rate > 0):
         raise ValueError(f"policy_rate must be a positive rate or None; got {policy_rate!r}.")
+    if n_jobs is not None and (not isinstance(n_jobs, Integral) or isinstance(n_jobs, bool)
+                               or n_jobs == 0):
+        raise ValueError(f"n_jobs must be a positive int, a negative one (joblib's "
+                         f"convention: -1 is every CPU) or None; got {n_jobs!r}.")
     labeller = clone(labeller) if labeller is not None else HorizonLabeller(
         horizon=0.0, history=2.0, random_state=random_state)
     if not isinstance(labeller, HorizonLabeller):
