@@ -107,3 +107,66 @@ def test_wrong_column_count_and_nan_gaps(tmp_path):
     [rec] = read_jigsaws(tmp_path / "Suturing_B001.txt", meta_file=None)
     assert rec.metadata["checks"]["streams"]["kinematics"]["samples_interpolated"] == 2
     assert np.all(np.isfinite(rec.position))
+
+
+def _public_copy(root, trials=("B001", "C001", "D001")):
+    """The layout of the public copy: raw/suturing/*.txt, raw/trial_results/meta_file_*."""
+    folder = root / "raw" / "suturing"
+    folder.mkdir(parents=True)
+    for k, trial in enumerate(trials):
+        np.savetxt(folder / f"Suturing_{trial}.txt", _kinematics(60, seed=k), fmt="%.6f")
+    (root / "raw" / "trial_results").mkdir()
+    (root / "raw" / "trial_results" / "meta_file_Suturing.txt").write_text("".join(
+        f"Suturing_{trial}\t\t{'NEI'[k % 3]}\t10\t2\t2\t2\t2\t1\t1\n"
+        for k, trial in enumerate(trials)))
+    return folder
+
+
+def test_meta_file_auto_finds_a_trial_results_folder(tmp_path):
+    folder = _public_copy(tmp_path)
+    recs = read_jigsaws(folder)
+    assert [r.expertise for r in recs] == ["novice", "expert", "intermediate"]
+    assert recs[0].metadata["grs_scores"][0] == 10.0
+
+
+def test_a_folder_read_skips_an_unreadable_trial_with_a_warning_naming_it(tmp_path):
+    folder = _public_copy(tmp_path)
+    (folder / "Suturing_C001.txt").write_bytes(b"")          # a blob missing from the copy
+    (folder / "Suturing_E001.txt").write_text("not numbers\n")
+    with pytest.warns(UserWarning) as caught:
+        recs = read_jigsaws(folder)
+    assert [r.name for r in recs] == ["Suturing_B001", "Suturing_D001"]
+    skipped = [str(w.message) for w in caught if "Skipped" in str(w.message)]
+    assert len(skipped) == 2
+    assert "Suturing_C001.txt: empty file" in skipped[0]
+    assert "Suturing_E001.txt: not a JIGSAWS kinematics file" in skipped[1]
+
+
+def test_strict_folder_reads_and_single_files_raise(tmp_path):
+    folder = _public_copy(tmp_path)
+    (folder / "Suturing_C001.txt").write_bytes(b"")
+    with pytest.raises(ValueError, match=r"Suturing_C001\.txt: empty file"):
+        read_jigsaws(folder, on_error="raise")
+    with pytest.raises(ValueError, match=r"Suturing_C001\.txt: empty file"):
+        read_jigsaws(folder / "Suturing_C001.txt")  # asked for by name: never skipped
+    (folder / "Suturing_D001.txt").write_text("\n\n")
+    with pytest.raises(ValueError, match=r"Suturing_D001\.txt: no rows"):
+        read_jigsaws(folder / "Suturing_D001.txt")
+    for bad in ("skip", None, True):
+        with pytest.raises(ValueError, match="on_error must be one of"):
+            read_jigsaws(folder, on_error=bad)
+
+
+def test_a_folder_with_no_readable_trial_is_an_error(tmp_path):
+    (tmp_path / "Suturing_B001.txt").write_bytes(b"")
+    (tmp_path / "Suturing_C001.txt").write_bytes(b"")
+    with pytest.warns(UserWarning, match="Skipped"), \
+            pytest.raises(ValueError, match=r"No JIGSAWS trial could be read.*every file"):
+        read_jigsaws(tmp_path, meta_file=None)
+
+
+def test_a_bad_meta_file_is_not_taken_for_a_bad_trial(tmp_path):
+    folder = _public_copy(tmp_path)
+    (tmp_path / "raw" / "trial_results" / "meta_file_Suturing.txt").write_text("x Q 1\n")
+    with pytest.raises(ValueError, match="skill level N, I or E"):
+        read_jigsaws(folder)
