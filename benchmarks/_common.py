@@ -188,3 +188,37 @@ class LongTable:
     def write(self, path, **meta):
         """Write the rows (see :func:`write_results`); nothing when no row was added."""
         return write_results(path, self.rows, **meta) if self.rows else None
+
+
+# -- JIGSAWS levels: one per surgeon
+
+#: The levels a meta file gives (JIGSAWS's self-reported skill).
+LEVELS = ("expert", "intermediate", "novice")
+
+
+def surgeon_levels(recordings):
+    """Each surgeon's level, from the levels their recordings carry (their meta entries).
+
+    JIGSAWS gives one self-reported level per surgeon; a trial missing from the meta
+    files (``expertise="unknown"``) takes its surgeon's level from the surgeon's other
+    trials. A surgeon with no known level at all maps to None; a surgeon whose trials
+    carry two levels is an error naming the surgeon.
+    """
+    known = {}
+    for rec in recordings:
+        known.setdefault(rec.surgeon, set())
+        if rec.expertise in LEVELS:
+            known[rec.surgeon].add(rec.expertise)
+    conflicts = {s: sorted(levels) for s, levels in known.items() if len(levels) > 1}
+    if conflicts:
+        raise ValueError(f"surgeons whose trials carry two levels in the meta files: "
+                         f"{conflicts}; JIGSAWS gives one level per surgeon.")
+    return {s: next(iter(levels)) if levels else None for s, levels in sorted(known.items())}
+
+
+def with_levels(recordings, levels):
+    """The recordings with ``expertise`` set from ``levels`` (surgeon to level)."""
+    from dataclasses import replace
+
+    return [replace(rec, expertise=levels[rec.surgeon], metadata=dict(rec.metadata))
+            for rec in recordings]
