@@ -113,6 +113,15 @@ def test_format_prints_the_papers_table_beside_the_references(comparison):
         confusion=False)
 
 
+def test_window_rows_carry_the_auc_of_their_probabilities(comparison):
+    # the stratified guess's probabilities are its 0/1 predictions: the AUC of a binary
+    # score is (TPR + TNR) / 2, its accuracy on balanced windows
+    guess = comparison.row("stratified guess")
+    assert math.isclose(guess["auc"], guess["accuracy"])
+    assert 0.5 < comparison.row(MODEL)["auc"] <= 1.0
+    assert math.isnan(comparison.row("random alarms, rate-matched")["auc"])
+
+
 def test_bad_arguments_are_named(recordings):
     with pytest.raises(ValueError, match="Unknown references"):
         compare_models(recordings, MODEL, references=("coin",))

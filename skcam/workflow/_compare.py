@@ -9,6 +9,7 @@ import numpy as np
 from joblib import Parallel, delayed
 from sklearn.base import clone
 from sklearn.dummy import DummyClassifier
+from sklearn.metrics import roc_auc_score
 from sklearn.model_selection import GroupKFold, LeaveOneGroupOut, check_cv
 from sklearn.pipeline import Pipeline
 from sklearn.utils import Bunch
@@ -429,7 +430,8 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         ``rows``: per model and reference a dict with ``model`` (label), ``kind``
         ("model", "reference" or "ceiling"), ``accuracy``, ``accuracy_se`` (binomial
         standard error on the pooled windows), ``accuracy_folds`` (per fold),
-        ``tpr``, ``tnr``, ``confusion`` (pooled 2x2 counts), ``recall`` (rate as
+        ``tpr``, ``tnr``, ``auc`` (ROC AUC of ``predict_proba`` on the same pooled
+        windows), ``confusion`` (pooled 2x2 counts), ``recall`` (rate as
         ``"%g"`` to recall), ``recall_se``, ``area``, ``policy``
         (``false_alarms_per_minute``, ``recall`` of the cross-fitted policy held out,
         and ``per_fold`` rates) and ``fit_seconds``; NaN where a row does not apply
@@ -535,7 +537,8 @@ def compare_models(recordings, models=("best",), *, labeller=None, cv=None, dura
         y_true = np.concatenate(y_windows)
         y_pred = np.concatenate([c.y_pred for c in per_fold])
         row = _window_row(label, kind, y_true, y_pred, y_windows,
-                          [c.y_pred for c in per_fold])
+                          [c.y_pred for c in per_fold],
+                          np.concatenate([c.proba for c in per_fold]))
         row["fit_seconds"] = float(sum(c.fit_seconds for c in per_fold))
         if any(c.best_params is not None for c in per_fold):
             row["best_params"] = [c.best_params for c in per_fold]
@@ -588,7 +591,7 @@ def _binomial_se(p, n):
     return float(math.sqrt(p * (1 - p) / n)) if n and math.isfinite(p) else float("nan")
 
 
-def _window_row(label, kind, y_true, y_pred, y_folds, pred_folds):
+def _window_row(label, kind, y_true, y_pred, y_folds, pred_folds, proba):
     table = confusion_table(y_true, y_pred)
     (tn, fp), (fn, tp) = table
     accuracy = float((tn + tp) / table.sum())
@@ -598,13 +601,15 @@ def _window_row(label, kind, y_true, y_pred, y_folds, pred_folds):
                                zip(y_folds, pred_folds, strict=True)],
             "tpr": float(tp / (tp + fn)) if tp + fn else float("nan"),
             "tnr": float(tn / (tn + fp)) if tn + fp else float("nan"),
+            "auc": (float(roc_auc_score(y_true, proba)) if np.unique(y_true).size == 2
+                    else float("nan")),
             "confusion": table.astype(int).tolist()}
 
 
 def _empty_row(label, kind, rates, **extra):
     nan = float("nan")
     row = {"model": label, "kind": kind, "accuracy": nan, "accuracy_se": nan,
-           "accuracy_folds": [], "tpr": nan, "tnr": nan, "confusion": None,
+           "accuracy_folds": [], "tpr": nan, "tnr": nan, "auc": nan, "confusion": None,
            "recall": {format(r, "g"): nan for r in rates},
            "recall_se": {format(r, "g"): nan for r in rates}, "area": nan, "policy": None,
            "fit_seconds": 0.0}
