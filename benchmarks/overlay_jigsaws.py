@@ -2,42 +2,62 @@
 
 Usage (from the repository root)::
 
-    python benchmarks/overlay_jigsaws.py /data/JIGSAWS/Suturing /data/JIGSAWS/Knot_Tying
+    python benchmarks/overlay_jigsaws.py raw/suturing raw/knot_tying raw/needle_passing
     python benchmarks/overlay_jigsaws.py --constructed             # constructed kinematics
     python benchmarks/overlay_jigsaws.py --constructed --models dwell-hgb --seeds 0 1 2
     python benchmarks/overlay_jigsaws.py --constructed --margin 0 --ablate   # main's labelling
-    python benchmarks/overlay_jigsaws.py --constructed --scenario mechanisms --movements metadata
+    python benchmarks/overlay_jigsaws.py raw/* --scenario mechanisms --movements metadata
+    python benchmarks/overlay_jigsaws.py --constructed --constructed-size 3 2 120  # a smoke run
 
-Data: the recordings of ``skcam.io.read_jigsaws(path, fs=--fs)`` for each path (or,
-with ``--constructed``, smooth random-walk kinematics built here: 2 arms at 50 Hz,
-active/idle bouts, a working site that drifts, gripper open-close cycles; no JIGSAWS
-copy is needed), each given a camera controller by
-``skcam.datasets.overlay_camera(scenario="independent")``: Poisson onsets (``--rate``
-per minute) after a 2-s refractory, 0.6-2.5-s movements during which the instruments
-are frozen. Camera timing is independent of the kinematics, so every model must score
-at chance: this is the negative control on real instrument motion.
+Data: the recordings of ``skcam.io.read_jigsaws(path, fs=--fs)`` for each path (JIGSAWS
+task folders, e.g. the ``raw/`` folders of a public copy; empty or unreadable trial
+files are skipped with a warning naming them) or, with ``--constructed``, smooth
+random-walk kinematics built here (2 arms at 50 Hz, active/idle bouts, a working site
+that drifts, gripper open-close cycles; no JIGSAWS copy is needed; ``--constructed-size
+SURGEONS TRIALS SECONDS``, default 7 8 300), each given a camera controller by
+``skcam.datasets.overlay_camera``.
 
-The anchors come from ``HorizonLabeller(horizon=0, history=2 s, movements=...)``
-(``--movements detect``, the default, finds the movements on the camera trajectory as
-for real data; ``metadata`` reads the overlay's true ones), grouped by surgeon; every
-model is ``skcam.make_camera_pipeline(name)``, refitted per training fold of
-``GroupKFold(--folds)`` and scored on the held-out surgeons' anchors: balanced accuracy
-of ``predict``, pooled over the folds, beside its binomial standard error at chance,
-``0.25 * sqrt(1 / n_pos + 1 / n_neg)`` (the Bayes ceiling of this scenario is chance),
-and ROC AUC. ``--ablate`` adds dwell-hgb's classifier on each group of its features
-(window statistics, geometry summaries, DwellFeatures and its parts; the features are
-unfitted transforms, so they are computed once). ``positives_ending_frozen``: the share
-of positive windows whose last sample shows the instruments already frozen by the
-movement they are to predict. Writes ``--out`` (default
-``benchmarks/results/overlay_jigsaws.csv``) and its JSON sidecar.
+Scenario ``independent`` (the default, the negative control): Poisson onsets
+(``--rate`` per minute) after a 2-s refractory, 0.6-2.5-s movements during which the
+instruments are frozen. Camera timing is independent of the kinematics, so every model
+must score at chance at the window level and no better than random alarms at each
+recording's own movement rate at the event level.
 
-``--scenario mechanisms`` overlays simulator v3's controller instead
+Scenario ``mechanisms``: simulator v3's controller
 (``overlay_camera(scenario="mechanisms", coupling=--coupling, task=--task)``): camera
-timing follows the recorded motion, and the table adds the oracle's and the
-population's Bayes ceilings on the same anchors (``--movements metadata``: the true
-onsets, for which they are exact). The controller draws traits per level: JIGSAWS's
-intermediate surgeons are read as ``--intermediate``; surgeons of unknown level (the
-constructed ones) alternate expert and novice in the order of their names.
+timing follows the recorded motion, and with ``--movements metadata`` (the true onsets,
+for which they are exact) the table adds the oracle's and the population's Bayes
+ceilings on the same windows and, at the event level, on the same held-out recordings
+(``skcam.metrics.event_ceiling``). The controller draws traits per level, one level per
+surgeon: JIGSAWS's levels from its meta files (a trial missing from them takes its
+surgeon's level from the surgeon's other trials; a surgeon whose trials carry two levels
+is an error naming the surgeon), its intermediate surgeons read as ``--intermediate``;
+surgeons with no level at all (the constructed ones) alternate expert and novice in the
+order of their names.
+
+Evaluation: ``skcam.workflow.compare_models`` with ``HorizonLabeller(horizon=0, history=2
+s, movements=--movements, negatives_per_positive=--negatives)`` (``--movements detect``,
+the default, finds the movements on the camera trajectory as for real data;
+``metadata`` reads the overlay's true ones), grouped by surgeon, leave one surgeon out
+(``--folds N``: ``GroupKFold(N)``); every model is ``skcam.make_camera_pipeline(name)``
+refitted per fold, beside the reactive tracking rule, a stratified guess and
+rate-matched random alarms. Window level: accuracy on each fold's balanced held-out
+windows (all positives, as many negatives; so balanced accuracy), pooled, beside its
+binomial standard error at chance (``0.25 * sqrt(1 / n_pos + 1 / n_neg)``) and the z
+score against it, TPR, TNR, ROC AUC, and (with ceilings) the share of the gain above
+chance that the population ceiling allows (``ModelComparison.share``). Event level: each
+held-out recording streamed through its fold's model (a tick every 5 samples), recall
+of the movements with a lead of 0.25-1 s at 0.5, 1 and 2 false alarms per minute of
+non-moving time (a threshold read off the pooled held-out curve), its standard error,
+the curve's area, and a cross-fitted ``AlarmPolicy`` at 1 false alarm/min (its held-out
+rate and recall). ``--ablate`` adds dwell-hgb's classifier on each group of its features
+(window statistics, geometry summaries, DwellFeatures and its parts; the features are
+unfitted transforms, so they are computed once), window level only: balanced accuracy
+over all held-out anchors of the same grouped folds. ``positives_ending_frozen``: the
+share of positive windows whose last sample shows the instruments already frozen by the
+movement they are to predict. Writes ``--out`` (default
+``benchmarks/results/overlay_jigsaws.csv``) and its JSON sidecar (every row of the
+comparison, per fold).
 """
 
 import argparse
@@ -51,16 +71,17 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from scipy import signal  # noqa: E402
 from sklearn.base import clone  # noqa: E402
-from sklearn.metrics import balanced_accuracy_score, roc_auc_score  # noqa: E402
-from sklearn.model_selection import GroupKFold  # noqa: E402
+from sklearn.metrics import balanced_accuracy_score  # noqa: E402
+from sklearn.model_selection import GroupKFold, LeaveOneGroupOut  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
 from skcam import make_camera_pipeline  # noqa: E402
 from skcam.datasets import Recording, overlay_camera  # noqa: E402
-from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores  # noqa: E402
+from skcam.labelling import HorizonLabeller  # noqa: E402
+from skcam.workflow import compare_models  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import add_out_argument, fmt, msd, write_results  # noqa: E402
+from _common import add_out_argument, fmt, surgeon_levels, write_results  # noqa: E402
 
 MODELS = ["dwell-hgb", "dwell-logreg", "features-hgb", "features-logreg", "geometry-logreg"]
 
@@ -116,54 +137,87 @@ def constructed_kinematics(n_surgeons=7, n_trials=8, duration=300.0, fs=50.0, ra
 
 
 def levelled(recordings, intermediate="novice"):
-    """The recordings with a level simulator v3 has traits for: JIGSAWS's own (its
-    intermediates read as ``intermediate``), constructed surgeons' alternating."""
-    order = {name: i for i, name in enumerate(sorted({r.surgeon for r in recordings}))}
-    out = []
-    for r in recordings:
-        level = r.expertise
-        if level == "intermediate":
-            level = intermediate
-        elif level not in ("expert", "novice"):  # no level known: alternate by surgeon
-            level = "novice" if order[r.surgeon] % 2 else "expert"
-        out.append(Recording(position=r.position, gripper=r.gripper, camera=r.camera,
-                             fs=r.fs, surgeon=r.surgeon, expertise=level, task=r.task,
-                             name=r.name, metadata=dict(r.metadata)))
-    return out
+    """The recordings with a level simulator v3 has traits for, one per surgeon.
+
+    A surgeon's level is the one their recordings carry (JIGSAWS: the meta files; a
+    trial missing from them takes its surgeon's), intermediates read as
+    ``intermediate``; surgeons with no level at all (the constructed ones) alternate
+    expert and novice in the order of their names. Two levels for one surgeon: a
+    ValueError naming the surgeon.
+    """
+    levels = surgeon_levels(recordings)
+    unknown = [s for s, level in levels.items() if level is None]
+    for i, surgeon in enumerate(unknown):  # no level known: alternate by surgeon
+        levels[surgeon] = "novice" if i % 2 else "expert"
+    levels = {s: intermediate if level == "intermediate" else level
+              for s, level in levels.items()}
+    return [Recording(position=r.position, gripper=r.gripper, camera=r.camera,
+                      fs=r.fs, surgeon=r.surgeon, expertise=levels[r.surgeon], task=r.task,
+                      name=r.name, metadata=dict(r.metadata)) for r in recordings]
 
 
-def result_row(anchors, model, ba, fold_sd="", auc="", seconds=""):
-    """One table row: a model's scores beside what its seed's anchors share."""
-    se = anchors["se"]
-    return {"seed": anchors["seed"], "model": model, "movements": anchors["movements"],
-            "margin": anchors["margin"], "balanced_accuracy": fmt(ba), "fold_sd": fold_sd,
-            "auc": auc, "chance_se": fmt(se), "z": fmt((ba - 0.5) / se, 1),
-            "positives_ending_frozen": fmt(anchors["frozen"]),
-            "longest_frozen_tail_s": fmt(anchors["longest_s"], 2),
-            "positives": anchors["positives"], "negatives": anchors["negatives"],
-            "seconds": seconds}
+RATES = (0.5, 1.0, 2.0)  # false alarms per minute at which recall is read
 
 
-def grouped_scores(X, y, groups, model, *, fs, folds, seed):
-    """Balanced accuracy and AUC of ``model`` over grouped folds (pooled predictions)."""
-    pred = np.empty(y.size, dtype=int)
-    proba = np.empty(y.size)
-    per_fold = []
-    for train, test in GroupKFold(n_splits=folds).split(X, y, groups):
-        pipe = make_camera_pipeline(model, fs=fs, random_state=seed)
-        with threadpool_limits(1):
-            est = clone(pipe).fit(X[train], y[train])
-        pred[test] = est.predict(X[test])
-        proba[test] = est.predict_proba(X[test])[:, 1]
-        per_fold.append(balanced_accuracy_score(y[test], pred[test]))
-    return balanced_accuracy_score(y, pred), roc_auc_score(y, proba), per_fold
+def result_row(anchors, model, kind, **figures):
+    """One table row: a comparison row's figures beside what its seed's anchors share."""
+    row = {"seed": anchors["seed"], "model": model, "kind": kind,
+           "movements": anchors["movements"], "margin": anchors["margin"],
+           "balanced_accuracy": "", "fold_sd": "", "auc": "", "chance_se": "", "z": "",
+           "tpr": "", "tnr": "", "share_of_ceiling": "",
+           **{f"recall@{r:g}": "" for r in RATES}, "recall_se@1": "", "event_area": "",
+           "policy_false_alarms_per_min": "", "policy_recall": "",
+           "positives_ending_frozen": fmt(anchors["frozen"]),
+           "longest_frozen_tail_s": fmt(anchors["longest_s"], 2),
+           "positives": anchors["positives"], "negatives": anchors["negatives"],
+           "test_windows": "", "onsets": "", "fit_seconds": ""}
+    unknown = set(figures) - set(row)
+    if unknown:
+        raise KeyError(f"not columns of the table: {sorted(unknown)}")
+    row.update(figures)
+    return row
 
 
-def chance_se(y):
+def chance_se(n_pos, n_neg):
     """Binomial standard error of balanced accuracy at chance, from the test windows."""
-    n_pos, n_neg = int((y == 1).sum()), int((y == 0).sum())
     # (TPR + TNR) / 2 of guesses independent of the windows, each 1 with probability 1/2
     return 0.25 * np.sqrt(1.0 / n_pos + 1.0 / n_neg)
+
+
+def comparison_rows(comparison, anchors):
+    """The table's rows of one seed's :class:`~skcam.workflow.ModelComparison`."""
+    has_ceiling = any(r["kind"] == "ceiling" for r in comparison.rows)
+    rows = []
+    for r in comparison.rows:
+        figures = {}
+        if r["confusion"] is not None or r["kind"] == "ceiling":
+            ba = r["accuracy"]
+            if r["confusion"] is not None:
+                (tn, fp), (fn, tp) = r["confusion"]
+                se = chance_se(fn + tp, tn + fp)
+            else:  # a ceiling: the same windows as the models'
+                se = 0.5 / np.sqrt(comparison.n_windows)
+            figures.update(balanced_accuracy=fmt(ba), auc=fmt(r.get("auc")),
+                           chance_se=fmt(se), z=fmt((ba - 0.5) / se, 1),
+                           tpr=fmt(r["tpr"]), tnr=fmt(r["tnr"]),
+                           test_windows=comparison.n_windows)
+            if len(r["accuracy_folds"]) > 1:
+                figures["fold_sd"] = fmt(float(np.std(r["accuracy_folds"], ddof=1)))
+            if has_ceiling and r["kind"] != "ceiling":
+                figures["share_of_ceiling"] = fmt(comparison.share(r["model"])[0], 2)
+        recall = {f"recall@{k}": fmt(v) for k, v in r["recall"].items()}
+        if any(recall.values()):
+            figures.update(recall, **{"recall_se@1": fmt(r["recall_se"].get("1")),
+                                      "event_area": fmt(r.get("area")),
+                                      "onsets": comparison.n_onsets})
+        if r.get("policy"):
+            figures.update(policy_false_alarms_per_min=fmt(
+                r["policy"]["false_alarms_per_minute"], 2),
+                policy_recall=fmt(r["policy"]["recall"]))
+        if r["kind"] != "ceiling":
+            figures["fit_seconds"] = fmt(r["fit_seconds"], 0)
+        rows.append(result_row(anchors, r["model"], r["kind"], **figures))
+    return rows
 
 
 def frozen_tails(labeller, recordings):
@@ -193,7 +247,7 @@ GROUPS = {
 }
 
 
-def ablation(X, y, groups, *, fs, folds, seed):
+def ablation(X, y, groups, *, fs, cv, seed):
     """Balanced accuracy of dwell-hgb's classifier on each feature group alone."""
     from sklearn.pipeline import Pipeline
 
@@ -205,7 +259,7 @@ def ablation(X, y, groups, *, fs, folds, seed):
         cols = [j for j, n in enumerate(names) if keep(n)]
         pred = np.empty(y.size, dtype=int)
         with threadpool_limits(1):
-            for train, test in GroupKFold(n_splits=folds).split(F, y, groups):
+            for train, test in cv.split(F, y, groups):
                 est = clone(pipe.steps[-1][1]).fit(F[train][:, cols], y[train])
                 pred[test] = est.predict(F[test][:, cols])
         out[label] = (balanced_accuracy_score(y, pred), len(cols))
@@ -222,9 +276,13 @@ def main(argv=None):
                         help="also dwell-hgb on each feature group alone")
     parser.add_argument("--constructed", action="store_true",
                         help="constructed kinematics instead of a JIGSAWS folder")
+    parser.add_argument("--constructed-size", nargs=3, type=float, default=(7, 8, 300.0),
+                        metavar=("SURGEONS", "TRIALS", "SECONDS"),
+                        help="--constructed: surgeons, trials per surgeon, seconds a trial")
     parser.add_argument("--models", nargs="+", default=MODELS)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
-    parser.add_argument("--folds", type=int, default=7)
+    parser.add_argument("--folds", type=int, default=None,
+                        help="GroupKFold folds (default: leave one surgeon out)")
     parser.add_argument("--rate", type=float, default=3.0, help="onsets per minute")
     parser.add_argument("--movements", choices=["detect", "metadata"], default="detect")
     parser.add_argument("--negatives", type=int, default=20, help="negatives per positive")
@@ -238,14 +296,22 @@ def main(argv=None):
                         help="--scenario mechanisms: the paper task whose rates it uses")
     parser.add_argument("--intermediate", choices=["expert", "novice"], default="novice",
                         help="--scenario mechanisms: the level of JIGSAWS's intermediates")
+    parser.add_argument("--no-event-level", action="store_true",
+                        help="window level only (no streaming of the held-out recordings)")
+    parser.add_argument("--n-jobs", type=int, default=None,
+                        help="compare_models' parallel (model, fold) cells")
     add_out_argument(parser, "overlay_jigsaws")
     args = parser.parse_args(argv)
     if args.constructed == bool(args.path):
         parser.error("give a JIGSAWS folder or --constructed (not both)")
-    rows, folds_out = [], {}
+    n_surgeons, n_trials, seconds = args.constructed_size
+    rows, details = [], {}
+    started = time.perf_counter()
     for seed in args.seeds:
+        t0 = time.perf_counter()
         if args.constructed:
-            source = constructed_kinematics(random_state=seed)
+            source = constructed_kinematics(int(n_surgeons), int(n_trials), seconds,
+                                            random_state=seed)
         else:
             from skcam.io import read_jigsaws
 
@@ -259,45 +325,52 @@ def main(argv=None):
         labeller = HorizonLabeller(horizon=0.0, history=2.0, movements=args.movements,
                                    negatives_per_positive=args.negatives, random_state=seed,
                                    **margin)
-        X, y, groups = labeller.fit_resample(recs)
-        fs = labeller.fs_
-        se = chance_se(y)
-        frozen, longest = frozen_tails(labeller, recs)
+        ceiling = args.scenario == "mechanisms" and args.movements == "metadata"
+        comparison = compare_models(
+            recs, args.models, labeller=labeller, cv=args.folds, rates=RATES,
+            event_level=not args.no_event_level, ceiling=ceiling, n_jobs=args.n_jobs,
+            random_state=seed, progress=sys.stdout)
+        fitted = comparison.labeller
+        y = np.asarray(fitted.anchors_.label)
+        frozen, longest = frozen_tails(fitted, recs)
+        fs = fitted.fs_
         print(f"seed {seed}: {len(recs)} recordings, {int(y.sum())} positives, "
-              f"{int((y == 0).sum())} negatives, {len(set(groups))} surgeons; chance SE "
-              f"{se:.3f}; {100 * frozen:.1f} % of positive windows end frozen (at most "
-              f"{longest} samples, {longest / fs:.2f} s)", flush=True)
-        anchors = {"seed": seed, "movements": args.movements, "margin": labeller.margin,
-                   "se": se, "frozen": frozen, "longest_s": longest / fs,
+              f"{int((y == 0).sum())} negatives, {len({r.surgeon for r in recs})} surgeons, "
+              f"{len(comparison.folds)} folds; {100 * frozen:.1f} % of positive windows end "
+              f"frozen (at most {longest} samples, {longest / fs:.2f} s); "
+              f"{time.perf_counter() - t0:.0f} s", flush=True)
+        print(comparison.format(confusion=False), flush=True)
+        anchors = {"seed": seed, "movements": args.movements, "margin": fitted.margin,
+                   "frozen": frozen, "longest_s": longest / fs,
                    "positives": int(y.sum()), "negatives": int((y == 0).sum())}
-        if args.scenario == "mechanisms" and args.movements == "metadata":
-            for which in ("oracle", "population"):
-                ba, auc = bayes_ceiling(y, oracle_scores(labeller, ceiling=which))
-                print(f"  Bayes ceiling ({which}) balanced accuracy {ba:.3f}, AUC {auc:.3f}")
-                rows.append(result_row(anchors, f"Bayes ceiling ({which})", ba, auc=fmt(auc)))
-        for model in args.models:
-            start = time.perf_counter()
-            ba, auc, per_fold = grouped_scores(X, y, groups, model, fs=fs, folds=args.folds,
-                                               seed=seed)
-            secs = time.perf_counter() - start
-            print(f"  {model:18s} balanced accuracy {ba:.3f} (folds {msd(per_fold)}), "
-                  f"AUC {auc:.3f}, {(ba - 0.5) / se:+.1f} SE, {secs:.0f} s", flush=True)
-            rows.append(result_row(anchors, model, ba,
-                                   fold_sd=fmt(float(np.std(per_fold, ddof=1))),
-                                   auc=fmt(auc), seconds=fmt(secs, 0)))
-            folds_out[f"{seed}/{model}"] = per_fold
+        rows += comparison_rows(comparison, anchors)
+        details[str(seed)] = comparison.to_dict()
         if args.ablate:
-            for label, (ba, n_cols) in ablation(X, y, groups, fs=fs, folds=args.folds,
+            X, y, groups = fitted.fit_resample(recs)
+            cv = LeaveOneGroupOut() if args.folds is None else GroupKFold(args.folds)
+            for label, (ba, n_cols) in ablation(X, y, groups, fs=fs, cv=cv,
                                                 seed=seed).items():
+                se = chance_se(int(y.sum()), int((y == 0).sum()))
                 print(f"  dwell-hgb [{label}] ({n_cols} features) balanced accuracy "
                       f"{ba:.3f}, {(ba - 0.5) / se:+.1f} SE", flush=True)
-                rows.append(result_row(anchors, f"dwell-hgb [{label}]", ba))
+                rows.append(result_row(anchors, f"dwell-hgb [{label}]", "ablation",
+                                       balanced_accuracy=fmt(ba), chance_se=fmt(se),
+                                       z=fmt((ba - 0.5) / se, 1)))
+    total = time.perf_counter() - started
+    print(f"{total:.0f} s in all", flush=True)
     what = ("scenario 'independent': chance is the ceiling" if args.scenario == "independent"
             else f"scenario 'mechanisms', coupling {args.coupling:g}, rates of {args.task}")
     write_results(args.out, rows, notes="Factory models on overlaid kinematics "
                   f"(overlay_camera, {what}), "
-                  f"{'constructed' if args.constructed else 'JIGSAWS'} kinematics.",
-                  folds=folds_out, data="constructed" if args.constructed else str(args.path))
+                  f"{'constructed' if args.constructed else 'JIGSAWS'} kinematics; "
+                  "skcam.workflow.compare_models, grouped by surgeon "
+                  f"({'leave one surgeon out' if args.folds is None else f'{args.folds} folds'})"
+                  "; window level on balanced held-out windows, event level: recall with a "
+                  "lead of 0.25-1 s at false alarms per minute of non-moving time.",
+                  settings={k: (str(v) if isinstance(v, Path) else v)
+                            for k, v in vars(args).items() if k not in ("path", "out")},
+                  comparisons=details, seconds=round(total, 1),
+                  data="constructed" if args.constructed else [str(p) for p in args.path])
 
 
 if __name__ == "__main__":

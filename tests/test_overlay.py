@@ -246,3 +246,27 @@ def test_mechanisms_overlay_needs_a_level_and_a_task_it_has_rates_for():
                            random_state=0)
     assert out.metadata["overlay"]["task"] == "uterine_horn_dissection"
     assert out.task == "constructed"  # the recording keeps its own
+
+
+# -- benchmarks/overlay_jigsaws.py: one level per surgeon --------------------------------
+def test_the_benchmark_gives_each_surgeon_the_level_of_their_meta_entries():
+    from dataclasses import replace
+
+    recs = constructed_kinematics(n_surgeons=4, n_trials=3, duration=10.0)
+    # JIGSAWS-like: S1 a novice with one trial missing from the meta files (as surgeon H
+    # of the public copy), S2 an intermediate, S3 and S4 with no level at all
+    given = {("S1", 0): "novice", ("S1", 1): "unknown", ("S1", 2): "novice",
+             ("S2", 0): "intermediate", ("S2", 1): "intermediate", ("S2", 2): "unknown"}
+    recs = [replace(r, expertise=given.get((r.surgeon, k % 3), "unknown"))
+            for k, r in enumerate(recs)]
+    levels = {r.surgeon: set() for r in recs}
+    for r in _benchmark.levelled(recs, intermediate="expert"):
+        levels[r.surgeon].add(r.expertise)
+    assert levels == {"S1": {"novice"}, "S2": {"expert"}, "S3": {"expert"},
+                      "S4": {"novice"}}
+    # the level-less surgeons alternate, so every overlay has both levels' traits
+    assert {r.surgeon: r.expertise for r in _benchmark.levelled(recs)}["S2"] == "novice"
+    conflicting = [replace(r, expertise="expert") if r.name == "S1/trial2" else r
+                   for r in recs]
+    with pytest.raises(ValueError, match=r"'S1': \['expert', 'novice'\]"):
+        _benchmark.levelled(conflicting)
