@@ -588,12 +588,12 @@ def main():
     parser.add_argument("--out-ticks", type=Path, default=RESULTS / "bench_online_ticks.csv",
                         help="results CSV of the per-tick costs "
                              "(default: benchmarks/results/bench_online_ticks.csv)")
-    parser.add_argument("--version", type=int, default=None,
-                        help="simulator version (default: simulate_recordings' own, 2; 3 "
+    parser.add_argument("--version", type=int, choices=(2, 3), default=3,
+                        help="simulator version (default 3, simulate_recordings' own: it "
                              "records the population ceiling, and the ratios are read "
-                             "against it)")
+                             "against it; 2: the earlier simulator)")
     args = parser.parse_args()
-    args.sim = {} if args.version is None else {"version": args.version}
+    args.sim = {"version": args.version}
     args.epochs, args.members, args.net_epochs = (8, 5, 6) if args.quick else (15, 15, 15)
     args.ticks = 300 if args.quick else 1000
     torch.set_num_threads(1)
@@ -613,8 +613,8 @@ def main():
     print(f"total {wall:.0f} s")
     settings = {"quick": args.quick, "seeds": args.seeds, "models": args.models,
                 "epochs": args.epochs, "members": args.members, "net_epochs": args.net_epochs,
-                **({} if args.version is None else {"version": args.version})}
-    version = 2 if args.version is None else args.version
+                "version": args.version}
+    version = args.version
     against = ("the population ceiling (the event-level ceiling row: the oracle's)"
                if version >= 3 else "the ceiling")
     if TABLES["events"]:

@@ -137,9 +137,9 @@ def main():
                         help="labeller history, s (the anchors depend on it)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--sim-duration", type=float, default=600.0)
-    parser.add_argument("--version", type=int, default=None,
-                        help="simulator version (default: simulate_recordings' own, 2; "
-                             "3 records the population ceiling)")
+    parser.add_argument("--version", type=int, choices=(2, 3), default=3,
+                        help="simulator version (default 3, simulate_recordings' own: it "
+                             "records the population ceiling; 2: the earlier simulator)")
     add_out_argument(parser, "compare_models")
     args = parser.parse_args()
     torch.set_num_threads(1)

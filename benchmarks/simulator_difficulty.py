@@ -68,9 +68,9 @@ def main(argv=None):
     parser.add_argument("--couplings", type=float, nargs="+", default=[0.0, 0.5, 1.0])
     parser.add_argument("--horizons", type=float, nargs="+", default=[0.0, 0.25])
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--version", type=int, default=None,
-                        help="simulator version (default: simulate_recordings' own, 2; "
-                             "3 records the population ceiling)")
+    parser.add_argument("--version", type=int, choices=(2, 3), default=3,
+                        help="simulator version (default 3, simulate_recordings' own: it "
+                             "records the population ceiling; 2: the earlier simulator)")
     parser.add_argument("--model-horizons", type=float, nargs="*", default=[0.0],
                         help="horizons at which to fit the reference model (none: skip it)")
     add_out_argument(parser, "simulator_difficulty")

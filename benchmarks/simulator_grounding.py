@@ -174,14 +174,14 @@ def main(argv=None):
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--version", type=int, choices=(2, 3), default=None,
                         help="simulator version (simulate_recordings(version=...)); "
-                             "default 2, with --jigsaws 3")
+                             "default 3, simulate_recordings' own")
     parser.add_argument("--jigsaws", type=Path, nargs="+", default=None, metavar="PATH",
                         help="JIGSAWS task folders: their speed figures beside the "
                              "simulator's (writes jigsaws_grounding.csv)")
     add_out_argument(parser, "simulator_grounding")
     args = parser.parse_args(argv)
     if args.version is None:
-        args.version = 2 if args.jigsaws is None else 3
+        args.version = 3
     if args.jigsaws is not None:
         if args.out == RESULTS / "simulator_grounding.csv":
             args.out = RESULTS / "jigsaws_grounding.csv"

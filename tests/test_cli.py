@@ -41,16 +41,16 @@ def test_main_dispatches_demo(capsys, monkeypatch):
     monkeypatch.setattr("skcam.cli.demo.demo", lambda **kw: calls.update(kw) or {})
     assert main(["demo", "--seed", "3", "--members", "5", "--quick"]) == 0
     assert calls == {"seed": 3, "model": None, "n_estimators": 5, "duration": None,
-                     "quick": True, "event_level": False, "simulator_version": 2}
+                     "quick": True, "event_level": False, "simulator_version": 3}
     assert main(["demo", "--model", "best", "--duration", "0.5"]) == 0
     assert calls["model"] == "best" and calls["duration"] == 0.5 and calls["n_estimators"] is None
-    assert main(["demo", "--simulator-version", "3"]) == 0
-    assert calls["simulator_version"] == 3
+    assert main(["demo", "--simulator-version", "2"]) == 0
+    assert calls["simulator_version"] == 2
 
 
 def test_demo_on_simulator_v3_shows_both_ceilings_and_reads_shares_on_the_population():
     out = io.StringIO()
-    res = demo(seed=1, model="geometry-logreg", quick=True, simulator_version=3, out=out)
+    res = demo(seed=1, model="geometry-logreg", quick=True, out=out)  # v3: the default
     text = out.getvalue()
     assert "simulator version 3" in text
     assert res["population_ceiling"] is not None and res["ceiling"] is not None
@@ -58,7 +58,7 @@ def test_demo_on_simulator_v3_shows_both_ceilings_and_reads_shares_on_the_popula
     assert "the population ceiling allows" in text
     # v2's demo has the oracle only (the data carry no population ground truth)
     v2 = io.StringIO()
-    assert demo(seed=1, model="geometry-logreg", quick=True, out=v2)[
+    assert demo(seed=1, model="geometry-logreg", quick=True, simulator_version=2, out=v2)[
         "population_ceiling"] is None
     assert "population ceiling allows" not in v2.getvalue()
 
@@ -76,7 +76,7 @@ def test_demo_fits_any_factory_model_and_shows_the_ceiling(tmp_path):
     assert [r["model"] for r in table][0] == "geometry-logreg"
     assert float(table[0]["accuracy"]) == pytest.approx(res["accuracy"], abs=5e-4)
     assert set(res["rows"]) == {"geometry-logreg", "reactive tracking rule", "stratified guess",
-                                "Bayes ceiling (oracle)"}
+                                "Bayes ceiling (oracle)", "Bayes ceiling (population)"}
     assert "Bayes ceiling" in out.getvalue() and "lstm-ensemble" not in out.getvalue()
     # the demo names the CPU its figures come from
     import torch
@@ -163,7 +163,7 @@ def test_study_runs_the_simulator_version_asked(monkeypatch, tmp_path):
     seen = []
     monkeypatch.setattr("skcam.study.run_study",
                         lambda recordings, config, **k: seen.append(config.simulator))
-    for extra, version in (([], 2), (["--simulator-version", "3"], 3)):
+    for extra, version in (([], 3), (["--simulator-version", "2"], 2)):
         assert main(["study", "--preset", "quick", "--out", str(tmp_path), "--quiet",
                      *extra]) == 0
         assert seen[-1]["version"] == version
@@ -244,12 +244,14 @@ def test_predict_and_stream_agree(fitted, folder, capsys, monkeypatch):
     summary = pd.read_csv(out / "summary.csv")
     assert list(summary.recording)[-1] == "all" and len(summary) == 7
     assert summary.movements.iloc[-1] == summary.movements.iloc[:-1].sum() > 0
-    table = pd.read_csv(out / "E2_simulated_cuff_closure.csv")
+    # the busiest recording, so that the comparison has alarms to compare
+    busiest = summary.iloc[:-1].sort_values("movements").recording.iloc[-1].replace("/", "_")
+    table = pd.read_csv(out / f"{busiest}.csv")
     assert list(table.columns) == ["time", "probability", "calibrated_probability", "alarm",
                                    "camera_moving"]
-    assert (out / "E2_simulated_cuff_closure.png").stat().st_size > 10_000
+    assert (out / f"{busiest}.png").stat().st_size > 10_000
     capsys.readouterr()
-    assert main(["stream", str(model), str(folder / "data" / "E2_simulated_cuff_closure.csv"),
+    assert main(["stream", str(model), str(folder / "data" / f"{busiest}.csv"),
                  "--speed", "0"]) == 0
     text = capsys.readouterr().out
     streamed = [line.split() for line in text.splitlines() if line.startswith("ALARM")]

@@ -165,6 +165,8 @@ def trained_tolerance():
 
 _NUMBER = re.compile(r"-?\d+(?:\.\d+)?")
 _NAMED = re.compile(r"(\w+) (-?\d+(?:\.\d+)?)")
+_COUNT = re.compile(r"(?<![\d.])\d+(?![\d.])")
+_DECIMAL = re.compile(r"\d\.\d")
 
 
 class TrainedFigureChecker(doctest.OutputChecker):
@@ -179,6 +181,16 @@ class TrainedFigureChecker(doctest.OutputChecker):
             return True
         if not optionflags & TRAINED:
             return False
+        # A line of counts only (a confusion matrix's row) sums to a class's size, which
+        # no training changes: its sum must be exact, whatever each cell's tolerance.
+        want_lines, got_lines = want.strip().splitlines(), got.strip().splitlines()
+        if len(want_lines) != len(got_lines):
+            return False
+        for w_line, g_line in zip(want_lines, got_lines, strict=True):
+            w_counts, g_counts = _COUNT.findall(w_line), _COUNT.findall(g_line)
+            if len(w_counts) >= 2 and not _DECIMAL.search(w_line) and (
+                    sum(map(int, w_counts)) != sum(map(int, g_counts))):
+                return False
         want_text, got_text = " ".join(want.split()), " ".join(got.split())
         if _NUMBER.sub("#", want_text) != _NUMBER.sub("#", got_text):
             return False
@@ -218,16 +230,20 @@ def test_quickstart_page_prints_the_results_it_shows():
 def test_trained_figure_checker_allows_the_tolerance_and_nothing_else():
     tol = trained_tolerance()
     check = TrainedFigureChecker().check_output
-    want = "accuracy 0.70  TPR 0.58\ncells 60 14\n"
-    near = f"accuracy {0.70 - tol['accuracy']:.2f}  TPR 0.58\ncells {60 + tol['count']} 14\n"
+    want = "accuracy 0.70  TPR 0.58\ncells 60 40\n"
+    t = min(tol["count"], 40)  # cells move by the tolerance, keeping their row's sum
+    near = f"accuracy {0.70 - tol['accuracy']:.2f}  TPR 0.58\ncells {60 + t} {40 - t}\n"
     assert check(want, near, FLAGS | TRAINED)
     assert not check(want, near, FLAGS)  # only where marked
-    too_far = f"accuracy {0.70 - tol['accuracy'] - 0.01:.2f}  TPR 0.58\ncells 60 14\n"
+    too_far = f"accuracy {0.70 - tol['accuracy'] - 0.01:.2f}  TPR 0.58\ncells 60 40\n"
     assert not check(want, too_far, FLAGS | TRAINED)
-    assert not check(want, f"accuracy 0.70  TPR 0.58\ncells {61 + tol['count']} 14\n",
-                     FLAGS | TRAINED)
-    assert not check(want, "accuracy 0.70  FPR 0.58\ncells 60 14\n", FLAGS | TRAINED)
-    assert not check(want, "accuracy 0.70  TPR 0.58\ncells 60 14 1\n", FLAGS | TRAINED)
+    assert not check(want, f"accuracy 0.70  TPR 0.58\ncells {61 + tol['count']} "
+                           f"{39 - tol['count']}\n", FLAGS | TRAINED)
+    assert not check(want, "accuracy 0.70  FPR 0.58\ncells 60 40\n", FLAGS | TRAINED)
+    assert not check(want, "accuracy 0.70  TPR 0.58\ncells 60 40 1\n", FLAGS | TRAINED)
+    # a row of counts is a class's size: cells may move, their sum may not
+    assert check(want, "accuracy 0.70  TPR 0.58\ncells 59 41\n", FLAGS | TRAINED)
+    assert not check(want, "accuracy 0.70  TPR 0.58\ncells 60 41\n", FLAGS | TRAINED)
     # each figure its own tolerance: accuracy's is the tightest
     assert tol["accuracy"] <= tol["rate"]
 
