@@ -244,3 +244,38 @@ def test_movement_metadata_errors_are_clear(small_recordings, movements, unit, m
     rec = _with_movements(small_recordings[0], movements, unit)
     with pytest.raises(ValueError, match=match):
         HorizonLabeller(movements="metadata", history=1.0).fit([rec])
+
+
+# -- a fitted labeller labels new recordings (HorizonLabeller.label) ---------------------
+def test_label_repeats_fit_resample_on_the_same_recordings_and_keeps_the_fit(small_recordings):
+    lab = HorizonLabeller(history=1.0, negatives_per_positive=2, random_state=0)
+    X, y, groups = lab.fit_resample(small_recordings)
+    fitted = {k: v.copy() for k, v in lab.anchors_.items()}
+    X2, y2, groups2, anchors = lab.label(small_recordings)
+    np.testing.assert_array_equal(X, X2)
+    np.testing.assert_array_equal(y, y2)
+    np.testing.assert_array_equal(groups, groups2)
+    np.testing.assert_array_equal(anchors.anchor_index, fitted["anchor_index"])
+    # labelling a subset leaves the fitted anchors as they were
+    lab.label(small_recordings[:1])
+    np.testing.assert_array_equal(lab.anchors_.anchor_index, fitted["anchor_index"])
+
+
+def test_label_refuses_an_unfitted_labeller_and_another_layout(small_recordings):
+    from sklearn.exceptions import NotFittedError
+
+    from skcam.datasets import Recording
+
+    lab = HorizonLabeller(history=1.0, negatives_per_positive=2, random_state=0)
+    with pytest.raises(NotFittedError):
+        lab.label(small_recordings)
+    lab.fit_resample(small_recordings)
+    rec = small_recordings[0]
+    faster = Recording(position=rec.position, gripper=rec.gripper, camera=rec.camera,
+                       fs=100.0, surgeon=rec.surgeon, name="fast")
+    with pytest.raises(ValueError, match="fitted on recordings at 50.0 Hz"):
+        lab.label([faster])
+    two_arms = Recording(position=rec.position[:, :2], gripper=rec.gripper[:, :2],
+                         camera=rec.camera, fs=rec.fs, surgeon=rec.surgeon, name="two")
+    with pytest.raises(ValueError, match="fitted on channels"):
+        lab.label([two_arms])

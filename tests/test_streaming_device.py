@@ -54,6 +54,24 @@ def test_bfloat16_trains_under_autocast_and_predicts_in_float32(sequences):
     np.testing.assert_allclose(live, p[0, :40], atol=1e-5)
 
 
+def test_cuda_device_without_cuda_is_refused_with_what_to_pass(sequences, monkeypatch):
+    # A CPU-only torch build raised "TypeError: '<' not supported between instances of
+    # 'NoneType' and 'int'" from inside torch.cuda.device (via native_precisions).
+    from skcam import LSTMClassifier
+    from skcam.nn import native_precisions, resolve_device
+
+    X, y = sequences
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    for make in (lambda: StreamingLSTMClassifier(**TINY, device="cuda").fit(X, y),
+                 lambda: LSTMClassifier(hidden_sizes=(4,), max_epochs=1, n_threads=1,
+                                        device="cuda").fit(X[:, -20:], y[:, -1] == 1),
+                 lambda: native_precisions("cuda:0")):
+        with pytest.raises(ValueError, match="CUDA is not available.*Pass device='cpu'"):
+            make()
+    with pytest.raises(ValueError, match="not a torch device"):
+        resolve_device("gpu0")
+
+
 def test_float16_needs_cuda(sequences):
     X, y = sequences
     if CUDA:

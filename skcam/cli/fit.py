@@ -85,7 +85,9 @@ def add_parser(sub, parents):
                      help="seconds between a window's end and the movement it announces "
                           "(default 0)")
     lab.add_argument("--history", type=float, default=2.0,
-                     help="seconds of kinematics per anchor (default 2)")
+                     help="seconds of kinematics per anchor (default 2, the longest "
+                          "window of the factory's models; HorizonLabeller's own default, "
+                          "4, is the paper's longest segment)")
     lab.add_argument("--negatives", type=int, default=20,
                      help="negatives drawn per positive of each recording (default 20)")
     lab.add_argument("--movements", choices=("detect", "metadata"), default="detect",

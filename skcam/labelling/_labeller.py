@@ -90,7 +90,13 @@ class HorizonLabeller(BaseEstimator):
         parameter (how far ahead a controller must know), not a hyperparameter.
     history : float, default=4.0
         Seconds of raw kinematics returned per anchor: the longest window duration a
-        pipeline can then crop. The paper's longest segment is 4 s.
+        pipeline can then crop. The paper's longest segment is 4 s, so by default every
+        duration it compared (0.5-4 s) is cropped from the same anchors. ``skcam fit``
+        trains one model instead and labels with 2 s, the longest window of the
+        factory's models (:func:`~skcam.make_camera_pipeline`): a longer history only
+        drops positives whose history touches an earlier movement (313 of 392 kept
+        with 2 s, 263 with 4 s on the built-in data:
+        ``benchmarks/results/anchor_counts.csv``).
     negatives_per_positive : int or "all", default=20
         Negatives drawn per positive of each recording. The default leaves enough for a
         balanced test split and 15 disjoint majority subsets (the paper's ensemble).
@@ -427,6 +433,13 @@ class HorizonLabeller(BaseEstimator):
     def fit_resample(self, recordings, y=None):
         """Label ``recordings`` and return the windows, labels and groups.
 
+        Named after imbalanced-learn's ``fit_resample`` (fit, then return the samples a
+        model trains on) because it is the same step of a workflow, but it is not an
+        imbalanced-learn sampler: it takes recordings, not ``X``, and returns a third
+        value, the ``groups`` every grouped split of the windows needs. To label more
+        recordings with the settings and layout a labeller was fitted on (e.g. a
+        held-out set), use :meth:`label`.
+
         Parameters
         ----------
         recordings : Recording or iterable of Recording
@@ -445,7 +458,64 @@ class HorizonLabeller(BaseEstimator):
         groups : ndarray of shape (n_anchors,), dtype object
             Surgeon or recording of each anchor (``group_by``), for grouped splits.
         """
-        chosen = self._fit(recordings)
+        X, y, groups, self.anchors_ = self._windows(self._fit(recordings))
+        return X, y, groups
+
+    def label(self, recordings):
+        """Label new recordings as this fitted labeller labelled its own.
+
+        The task (``horizon``, ``history``, detection) and the layout the labeller was
+        fitted on (sampling rate, channels) are kept; recordings of another rate or
+        channel layout are refused. Negatives are drawn from ``random_state`` afresh, so
+        the same call gives the same anchors. The fitted attributes are left as they
+        were.
+
+        Parameters
+        ----------
+        recordings : Recording or iterable of Recording
+
+        Returns
+        -------
+        X, y, groups : as :meth:`fit_resample`
+        anchors : Bunch
+            The new anchors, as :attr:`anchors_` describes them.
+
+        Examples
+        --------
+        >>> from skcam import HorizonLabeller, simulate_recordings
+        >>> recs = simulate_recordings(n_experts=2, n_novices=0, duration=120.0,
+        ...                            random_state=0)
+        >>> lab = HorizonLabeller(history=1.0, negatives_per_positive=2, random_state=0)
+        >>> X, y, groups = lab.fit_resample(recs[:2])
+        >>> X_new, y_new, groups_new, anchors = lab.label(recs[2:])
+        >>> X_new.shape[1:] == X.shape[1:], sorted(set(groups_new))
+        (True, ['E2'])
+        """
+        check_is_fitted(self, "anchors_")
+        recordings = self._check_recordings(recordings)
+        fs = recordings[0].fs
+        if fs != self.fs_:
+            raise ValueError(f"The labeller was fitted on recordings at {self.fs_} Hz; these "
+                             f"are at {fs} Hz. Resample them first.")
+        if list(recordings[0].channel_names) != list(self.channel_names_):
+            raise ValueError(f"The labeller was fitted on channels {list(self.channel_names_)};"
+                             f" these recordings have {list(recordings[0].channel_names)}.")
+        rng = check_random_state(self.random_state)
+        n_guard = int(round(self.guard * fs))
+        chosen = []
+        for rec in recordings:
+            _, positives, negatives, info = self._label_one(
+                rec, rng, self.n_history_, self.n_horizon_, n_guard)
+            if info["skipped"]:
+                warnings.warn(f"Recording {rec.name!r} skipped: {info['skipped']}.",
+                              UserWarning, stacklevel=2)
+            chosen.append((rec, positives, negatives))
+        if sum(p.size + q.size for _, p, q in chosen) == 0:
+            raise ValueError("No anchor could be drawn from these recordings.")
+        return self._windows(chosen)
+
+    def _windows(self, chosen):
+        """X, y, groups and the anchors' Bunch of the chosen anchors of each recording."""
         n_hist = self.n_history_
         meta = {k: [] for k in ("recording", "surgeon", "expertise", "task", "anchor_index",
                                 "label")}
@@ -474,10 +544,10 @@ class HorizonLabeller(BaseEstimator):
             anchors_["label"] == 1, (anchors_["anchor_index"] + self.n_horizon_) / self.fs_,
             np.nan,
         )
-        self.anchors_ = Bunch(**anchors_)
         y = anchors_["label"].copy()
         groups = anchors_[self.group_by].copy()
-        return SampledArray(X, self.fs_), y, groups  # X carries fs: the steps check it
+        # X carries fs: the steps check it
+        return SampledArray(X, self.fs_), y, groups, Bunch(**anchors_)
 
     def summary_table(self):
         """The per-recording counts of :attr:`summary_` as aligned text.

@@ -162,6 +162,12 @@ def resolve_device(device):
     device : str
         ``"cuda"`` or ``"cpu"`` for ``"auto"``, else ``device`` as a string.
 
+    Raises
+    ------
+    ValueError
+        For a string that is no torch device, and for a CUDA device where CUDA is not
+        available (a CPU-only build of torch, or no visible device) or that is not there.
+
     Examples
     --------
     >>> from skcam.nn import resolve_device
@@ -172,6 +178,22 @@ def resolve_device(device):
     """
     if str(device) == "auto":
         return "cuda" if torch.cuda.is_available() else "cpu"
+    try:
+        parsed = torch.device(device)
+    except (RuntimeError, TypeError, ValueError) as exc:
+        raise ValueError(f"device={device!r} is not a torch device ('cpu', 'cuda', "
+                         f"'cuda:1', ... or 'auto'): {exc}") from None
+    if parsed.type == "cuda":
+        # torch.cuda's own calls fail with a TypeError deep inside on a CPU-only build
+        if not torch.cuda.is_available():
+            build = ("this torch build has no CUDA" if torch.version.cuda is None
+                     else "no CUDA device is visible")
+            raise ValueError(f"device={device!r}: CUDA is not available ({build}; torch "
+                             f"{torch.__version__}). Pass device='cpu', or 'auto' to use "
+                             "CUDA where there is one.")
+        if parsed.index is not None and parsed.index >= torch.cuda.device_count():
+            raise ValueError(f"device={device!r}: there are {torch.cuda.device_count()} "
+                             "CUDA devices (indices from 0).")
     return str(device)
 
 
