@@ -7,11 +7,11 @@ paper figures with a margin for a different task); where a figure is a mean coun
 tolerance is derived from the Poisson sampling error of that mean.
 """
 
+import functools
+
 import numpy as np
 import pytest
 from scipy import signal, stats
-
-import functools
 
 from skcam.datasets import (
     MOVEMENTS_PER_10_MIN,
