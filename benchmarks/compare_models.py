@@ -8,8 +8,8 @@ Usage (from the repository root)::
     python benchmarks/compare_models.py --models "features-logreg@classifier__C=0.01"
     python benchmarks/compare_models.py --history 4 --models "dwell-logreg@window__duration=4.0"
 
-Data: ``simulate_recordings(random_state=seed)`` (simulator v2 defaults: 7 surgeons x 2
-tasks, 10 min each), labelled by ``HorizonLabeller(horizon=0, history=2 s,
+Data: ``simulate_recordings(random_state=seed, version=--version)`` (simulator v3, the
+default: 7 surgeons x 2 tasks, 10 min each; ``--version 2``: the earlier simulator), labelled by ``HorizonLabeller(horizon=0, history=2 s,
 movements="metadata")`` (``--history``: longer histories drop the anchors that lie within
 that many seconds of a camera movement, so every model and the ceiling are then measured
 on the new, smaller set of anchors). Each model is ``skcam.make_camera_pipeline(name)`` refitted on
@@ -18,11 +18,12 @@ scored on the held-out surgeon's anchors: balanced accuracy of ``predict`` and R
 of ``predict_proba``, mean +- sd over folds (and seeds), with fit and predict seconds
 per fold. The ceiling is the oracle (``skcam.labelling.oracle_scores``: the simulator's
 true probability of each anchor's event, the surgeon's own traits known) on the same
-test folds. On data that carry the population ceiling too (``--version 3``: the trait
-prior known, not the held-out surgeon's traits; what a model trained on other surgeons
-can reach) both ceilings are rows, "share of the ceiling" is read against the
-population ceiling and "share of the oracle" against the oracle; on version 2 data
-(the default) the table is the oracle's alone, as before.
+test folds. On data that carry the population ceiling too (version 3: the trait prior
+known, not the held-out surgeon's traits; what a model trained on other surgeons can
+reach) both ceilings are rows, "share of the ceiling" is read against the population
+ceiling and "share of the oracle" against the oracle; on version 2 data the table is the
+oracle's alone. The anchors come from the true onsets (``movements="metadata"``), for
+which the ceilings are exact, so the detector's settings do not enter this table.
 
 Reference rows: logistic regression on the camera-frame geometry summaries alone
 (``CameraGeometry(output="summary")``), and ``TrackingRule`` (the dead-zone rule).
