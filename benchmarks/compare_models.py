@@ -9,8 +9,8 @@ Usage (from the repository root)::
     python benchmarks/compare_models.py --history 4 --models "dwell-logreg@window__duration=4.0"
 
 Data: ``simulate_recordings(random_state=seed, version=--version)`` (simulator v3, the
-default: 7 surgeons x 2 tasks, 10 min each; ``--version 2``: the earlier simulator), labelled by ``HorizonLabeller(horizon=0, history=2 s,
-movements="metadata")`` (``--history``: longer histories drop the anchors that lie within
+default: 7 surgeons x 2 tasks, 10 min each; ``--version 2``: the earlier simulator),
+labelled by ``HorizonLabeller(horizon=0, history=2 s, movements="metadata")`` (``--history``: longer histories drop the anchors that lie within
 that many seconds of a camera movement, so every model and the ceiling are then measured
 on the new, smaller set of anchors). Each model is ``skcam.make_camera_pipeline(name)`` refitted on
 each training fold (grouped by surgeon: ``--folds 7`` is leave-one-surgeon-out) and
