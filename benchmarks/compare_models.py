@@ -10,9 +10,10 @@ Usage (from the repository root)::
 
 Data: ``simulate_recordings(random_state=seed, version=--version)`` (simulator v3, the
 default: 7 surgeons x 2 tasks, 10 min each; ``--version 2``: the earlier simulator),
-labelled by ``HorizonLabeller(horizon=0, history=2 s, movements="metadata")`` (``--history``: longer histories drop the anchors that lie within
-that many seconds of a camera movement, so every model and the ceiling are then measured
-on the new, smaller set of anchors). Each model is ``skcam.make_camera_pipeline(name)`` refitted on
+labelled by ``HorizonLabeller(horizon=0, history=2 s, movements="metadata")``
+(``--history``: longer histories drop the anchors that lie within that many seconds of a
+camera movement, so every model and the ceiling are then measured on the new, smaller
+set of anchors). Each model is ``skcam.make_camera_pipeline(name)`` refitted on
 each training fold (grouped by surgeon: ``--folds 7`` is leave-one-surgeon-out) and
 scored on the held-out surgeon's anchors: balanced accuracy of ``predict`` and ROC AUC
 of ``predict_proba``, mean +- sd over folds (and seeds), with fit and predict seconds
