@@ -7,7 +7,8 @@ Every reader returns a list of validated :class:`~skcam.datasets.Recording` obje
 * :func:`read_table`, :func:`read_folder`, :func:`write_table`, :func:`write_folder`:
   CSV / Parquet in the canonical layout of :func:`table_columns`, a column map for
   other namings, units, and a manifest (:func:`read_manifest`) of surgeons,
-  expertise and tasks.
+  expertise and tasks; :class:`TableRows` parses a table's rows one at a time (a live
+  source: stdin, a growing file).
 * :func:`read_rosbag`, :func:`write_rosbag`: dVRK / da Vinci research kit recordings in
   ROS 1 or ROS 2 bags (PSM and ECM poses, jaw angles, camera-pedal presses; see
   :func:`pedal_intervals`).
@@ -20,6 +21,7 @@ when a reader needs them.
 from ._checks import SampleChecks, regularize
 from ._jigsaws import JIGSAWS_FS, read_jigsaws, read_jigsaws_meta
 from ._rosbag import pedal_intervals, read_rosbag, write_rosbag
+from ._rows import TableRows
 from ._table import (
     read_folder,
     read_manifest,
@@ -32,6 +34,7 @@ from ._table import (
 __all__ = [
     "JIGSAWS_FS",
     "SampleChecks",
+    "TableRows",
     "pedal_intervals",
     "read_folder",
     "read_jigsaws",

@@ -10,8 +10,15 @@ without skorch's per-call overhead (torch, ONNX Runtime, int8);
 """
 
 from ._affine import AffinePreprocessing
+from ._align import TickAligner
 from ._calibration import BaseRateCalibrator, trace_targets
 from ._compile import BACKENDS, compile_classifier, networks_of
+from ._dvrk import (
+    DatagramError,
+    decode_streamer_datagram,
+    encode_streamer_datagram,
+    replay_streamer,
+)
 from ._onnx import export_members_onnx, export_step_onnx, onnx_available
 from ._policy import AlarmPolicy
 from ._runtimes import CompiledClassifier
@@ -19,6 +26,7 @@ from ._scoring import make_event_scorer, recording_traces
 from ._streaming import StreamingPredictor
 
 __all__ = ["BACKENDS", "AffinePreprocessing", "AlarmPolicy", "BaseRateCalibrator",
-           "CompiledClassifier", "StreamingPredictor", "compile_classifier",
+           "CompiledClassifier", "DatagramError", "StreamingPredictor", "TickAligner",
+           "compile_classifier", "decode_streamer_datagram", "encode_streamer_datagram",
            "export_members_onnx", "export_step_onnx", "make_event_scorer", "networks_of",
-           "onnx_available", "recording_traces", "trace_targets"]
+           "onnx_available", "recording_traces", "replay_streamer", "trace_targets"]
