@@ -7,6 +7,12 @@ begins within the horizon" at the stream's base rate; :class:`AlarmPolicy` turns
 into alarms at a fitted false-alarm rate. :func:`compile_classifier` runs the networks
 without skorch's per-call overhead (torch, ONNX Runtime, int8);
 :func:`make_event_scorer` scores a pipeline at the event level, for grouped CV.
+
+Live: :func:`run_stream` runs a source (:class:`UdpSource`: the dVRK console's socket
+streamer; :class:`TableSource`: CSV lines on stdin, a growing CSV or Parquet file)
+through a :class:`TickAligner` onto the model's clock and the predictor, and sends each
+tick (:func:`tick_message`) to sinks (:class:`UdpSink`, :class:`JsonLinesSink`,
+:class:`AlarmPrinter`); :class:`CameraMotion` says causally whether the camera moves.
 """
 
 from ._affine import AffinePreprocessing
@@ -19,14 +25,21 @@ from ._dvrk import (
     encode_streamer_datagram,
     replay_streamer,
 )
+from ._live import run_stream
+from ._motion import CameraMotion
 from ._onnx import export_members_onnx, export_step_onnx, onnx_available
 from ._policy import AlarmPolicy
 from ._runtimes import CompiledClassifier
 from ._scoring import make_event_scorer, recording_traces
+from ._sinks import AlarmPrinter, JsonLinesSink, UdpSink, tick_message
+from ._sources import TableSource, UdpSource, parse_address
 from ._streaming import StreamingPredictor
 
-__all__ = ["BACKENDS", "AffinePreprocessing", "AlarmPolicy", "BaseRateCalibrator",
-           "CompiledClassifier", "DatagramError", "StreamingPredictor", "TickAligner",
-           "compile_classifier", "decode_streamer_datagram", "encode_streamer_datagram",
-           "export_members_onnx", "export_step_onnx", "make_event_scorer", "networks_of",
-           "onnx_available", "recording_traces", "replay_streamer", "trace_targets"]
+__all__ = ["BACKENDS", "AffinePreprocessing", "AlarmPolicy", "AlarmPrinter",
+           "BaseRateCalibrator", "CameraMotion", "CompiledClassifier", "DatagramError",
+           "JsonLinesSink", "StreamingPredictor", "TableSource", "TickAligner", "UdpSink",
+           "UdpSource", "compile_classifier", "decode_streamer_datagram",
+           "encode_streamer_datagram", "export_members_onnx", "export_step_onnx",
+           "make_event_scorer", "networks_of", "onnx_available", "parse_address",
+           "recording_traces", "replay_streamer", "run_stream", "tick_message",
+           "trace_targets"]
