@@ -555,6 +555,87 @@ def _predict(args):
     return summary
 
 
+# -- skcam stream, live (skcam.online.run_stream): --udp, "-", --follow, --send, --jsonl.
+# Kept together so that it moves as one block into skcam/cli/stream.py.
+def _stream_live(args):
+    """A live source (dVRK UDP, CSV on stdin, a growing table) to the controller."""
+    from .online import (
+        AlarmPrinter,
+        CameraMotion,
+        JsonLinesSink,
+        TableSource,
+        UdpSink,
+        UdpSource,
+        run_stream,
+    )
+
+    if args.udp and args.source is not None:
+        raise ValueError("Give a SOURCE or --udp, not both.")
+    if args.source is None and not args.udp:
+        raise ValueError("Give a SOURCE (a table, a bag, - for stdin) or --udp ARM=PORT.")
+    for name, value in (("--idle-timeout", args.idle_timeout),
+                        ("--stale-after", args.stale_after)):
+        if value is not None:
+            _positive(name, value)
+    if args.fs is not None or args.arms is not None:
+        raise ValueError(f"{'--fs' if args.fs is not None else '--arms'} does not apply to a "
+                         "live source: it is sampled at the model's rate, with its arms.")
+    table_options = args.column_map is not None or (args.length_unit, args.angle_unit,
+                                                     args.time_unit) != ("m", "rad", "s")
+    model, _ = _load(args)
+    predictor = model.streaming_predictor(glitch="hold")
+    if args.udp:
+        if table_options:
+            raise ValueError("--column-map and the unit options are for tables; the dVRK "
+                             "streams metres, radians and seconds.")
+        arms = {}
+        for item in args.udp:
+            arm, sep, address = item.partition("=")
+            if not sep or arm in arms:
+                raise ValueError(f"--udp {item!r}: expected ARM=[HOST:]PORT, once per arm "
+                                 "(PSM1, PSM2, PSM3, ECM).")
+            arms[arm] = address
+        source = UdpSource(arms, psm_frame=args.psm_frame)
+        where = ", ".join(f"{a} {h}:{p}" for a, (h, p) in source.addresses_.items())
+    else:
+        if args.source != "-" and _source_kind(args.source) != "table":
+            raise ValueError(f"SOURCE {args.source!r}: --follow, --send and --jsonl stream a "
+                             "CSV or Parquet table, stdin (-) or --udp.")
+        if args.source == "-" and args.follow:
+            raise ValueError("--follow follows a file; stdin (-) is read as it arrives anyway.")
+        live = args.follow or args.source == "-"
+        source = TableSource(
+            sys.stdin.buffer if args.source == "-" else args.source, fs=predictor.fs_,
+            follow=args.follow, speed=None if live else args.speed,
+            column_map=_column_map(args.column_map), length_unit=args.length_unit,
+            angle_unit=args.angle_unit, time_unit=args.time_unit)
+        where = "stdin" if args.source == "-" else args.source
+    sinks = [UdpSink(args.send, every=args.send_every)] if args.send else []
+    sinks.append(JsonLinesSink(every=args.send_every) if args.jsonl else AlarmPrinter())
+    lab = model.labeller
+    motion = CameraMotion(predictor.fs_, threshold=lab.get("threshold", 0.005),
+                          hysteresis=lab.get("hysteresis", 0.4))
+    say = sys.stderr if args.jsonl else sys.stdout
+    print(f"Listening: {where} (a tick every {model.hop / predictor.fs_:g} s"
+          + (f"; sending to {args.send}" if args.send else "") + ").", file=say, flush=True)
+    try:
+        summary = run_stream(predictor, source, sinks, motion=motion,
+                             stale_after=args.stale_after or 0.2,
+                             idle_timeout=args.idle_timeout)
+    finally:
+        source.close()
+        for sink in sinks:
+            sink.close()
+    lat = summary.latency_ms
+    print(f"{summary.ticks} ticks, {summary.alarms} alarms, {summary.stale_ticks} stale, from "
+          f"{summary.samples} samples ({summary.stopped_by}). Receive-to-send latency: p50 "
+          f"{lat['median']:.3f} ms, p99 {lat['p99']:.3f} ms, max {lat['max']:.3f} ms. "
+          f"Received: " + ", ".join(f"{k} {v}" for k, v in summary.received.items())
+          + ". Faults: " + ", ".join(f"{k} {v}" for k, v in summary.faults.items()) + ".",
+          file=say, flush=True)
+    return summary
+
+
 def _stream(args):
     import numpy as np
 
@@ -562,11 +643,11 @@ def _stream(args):
 
     if args.speed < 0 or not math.isfinite(args.speed):
         raise ValueError(f"--speed must be >= 0 (0: as fast as possible); got {args.speed}.")
+    if args.udp or args.source in ("-", None) or args.follow or args.send or args.jsonl:
+        return _stream_live(args)
     kind = _source_kind(args.source)
     if kind == "folder":
         raise ValueError(f"SOURCE {args.source!r} is a folder; stream one table or one bag.")
-    if args.follow:
-        raise ValueError("--follow is not supported yet: replay a finished recording.")
     model, _ = _load(args)
     _model_arms(args, model)
     args.data = [args.source]
@@ -957,12 +1038,32 @@ def build_parser():
                     "through skcam.online.StreamingPredictor, printing alarms as they are "
                     "raised, then the latency per tick and the glitch counts.")
     p_stream.add_argument("model", metavar="MODEL.skcam", help="a file written by skcam fit")
-    p_stream.add_argument("source", metavar="SOURCE", help="a table or a ROS bag")
+    p_stream.add_argument("source", metavar="SOURCE", nargs="?",
+                          help="a table or a ROS bag; - for CSV lines on stdin")
     p_stream.add_argument("--speed", type=float, default=1.0,
                           help="replay speed, x real time (default 1; 0: as fast as "
                                "possible)")
-    p_stream.add_argument("--follow", action="store_true",
-                          help="follow a growing CSV (not supported yet)")
+    # -- live (skcam.online.run_stream); kept together for skcam/cli/stream.py
+    live = p_stream.add_argument_group("live (skcam.online.run_stream)")
+    live.add_argument("--follow", action="store_true",
+                      help="follow a growing CSV (appended to) or Parquet file (replaced by "
+                           "longer versions)")
+    live.add_argument("--udp", action="append", metavar="ARM=[HOST:]PORT",
+                      help="the dVRK socket streamer: one per arm (PSM1, PSM2, PSM3, ECM); "
+                           "HOST defaults to 127.0.0.1")
+    live.add_argument("--psm-frame", choices=("camera", "base"), default="camera",
+                      help="frame of the PSM poses: the camera's, or the ECM's base "
+                           "(default camera)")
+    live.add_argument("--send", metavar="HOST:PORT",
+                      help="send the controller one UDP JSON datagram per tick (or alarm)")
+    live.add_argument("--send-every", choices=("tick", "alarm"), default="tick",
+                      help="what --send and --jsonl emit (default tick)")
+    live.add_argument("--jsonl", action="store_true",
+                      help="JSON lines on stdout instead of alarm lines")
+    live.add_argument("--stale-after", type=float, default=None, metavar="S",
+                      help="an arm silent for S seconds is stale: no alarm (default 0.2)")
+    live.add_argument("--idle-timeout", type=float, default=None, metavar="S",
+                      help="stop S seconds after the last data (default: run until Ctrl-C)")
     _add_key(p_stream)
     _add_data_options(p_stream, many=False)
 

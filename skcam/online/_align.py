@@ -15,11 +15,11 @@ ALIGN_COUNTS = ("accepted", "duplicate", "out_of_order", "late", "overflow", "re
 
 
 class _Arm:
-    __slots__ = ("first", "held", "last", "pending")
+    __slots__ = ("first", "held", "last", "pending", "received")
 
     def __init__(self, max_pending):
         self.pending = deque(maxlen=max_pending)
-        self.first = self.last = self.held = None
+        self.first = self.last = self.held = self.received = None
 
 
 class TickAligner:
@@ -37,7 +37,11 @@ class TickAligner:
     Latency this adds: none when the arms are stamped on the ticks (a console that
     samples them together); otherwise the wait for the slowest arm's next datagram, at
     most one of its update periods. An arm is **silent** once the other arms are
-    ``stale_after`` seconds ahead of it (of the streamer's clock): the ticks then go on
+    ``stale_after`` seconds ahead of it (of the streamer's clock) and, when the
+    arrival times are given (``received``, ``now``), nothing has come from it for
+    ``stale_after`` seconds of wall time either (so that a replay faster than real time
+    is not mistaken for a silence by a receiver that reads one port a little later
+    than another): the ticks then go on
     without waiting for it (the first ticks of a silence wait up to ``stale_after``),
     holding its last value, and a tick whose value of an arm is older than
     ``stale_after`` is marked **stale** for that arm; the arm is used again from its
@@ -133,7 +137,7 @@ class TickAligner:
         self._t0, self._k, self._last_tick, self._restart = None, 0, None, False
         return self
 
-    def push(self, arm, stamp, values):
+    def push(self, arm, stamp, values, received=None):
         """Add one sample of one arm.
 
         Parameters
@@ -143,6 +147,8 @@ class TickAligner:
             The streamer's timestamp, s.
         values : array-like of shape (d,)
             The arm's values (checked by the source).
+        received : float or None, default=None
+            When it arrived (s, any monotonic wall clock: ``time.perf_counter()``).
 
         Returns
         -------
@@ -169,14 +175,19 @@ class TickAligner:
         if len(state.pending) == self.max_pending:
             self.counts_["overflow"] += 1
         state.pending.append((stamp, np.asarray(values, dtype=np.float64)))
-        state.last = stamp
+        state.last, state.received = stamp, received
         if state.first is None:
             state.first = stamp
         self.counts_["accepted"] += 1
         return fault
 
-    def ready(self):
+    def ready(self, now=None):
         """The ticks that every arm has reached (or fell silent before), in order.
+
+        Parameters
+        ----------
+        now : float or None, default=None
+            The wall clock of ``received`` (None: silence by the streamer's clock alone).
 
         Returns
         -------
@@ -201,7 +212,10 @@ class TickAligner:
             if front - tick > self.max_gap:  # do not hold through a long gap: restart at front
                 self.counts_["gaps"] += 1
                 self._t0, self._k, tick, self._restart = front, 0, front, True
-            if not all(s.last >= tick - tol or s.last < front - self.stale_after for s in arms):
+            if not all(s.last >= tick - tol or (
+                    s.last < front - self.stale_after and (
+                        now is None or s.received is None
+                        or now - s.received >= self.stale_after)) for s in arms):
                 break
             row, old = [], []
             for s in arms:

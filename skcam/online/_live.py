@@ -34,7 +34,8 @@ def run_stream(predictor, source, sinks=(), *, motion=None, stale_after=0.2, max
     Nothing a source delivers can crash or wedge the loop: every refusal is counted
     (source, aligner, predictor and sinks), the loop waits at most ``poll_interval``
     at a time, and it ends when the source is exhausted, after ``duration`` seconds,
-    after ``idle_timeout`` seconds without a sample, when ``stop()`` returns True, or
+    ``idle_timeout`` seconds after the last sample (once one has come), when ``stop()``
+    returns True, or
     on KeyboardInterrupt (Ctrl-C).
 
     Parameters
@@ -54,7 +55,8 @@ def run_stream(predictor, source, sinks=(), *, motion=None, stale_after=0.2, max
     stale_after, max_gap : float, default=0.2, 2.0
         Seconds; see :class:`TickAligner`.
     duration, idle_timeout : float or None, default=None
-        Seconds of wall time in all, and without a sample, before stopping.
+        Seconds of wall time in all, and without a sample once samples have come,
+        before stopping.
     poll_interval : float, default=0.02
         Longest wait for the source at a time (s).
     stop : callable or None, default=None
@@ -156,7 +158,7 @@ def run_stream(predictor, source, sinks=(), *, motion=None, stale_after=0.2, max
                 counts.alarms += bool(alarm)
                 counts.stale_ticks += bool(old)
 
-    started = last_sample = time.perf_counter()
+    started, last_sample = time.perf_counter(), None
     stopped_by = "end"
     try:
         while True:
@@ -169,7 +171,8 @@ def run_stream(predictor, source, sinks=(), *, motion=None, stale_after=0.2, max
                 break
             if source.exhausted:
                 break
-            if idle_timeout is not None and now - last_sample >= idle_timeout:
+            if (idle_timeout is not None and last_sample is not None
+                    and now - last_sample >= idle_timeout):
                 stopped_by = "idle"
                 break
             samples = source.poll(poll_interval)
@@ -178,8 +181,8 @@ def run_stream(predictor, source, sinks=(), *, motion=None, stale_after=0.2, max
             last_sample = time.perf_counter()
             stamps, rows, stale, restart, received = [], {}, [], [], []
             for arm, stamp, values, at in samples:
-                aligner.push(arm, stamp, values)
-                ticks = aligner.ready()
+                aligner.push(arm, stamp, values, at)
+                ticks = aligner.ready(time.perf_counter())
                 if ticks.stamp.size:
                     stamps.append(ticks.stamp)
                     for name, v in ticks.samples.items():

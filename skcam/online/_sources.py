@@ -8,6 +8,7 @@ decoding it, and never raises on bad data.
 
 import collections
 import csv
+import heapq
 import os
 import select
 import selectors
@@ -190,18 +191,24 @@ class UdpSource:
         self._jaw[arm] = jaw
         return sample.timestamp, np.append(sample.translation, jaw)
 
-    def poll(self, timeout, max_datagrams=4096):
+    def poll(self, timeout, max_datagrams=256):
         """The samples that arrived, waiting up to ``timeout`` s for the first.
+
+        At most ``max_datagrams`` are read per arm (so that a backlog is read evenly
+        across the arms); each arm's come in the order they arrived, the arms merged by
+        timestamp: what is aligned does not depend on the order the sockets were read in.
 
         Returns
         -------
         samples : list of (arm, stamp, values, received)
             ``received``: ``time.perf_counter()`` when read.
         """
-        out = []
+        arrived = []
         for key, _ in self._selector.select(timeout):
             arm, sock = key.data, key.fileobj
-            while len(out) < max_datagrams:
+            out = []
+            arrived.append(out)
+            for _ in range(max_datagrams):
                 try:
                     data = sock.recv(self.max_bytes + 1)
                 except (BlockingIOError, InterruptedError):
@@ -217,8 +224,9 @@ class UdpSource:
                     self.faults_[exc.kind] += 1
                     continue
                 out.append((arm, stamp, values, received))
-        out.sort(key=lambda s: s[3])
-        return out
+        # each arm's in the order they came (a reordering is the aligner's to count), the
+        # arms interleaved by their timestamps, not by the order the sockets were read
+        return list(heapq.merge(*arrived, key=lambda s: s[1]))
 
     def assemble(self, samples):
         """Raw channels and camera of aligned ticks: ``samples`` is ``{arm: (k, d)}``.
@@ -365,6 +373,11 @@ class TableSource:
         """Read what is there already, so that a bad header fails at construction."""
         if self.format == "csv":
             self._read_csv(timeout=0.0)
+        else:
+            self._read_parquet()
+        if self._rows is None:
+            raise ValueError(f"{self.name}: no header yet; a followed table must have its "
+                             "header when the stream starts.")
 
     def _chunk(self, timeout):
         """Bytes available now from the CSV input (b"" at its end, None: nothing yet)."""
