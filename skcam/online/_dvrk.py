@@ -37,6 +37,13 @@ class DatagramError(ValueError):
     a field missing), ``"wrong_type"``, ``"non_finite"`` (NaN or infinity),
     ``"out_of_range"`` (beyond ``max_abs``) and ``"invalid"`` (``"Valid": false``).
 
+    Parameters
+    ----------
+    kind : str
+        The fault (one of :data:`DATAGRAM_FAULTS`).
+    message : str
+        What was wrong.
+
     Examples
     --------
     >>> from skcam.online import DatagramError, decode_streamer_datagram

@@ -66,7 +66,8 @@ def run_stream(predictor, source, sinks=(), *, motion=None, stale_after=0.2, max
     -------
     summary : Bunch
         ``ticks`` (messages made), ``alarms``, ``stale_ticks``, ``samples`` (aligned
-        samples fed to the model), ``received`` (per arm), ``faults`` (dict, by kind,
+        samples fed to the model), ``received`` (per arm), ``accepted`` (samples the
+        aligner took), ``faults`` (dict, by kind,
         every count even zero ones of the aligner), ``n_faults``, ``latency_ms``
         (median, p99 and max of receive-to-send per tick: from reading the sample that
         completed the tick to the last sink's send), ``seconds``, ``stopped_by``
@@ -211,6 +212,7 @@ def run_stream(predictor, source, sinks=(), *, motion=None, stale_after=0.2, max
 
     return Bunch(ticks=counts.ticks, alarms=counts.alarms, stale_ticks=counts.stale_ticks,
                  samples=counts.samples, received=dict(source.received_),
+                 accepted=aligner.counts_["accepted"],
                  faults=faults, n_faults=int(sum(faults.values())),
                  latency_ms={"median": q(50), "p99": q(99),
                              "max": float(lat.max()) if lat.size else math.nan},
