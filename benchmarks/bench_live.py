@@ -9,8 +9,9 @@ socket) on one core (1 torch thread, BLAS limited to 1, pinned to CPU 0 where al
 * ``latency``: receive-to-send per tick (from reading the datagram that completed a
   tick to the controller's datagram sent), median, p99 and max over ``--seconds`` of
   stream, for the streaming-native net at the default size (64) and the paper's
-  (1100/300), each beside the model's own time per tick measured in the same run
-  (``StreamingPredictor.update`` of one tick's samples, no network). Goal: p99 <= 5 ms
+  (1100/300), each beside the model's own time for one tick's 5 samples at once, measured
+  in the same run (``StreamingPredictor.update``, no network; live, the samples are
+  stepped as they arrive, so a tick's latency holds one step). Goal: p99 <= 5 ms
   (default) and <= 20 ms (paper size).
 * ``soak``: ``--soak-minutes`` (the issue asks for 60) of stream with injected faults:
   1 % of the datagrams lost, send-time jitter up to 3 ms, PSM2 silent for 0.5 s every
@@ -223,7 +224,7 @@ def main():
             print(f"Receive-to-send latency per tick at {FS:g} Hz ({args.seconds:g} s of "
                   f"stream, 4 arms, a tick every {HOP} samples; one core, {pinned})")
             print(f"  {'model':28s} {'ticks':>6s} {'p50 ms':>8s} {'p99 ms':>8s} "
-                  f"{'max ms':>8s} {'model ms/tick':>14s} {'goal p99':>9s}")
+                  f"{'max ms':>8s} {'model ms/5 s.':>14s} {'goal p99':>9s}")
             for label in args.models:
                 predictor = streaming_predictor(SIZES[label])
                 own = model_tick_ms(predictor, rec)
@@ -237,7 +238,7 @@ def main():
                 rows.append({"model": f"streaming-native net {SIZES[label]}",
                              "seconds": fmt(args.seconds, 0), "ticks": s.ticks,
                              "p50 ms": fmt(lat["median"]), "p99 ms": fmt(lat["p99"]),
-                             "max ms": fmt(lat["max"]), "model alone ms / tick": fmt(own),
+                             "max ms": fmt(lat["max"]), "model alone ms / 5 samples": fmt(own),
                              "goal p99 ms": fmt(goal, 0),
                              "met": "yes" if lat["p99"] <= goal else "no",
                              "faults": s.n_faults})
@@ -245,8 +246,10 @@ def main():
                 "Receive-to-send latency per tick: from reading the UDP datagram that "
                 "completed a tick to the controller's datagram sent, a sender process "
                 f"replaying the dVRK socket streamer at 50 Hz real time ({pinned}, 1 torch "
-                "thread); 'model alone' is StreamingPredictor.update of one tick's samples "
-                "in the same run, no network."), pinned=pinned)
+                "thread); 'model alone' is StreamingPredictor.update of one tick's 5 samples "
+                "at once in the same run, no network (live, the samples come one per "
+                "datagram batch and are stepped as they arrive, so a tick's latency holds "
+                "one step, not five)."), pinned=pinned)
             if args.soak_minutes > 0:
                 soak(args, rec, table, pinned)
     finally:
