@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from skcam import __version__, simulate_recordings
-from skcam.cli import build_parser, demo, main
-from skcam.io import write_folder
+from skcam.cli import build_parser, main
+from skcam.cli.demo import demo
+from skcam.io import read_folder, write_folder
 from skcam.study import EXPERIMENTS
 
 
@@ -37,19 +38,19 @@ def test_quick_demo_reports_consistent_paper_metrics(capfd):
 
 def test_main_dispatches_demo(capsys, monkeypatch):
     calls = {}
-    monkeypatch.setattr("skcam.cli.demo", lambda **kw: calls.update(kw) or {})
+    monkeypatch.setattr("skcam.cli.demo.demo", lambda **kw: calls.update(kw) or {})
     assert main(["demo", "--seed", "3", "--members", "5", "--quick"]) == 0
     assert calls == {"seed": 3, "model": None, "n_estimators": 5, "duration": None,
-                     "quick": True, "event_level": False, "simulator_version": 2}
+                     "quick": True, "event_level": False, "simulator_version": 3}
     assert main(["demo", "--model", "best", "--duration", "0.5"]) == 0
     assert calls["model"] == "best" and calls["duration"] == 0.5 and calls["n_estimators"] is None
-    assert main(["demo", "--simulator-version", "3"]) == 0
-    assert calls["simulator_version"] == 3
+    assert main(["demo", "--simulator-version", "2"]) == 0
+    assert calls["simulator_version"] == 2
 
 
 def test_demo_on_simulator_v3_shows_both_ceilings_and_reads_shares_on_the_population():
     out = io.StringIO()
-    res = demo(seed=1, model="geometry-logreg", quick=True, simulator_version=3, out=out)
+    res = demo(seed=1, model="geometry-logreg", quick=True, out=out)  # v3: the default
     text = out.getvalue()
     assert "simulator version 3" in text
     assert res["population_ceiling"] is not None and res["ceiling"] is not None
@@ -57,7 +58,7 @@ def test_demo_on_simulator_v3_shows_both_ceilings_and_reads_shares_on_the_popula
     assert "the population ceiling allows" in text
     # v2's demo has the oracle only (the data carry no population ground truth)
     v2 = io.StringIO()
-    assert demo(seed=1, model="geometry-logreg", quick=True, out=v2)[
+    assert demo(seed=1, model="geometry-logreg", quick=True, simulator_version=2, out=v2)[
         "population_ceiling"] is None
     assert "population ceiling allows" not in v2.getvalue()
 
@@ -65,9 +66,9 @@ def test_demo_on_simulator_v3_shows_both_ceilings_and_reads_shares_on_the_popula
 def test_demo_fits_any_factory_model_and_shows_the_ceiling(tmp_path):
     out = io.StringIO()
     res = demo(seed=1, model="geometry-logreg", quick=True, out=out)
-    from skcam.cli import _write_results
+    from skcam.cli._common import write_results
 
-    _write_results(tmp_path / "demo.json", ["demo"], res["comparison"])
+    write_results(tmp_path / "demo.json", ["demo"], res["comparison"])
     import csv
 
     with open(tmp_path / "demo.csv") as handle:
@@ -75,7 +76,7 @@ def test_demo_fits_any_factory_model_and_shows_the_ceiling(tmp_path):
     assert [r["model"] for r in table][0] == "geometry-logreg"
     assert float(table[0]["accuracy"]) == pytest.approx(res["accuracy"], abs=5e-4)
     assert set(res["rows"]) == {"geometry-logreg", "reactive tracking rule", "stratified guess",
-                                "Bayes ceiling (oracle)"}
+                                "Bayes ceiling (oracle)", "Bayes ceiling (population)"}
     assert "Bayes ceiling" in out.getvalue() and "lstm-ensemble" not in out.getvalue()
     # the demo names the CPU its figures come from
     import torch
@@ -112,7 +113,7 @@ def test_user_errors_are_one_line_before_any_work(argv, message, capsys, monkeyp
         raise AssertionError("work started before the arguments were checked")
 
     monkeypatch.setattr("skcam.study.run_study", fail)
-    monkeypatch.setattr("skcam.cli.demo", fail)
+    monkeypatch.setattr("skcam.cli.demo.demo", fail)
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2
@@ -162,7 +163,7 @@ def test_study_runs_the_simulator_version_asked(monkeypatch, tmp_path):
     seen = []
     monkeypatch.setattr("skcam.study.run_study",
                         lambda recordings, config, **k: seen.append(config.simulator))
-    for extra, version in (([], 2), (["--simulator-version", "3"], 3)):
+    for extra, version in (([], 3), (["--simulator-version", "2"], 2)):
         assert main(["study", "--preset", "quick", "--out", str(tmp_path), "--quiet",
                      *extra]) == 0
         assert seen[-1]["version"] == version
@@ -177,9 +178,12 @@ FIT = ["--model", "geometry-logreg", "--hop", "10", "--negatives", "5", "--quiet
 
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
+    from skcam.io import write_rosbag
+
     root = tmp_path_factory.mktemp("own")
     recs = simulate_recordings(n_experts=2, n_novices=1, duration=120.0, random_state=0)
     write_folder(recs, root / "data")
+    write_rosbag(recs[0], root / "trial.bag", ros_version=1)
     return root
 
 
@@ -240,12 +244,14 @@ def test_predict_and_stream_agree(fitted, folder, capsys, monkeypatch):
     summary = pd.read_csv(out / "summary.csv")
     assert list(summary.recording)[-1] == "all" and len(summary) == 7
     assert summary.movements.iloc[-1] == summary.movements.iloc[:-1].sum() > 0
-    table = pd.read_csv(out / "E2_simulated_cuff_closure.csv")
+    # the busiest recording, so that the comparison has alarms to compare
+    busiest = summary.iloc[:-1].sort_values("movements").recording.iloc[-1].replace("/", "_")
+    table = pd.read_csv(out / f"{busiest}.csv")
     assert list(table.columns) == ["time", "probability", "calibrated_probability", "alarm",
                                    "camera_moving"]
-    assert (out / "E2_simulated_cuff_closure.png").stat().st_size > 10_000
+    assert (out / f"{busiest}.png").stat().st_size > 10_000
     capsys.readouterr()
-    assert main(["stream", str(model), str(folder / "data" / "E2_simulated_cuff_closure.csv"),
+    assert main(["stream", str(model), str(folder / "data" / f"{busiest}.csv"),
                  "--speed", "0"]) == 0
     text = capsys.readouterr().out
     streamed = [line.split() for line in text.splitlines() if line.startswith("ALARM")]
@@ -354,6 +360,28 @@ def test_missing_surgeon_column_is_named_unless_grouping_by_recording(folder, tm
     (["info", "{tmp}/none.skcam"], "No model file"),
     (["study", "--dask", "tcp://127.0.0.1:1", "--experiments", "nonsense"],
      "Unknown experiments"),
+    # options that cannot act on the sources given are refused, named (issue 29)
+    (["stream", "{tmp}/none.skcam", "{table}", "--arms", "PSM1"],
+     "--arms names the instrument arms of a ROS bag; SOURCE"),
+    (["predict", "{tmp}/none.skcam", "--data", "{table}", "--out", "{tmp}/p", "--arms", "PSM1"],
+     "--arms names the instrument arms of a ROS bag; --data has no bag"),
+    (["fit", "--data", "{data}", "--arms", "PSM1", "PSM2", "--out", "{tmp}/m"],
+     "--arms names the instrument arms"),
+    (["stream", "{tmp}/none.skcam", "{bag}", "--column-map", '{{"a": "b"}}'],
+     "--column-map: how a table is read; SOURCE"),
+    (["stream", "{tmp}/none.skcam", "{bag}", "--length-unit", "mm"], "--length-unit: how a"),
+    (["predict", "{tmp}/none.skcam", "--data", "{bag}", "--out", "{tmp}/p", "--angle-unit",
+      "deg", "--time-unit", "ms"], "--angle-unit, --time-unit: how a table is read"),
+    (["fit", "--data", "{bag}", "--groups", "recording", "--manifest", "m.csv", "--out",
+      "{tmp}/m"], "--manifest names the manifest of a folder of tables; --data has no"),
+    (["study", "--length-unit", "mm"], "--length-unit needs --data FOLDER"),
+    (["study", "--manifest", "m.csv", "--fs", "100"], "--manifest, --fs need --data FOLDER"),
+    (["study", "--angle-unit", "deg", "--time-unit", "ms"], "--angle-unit, --time-unit need"),
+    (["study", "--no-calibration"], "--no-calibration: how --dry-run costs the cells"),
+    (["study", "--calibration-seconds", "2"], "--calibration-seconds: how --dry-run costs"),
+    (["study", "--dry-run", "--no-calibration", "--calibration-seconds", "2"], "pass one"),
+    (["study", "--dry-run", "--dask", "tcp://127.0.0.1:1"], "--dask: how the cells run"),
+    (["study", "--dry-run", "--no-resume"], "--no-resume: how the cells run"),
 ])
 def test_fit_predict_stream_info_errors_are_one_line_before_any_work(
         argv, message, folder, tmp_path, capsys, monkeypatch):
@@ -361,9 +389,11 @@ def test_fit_predict_stream_info_errors_are_one_line_before_any_work(
         raise AssertionError("work started before the arguments were checked")
 
     for target in ("skcam.workflow.fit_camera_model", "skcam.workflow.load_camera_model",
-                   "skcam.io.read_folder", "skcam.io.read_table", "skcam.study.run_study"):
+                   "skcam.io.read_folder", "skcam.io.read_table", "skcam.io.read_rosbag",
+                   "skcam.study.run_study", "skcam.study.calibrate", "skcam.study.dry_run"):
         monkeypatch.setattr(target, fail)
-    argv = [a.format(data=folder / "data", tmp=tmp_path) for a in argv]
+    argv = [a.format(data=folder / "data", tmp=tmp_path, bag=folder / "trial.bag",
+                     table=folder / "data" / "E1_simulated_cuff_closure.csv") for a in argv]
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2
@@ -457,3 +487,87 @@ def test_study_dask_address_runs_the_cells_on_that_cluster(tmp_path, monkeypatch
                      cluster.scheduler_address]) == 0
         assert seen == {"backend": "DaskDistributedBackend", "n_jobs": -1,
                         "scheduler": cluster.scheduler_address}
+
+
+def test_stream_has_no_manifest_option(folder, capsys):
+    # SOURCE is one table or one bag (a folder is refused): a manifest could not act
+    with pytest.raises(SystemExit) as exc:
+        main(["stream", "m.skcam", str(folder / "trial.bag"), "--manifest", "m.csv"])
+    assert exc.value.code == 2
+    assert "unrecognized arguments: --manifest m.csv" in capsys.readouterr().err
+
+
+def test_reading_options_given_reach_the_reader(folder, tmp_path, monkeypatch):
+    # the options a check refuses where they cannot act still act where they can: their
+    # parser defaults are None (so a check sees them given), the reader gets the values
+    seen = []
+
+    def read_folder(path, **kwargs):
+        seen.append(kwargs)
+        raise _Reached
+
+    monkeypatch.setattr("skcam.io.read_folder", read_folder)
+    base = ["--data", str(folder / "data"), *FIT, "--out", str(tmp_path / "m.skcam")]
+    for extra in ([], ["--manifest", "manifest.csv", "--length-unit", "mm", "--angle-unit",
+                       "deg", "--time-unit", "ms"]):
+        with pytest.raises(_Reached):
+            main(["fit", *base, *extra])
+    units = ("manifest", "length_unit", "angle_unit", "time_unit")
+    assert [tuple(k[u] for u in units) for k in seen] == [
+        ("manifest.csv", "m", "rad", "s"), ("manifest.csv", "mm", "deg", "ms")]
+    seen.clear()
+    with pytest.raises(_Reached):  # study --data: the same options, the same reader
+        main(["study", "--data", str(folder / "data"), "--length-unit", "cm", "--quiet",
+              "--out", str(tmp_path / "r")])
+    assert [tuple(k[u] for u in units) for k in seen] == [("manifest.csv", "cm", "rad", "s")]
+
+
+def test_study_calibration_seconds_act_with_dry_run(monkeypatch, capsys):
+    from skcam.study import Throughput
+
+    budgets = []
+
+    def calibrate(config, budget):
+        budgets.append(budget)
+        return Throughput.nominal(config)
+
+    monkeypatch.setattr("skcam.study.calibrate", calibrate)
+    for extra, budget in (([], 5.0), (["--calibration-seconds", "2"], 2.0)):
+        assert main(["study", "--dry-run", "--experiments", "baselines", *extra]) == 0
+        assert budgets[-1] == budget
+    assert f"for about {budget:g} s" in capsys.readouterr().out
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_a_signed_model_loaded_without_its_key_is_noted_once(fitted, folder, capsys,
+                                                              monkeypatch):
+    monkeypatch.delenv("SKCAM_MODEL_KEY", raising=False)
+    table = str(folder / "data" / "E1_simulated_cuff_closure.csv")
+    assert main(["stream", str(fitted[0]), table, "--speed", "0"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("is signed, but no key was given: its signature is not verified") == 1
+    assert "load_model" not in err  # the loader's words (its Python API) are not repeated
+    assert main(["stream", str(fitted[0]), table, "--speed", "0", "--key",
+                 "k1-0123456789abcdef"]) == 0
+    assert "signed" not in capsys.readouterr().err
+
+
+def test_fit_reads_a_folder_of_symbolic_links(folder, tmp_path, monkeypatch):
+    # issue 29: tables linked from another disk were refused ("lists files outside")
+    linked = tmp_path / "linked"
+    linked.mkdir()
+    for table in (folder / "data").glob("*.csv"):
+        if table.name != "manifest.csv":
+            (linked / table.name).symlink_to(table)
+    (linked / "manifest.csv").write_text((folder / "data" / "manifest.csv").read_text())
+    seen = []
+
+    def fit_camera_model(recordings, *a, **k):
+        seen.extend(recordings)
+        raise _Reached
+
+    monkeypatch.setattr("skcam.workflow.fit_camera_model", fit_camera_model)
+    with pytest.raises(_Reached):
+        main(["fit", "--data", str(linked), *FIT, "--out", str(tmp_path / "m.skcam")])
+    assert sorted(r.name for r in seen) == sorted(
+        r.name for r in read_folder(folder / "data"))

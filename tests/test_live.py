@@ -53,9 +53,10 @@ def model(model_file):
 
 @pytest.fixture(scope="module")
 def recording():
-    """25 s of three instruments (seed 2: the model raises alarms on it)."""
+    """25 s of three instruments (seed 3 of simulator v3: 4 camera movements, and the model
+    raises alarms on it, so the alarm path and the camera-motion block are exercised)."""
     [rec] = simulate_recordings(n_experts=1, n_novices=0, tasks=("simulated_cuff_closure",),
-                                duration=25.0, random_state=2)
+                                duration=25.0, random_state=3)
     return rec
 
 
@@ -247,12 +248,21 @@ def offline(model, rec, moving=None):
     return trace
 
 
+def float32_atol(proba, calibrated):
+    """Per tick, what live and offline calibrated probabilities may differ by: the live
+    predictor runs in float32, so its raw probability is the offline one to a few float32
+    eps (measured: at most 2 on simulator v3's seeds 0-9), and the calibrator's logit shift
+    scales a raw difference by its slope c(1-c)/(p(1-p)) (up to ~20 where p nears 1)."""
+    proba, calibrated = np.asarray(proba), np.asarray(calibrated)
+    slope = calibrated * (1 - calibrated) / (proba * (1 - proba))
+    return 4 * np.finfo(np.float32).eps * slope
+
+
 def assert_same_ticks(messages, trace):
     assert len(messages) == trace.time.size
     np.testing.assert_allclose([m["time"] for m in messages], trace.time, rtol=0, atol=1e-9)
-    # float32 rounding: the histories are batched differently live and offline
-    np.testing.assert_allclose([m["probability"] for m in messages], trace.calibrated,
-                               rtol=0, atol=1e-6)
+    diff = np.abs(np.array([m["probability"] for m in messages]) - trace.calibrated)
+    assert np.all(diff <= float32_atol(trace.proba, trace.calibrated)), diff.max()
     assert [m["alarm"] for m in messages] == trace.alarm.tolist()
 
 
@@ -434,11 +444,31 @@ def test_live_options_that_do_not_apply_are_refused(model_file, tmp_path, capsys
         (["-", "--follow"], "follows a file"),
         (["--udp", "PSM1=0", "--idle-timeout", "-1"], "--idle-timeout must"),
         (["--udp", "PSM1=0", "--psm-frame", "base"], "give the ECM's port"),
+        (["--udp", "PSM1=x"], "--udp 'PSM1=x': 'x' is not [HOST:]PORT"),
+        (["--udp", "PSM1=0", "--speed", "2"], "--speed paces a replay"),
+        (["-", "--speed", "0"], "--speed paces a replay"),
+        (["-", "--psm-frame", "base"], "--psm-frame is the frame of the dVRK's"),
+        (["--udp", "PSM1=0", "--send-every", "alarm"], "--send-every: what --send and"),
+        (["--udp", "PSM1=0", "--send", "nowhere"], "--send: 'nowhere' is not"),
+        ([str(table), "--stale-after", "1", "--idle-timeout", "2"],
+         "--stale-after, --idle-timeout: for a live source"),
     ]:
         with pytest.raises(SystemExit) as exc:
             main(["stream", str(model_file), *argv])
         assert exc.value.code == 2
         assert needle in capsys.readouterr().err, argv
+
+
+def test_source_may_follow_the_options_of_stream_only():
+    from skcam.cli import build_parser
+
+    parser = build_parser()
+    args = parser.parse_args(["stream", "m.skcam", "--jsonl", "--send-every", "alarm", "-"])
+    assert (args.model, args.source, args.jsonl, args.send_every) == ("m.skcam", "-", True,
+                                                                       "alarm")
+    assert parser.parse_args(["stream", "--udp", "PSM1=0", "m.skcam"]).source is None
+    with pytest.raises(SystemExit):  # the other commands parse as before
+        parser.parse_args(["info", "--debug", "m.skcam", "extra"])
 
 
 # -- the end-to-end test: sender, receiver and controller processes ---------------------------
@@ -515,8 +545,9 @@ def test_end_to_end_sender_receiver_and_controller_processes(model_file, recordi
     assert [m["tick"] for m in messages] == list(range(len(expected)))
     np.testing.assert_allclose([m["time"] for m in messages], expected.time, rtol=0,
                                atol=1e-9)
-    np.testing.assert_allclose([m["probability"] for m in messages],
-                               expected.calibrated_probability, rtol=0, atol=1e-6)
+    diff = np.abs(np.array([m["probability"] for m in messages])
+                  - expected.calibrated_probability.to_numpy())
+    assert np.all(diff <= float32_atol(expected.probability, expected.calibrated_probability))
     assert [m["alarm"] for m in messages] == expected.alarm.tolist()
     assert all(m["health"] == {"ok": True, "stale": [], "faults": 0} for m in messages)
 

@@ -113,6 +113,15 @@ def test_format_prints_the_papers_table_beside_the_references(comparison):
         confusion=False)
 
 
+def test_window_rows_carry_the_auc_of_their_probabilities(comparison):
+    # the stratified guess's probabilities are its 0/1 predictions: the AUC of a binary
+    # score is (TPR + TNR) / 2, its accuracy on balanced windows
+    guess = comparison.row("stratified guess")
+    assert math.isclose(guess["auc"], guess["accuracy"])
+    assert 0.5 < comparison.row(MODEL)["auc"] <= 1.0
+    assert math.isnan(comparison.row("random alarms, rate-matched")["auc"])
+
+
 def test_bad_arguments_are_named(recordings):
     with pytest.raises(ValueError, match="Unknown references"):
         compare_models(recordings, MODEL, references=("coin",))
@@ -123,6 +132,10 @@ def test_bad_arguments_are_named(recordings):
         compare_models(recordings, MODEL, rates=(0.0,))
     with pytest.raises(ValueError, match="cv=9 folds"):
         compare_models(recordings, MODEL, labeller=_labeller(), cv=9)
+    # n_jobs=0 has no meaning: refused before the labelling, not by joblib after it
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match=f"n_jobs must be .* got {bad!r}"):
+            compare_models(recordings, MODEL, labeller=_labeller(), n_jobs=bad)
 
 
 def test_ceiling_row_needs_and_uses_the_ground_truth(recordings):
@@ -144,7 +157,8 @@ def test_ceiling_row_needs_and_uses_the_ground_truth(recordings):
 
 def test_bundle_streams_what_it_predicts_offline(bundle, recordings):
     model, _ = bundle
-    rec = recordings[3]
+    # the busiest recording, so that the comparison has alarms to compare
+    rec = max(recordings, key=lambda r: len(r.metadata["true_onsets"]))
     offline = model.predict_recording(rec)
     assert offline.alarm.any() and offline.moving.any()
     stream = model.streaming_predictor()
@@ -270,3 +284,19 @@ def test_bundle_predicts_recordings_without_movements_or_camera(bundle, recordin
     trace = model.predict_recording(blind)
     assert trace.movements is None and trace.moving is None
     assert trace.alarm.shape == trace.time.shape
+
+
+def test_card_and_file_manifest_record_the_same_versions(bundle, tmp_path):
+    # Three helpers had recorded versions, disagreeing: the card lacked torch, skorch
+    # and skops, which the file manifest had (issue 29); now one, library_versions.
+    import importlib.metadata
+
+    from skcam.utils import library_versions
+
+    model, _ = bundle
+    path = save_camera_model(model, tmp_path / "v.skcam")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        info = model_info(path)
+    assert info["versions"] == model.card["versions"] == library_versions()
+    assert model.card["versions"]["torch"] == importlib.metadata.version("torch")

@@ -90,7 +90,13 @@ class HorizonLabeller(BaseEstimator):
         parameter (how far ahead a controller must know), not a hyperparameter.
     history : float, default=4.0
         Seconds of raw kinematics returned per anchor: the longest window duration a
-        pipeline can then crop. The paper's longest segment is 4 s.
+        pipeline can then crop. The paper's longest segment is 4 s, so by default every
+        duration it compared (0.5-4 s) is cropped from the same anchors. ``skcam fit``
+        trains one model instead and labels with 2 s, the longest window of the
+        factory's models (:func:`~skcam.make_camera_pipeline`): a longer history only
+        drops positives whose history touches an earlier movement (313 of 392 kept
+        with 2 s, 263 with 4 s on the built-in data:
+        ``benchmarks/results/anchor_counts.csv``).
     negatives_per_positive : int or "all", default=20
         Negatives drawn per positive of each recording. The default leaves enough for a
         balanced test split and 15 disjoint majority subsets (the paper's ensemble).
@@ -102,20 +108,17 @@ class HorizonLabeller(BaseEstimator):
     threshold, hysteresis, min_movement, merge_gap : float
         Camera-movement detection, see :func:`detect_camera_movements` (``threshold``
         in m/s, ``min_movement`` = its ``min_duration`` and ``merge_gap`` in seconds).
-    margin : float, default=0.2
+    margin : float, default=0.0
         Seconds by which each *detected* movement is widened on both sides
         (``movements="detect"`` only; ``movements_`` holds the widened intervals, and
-        positives are anchored ``horizon`` before the widened onset). A detector on the
-        camera trajectory finds a smooth start late by the part of it hidden under the
-        endpoint noise, while the instruments are already held (the da Vinci freezes
-        them as the camera moves): without a margin, the windows of late-found onsets
-        end in frozen samples of the movement they are to predict, which a model reads
-        on kinematics whose camera timing carries no information (measured on
-        :func:`~skcam.datasets.overlay_camera`: 15 % of positives ended in 1-7 frozen
-        samples, i.e. onsets found up to 0.14 s late at 50 Hz, and gradient boosting
-        scored 0.53, 3.4 standard errors above chance, on a negative control;
-        ``tests/test_overlay.py``, ``benchmarks/overlay_jigsaws.py``). 0.2 s covers the
-        latest onset measured there with a margin. 0 is the detector's own estimate.
+        positives are anchored ``horizon`` before the widened onset). The detector
+        locates each onset (:func:`detect_camera_movements`, ``onset="located"``), so no
+        pad is needed: measured against true onsets (``benchmarks/onset_lateness.py``,
+        three seeds), the 95th percentile of its lateness is 0 samples on minimum-jerk,
+        abrupt and overlaid starts, and at most 0.6 % of onsets are found 1-2 samples
+        late; a pad would turn horizon 0 (the movement begins right after the window,
+        the paper's task) into a later horizon for every exactly-found onset. Widen for
+        a camera whose starts the detector finds later (measure them first).
     movements : {"detect", "metadata"}, default="detect"
         Where camera movements come from: detected on the camera trajectory, or read
         from ``recording.metadata["camera_movements"]`` (an ``(n, 2)`` array of
@@ -201,7 +204,7 @@ class HorizonLabeller(BaseEstimator):
 
     def __init__(self, horizon=0.0, history=4.0, *, negatives_per_positive=20, guard=0.0,
                  threshold=0.005, hysteresis=0.4, min_movement=0.2, merge_gap=0.3,
-                 margin=0.2, movements="detect", group_by="surgeon", fs=None, dtype="float32",
+                 margin=0.0, movements="detect", group_by="surgeon", fs=None, dtype="float32",
                  random_state=None):
         self.horizon = horizon
         self.history = history
@@ -265,16 +268,49 @@ class HorizonLabeller(BaseEstimator):
         return recordings
 
     # -- labelling ----------------------------------------------------------------------
+    def find_movements(self, recording):
+        """The camera movements of ``recording``, found as this labeller labels them.
+
+        The one path to a recording's movements: the labels, the event-level scores
+        (:func:`~skcam.online.recording_traces`), the streaming net's step targets
+        (:func:`~skcam.nn.make_step_sequences`) and a saved model's streamed events
+        (:meth:`~skcam.workflow.CameraModel.movements`) all call it. Needs no fit.
+
+        Parameters
+        ----------
+        recording : Recording
+
+        Returns
+        -------
+        movements : ndarray of shape (n_movements, 2), dtype int
+            ``[onset, end)`` sample indices: detected with this labeller's settings
+            (``threshold``, ``hysteresis``, ``min_movement``, ``merge_gap``, ``margin``)
+            or read from ``metadata["camera_movements"]`` (``movements="metadata"``).
+
+        Examples
+        --------
+        >>> from skcam import HorizonLabeller, simulate_recordings
+        >>> rec = simulate_recordings(n_experts=1, n_novices=0, duration=60.0,
+        ...                           random_state=0)[0]
+        >>> found = HorizonLabeller().find_movements(rec)
+        >>> found.shape[1], bool((found[:, 1] > found[:, 0]).all())
+        (2, True)
+        """
+        self._validate_params()
+        if not isinstance(recording, Recording):
+            raise ValueError(f"find_movements takes a Recording; got "
+                             f"{type(recording).__name__}.")
+        if self.movements == "metadata":
+            return _movements_from_metadata(recording)
+        return detect_camera_movements(
+            recording.camera, recording.fs, threshold=self.threshold,
+            hysteresis=self.hysteresis, min_duration=self.min_movement,
+            merge_gap=self.merge_gap, margin=self.margin,
+        )
+
     def _label_one(self, rec, rng, n_hist, n_horizon, n_guard):
         """Positive and negative anchors (sample indices) of one recording."""
-        if self.movements == "metadata":
-            movements = _movements_from_metadata(rec)
-        else:
-            movements = detect_camera_movements(
-                rec.camera, rec.fs, threshold=self.threshold, hysteresis=self.hysteresis,
-                min_duration=self.min_movement, merge_gap=self.merge_gap,
-                margin=self.margin,  # a smooth start is found late (see margin)
-            )
+        movements = self.find_movements(rec)
         n = rec.n_samples
         info = {"recording": rec.name, "n_samples": n, "movements": len(movements),
                 "positives": 0, "positives_dropped_overlap": 0, "valid_negative_anchors": 0,
@@ -397,6 +433,13 @@ class HorizonLabeller(BaseEstimator):
     def fit_resample(self, recordings, y=None):
         """Label ``recordings`` and return the windows, labels and groups.
 
+        Named after imbalanced-learn's ``fit_resample`` (fit, then return the samples a
+        model trains on) because it is the same step of a workflow, but it is not an
+        imbalanced-learn sampler: it takes recordings, not ``X``, and returns a third
+        value, the ``groups`` every grouped split of the windows needs. To label more
+        recordings with the settings and layout a labeller was fitted on (e.g. a
+        held-out set), use :meth:`label`.
+
         Parameters
         ----------
         recordings : Recording or iterable of Recording
@@ -415,7 +458,64 @@ class HorizonLabeller(BaseEstimator):
         groups : ndarray of shape (n_anchors,), dtype object
             Surgeon or recording of each anchor (``group_by``), for grouped splits.
         """
-        chosen = self._fit(recordings)
+        X, y, groups, self.anchors_ = self._windows(self._fit(recordings))
+        return X, y, groups
+
+    def label(self, recordings):
+        """Label new recordings as this fitted labeller labelled its own.
+
+        The task (``horizon``, ``history``, detection) and the layout the labeller was
+        fitted on (sampling rate, channels) are kept; recordings of another rate or
+        channel layout are refused. Negatives are drawn from ``random_state`` afresh, so
+        the same call gives the same anchors. The fitted attributes are left as they
+        were.
+
+        Parameters
+        ----------
+        recordings : Recording or iterable of Recording
+
+        Returns
+        -------
+        X, y, groups : as :meth:`fit_resample`
+        anchors : Bunch
+            The new anchors, as :attr:`anchors_` describes them.
+
+        Examples
+        --------
+        >>> from skcam import HorizonLabeller, simulate_recordings
+        >>> recs = simulate_recordings(n_experts=2, n_novices=0, duration=120.0,
+        ...                            random_state=0)
+        >>> lab = HorizonLabeller(history=1.0, negatives_per_positive=2, random_state=0)
+        >>> X, y, groups = lab.fit_resample(recs[:2])
+        >>> X_new, y_new, groups_new, anchors = lab.label(recs[2:])
+        >>> X_new.shape[1:] == X.shape[1:], sorted(set(groups_new))
+        (True, ['E2'])
+        """
+        check_is_fitted(self, "anchors_")
+        recordings = self._check_recordings(recordings)
+        fs = recordings[0].fs
+        if fs != self.fs_:
+            raise ValueError(f"The labeller was fitted on recordings at {self.fs_} Hz; these "
+                             f"are at {fs} Hz. Resample them first.")
+        if list(recordings[0].channel_names) != list(self.channel_names_):
+            raise ValueError(f"The labeller was fitted on channels {list(self.channel_names_)};"
+                             f" these recordings have {list(recordings[0].channel_names)}.")
+        rng = check_random_state(self.random_state)
+        n_guard = int(round(self.guard * fs))
+        chosen = []
+        for rec in recordings:
+            _, positives, negatives, info = self._label_one(
+                rec, rng, self.n_history_, self.n_horizon_, n_guard)
+            if info["skipped"]:
+                warnings.warn(f"Recording {rec.name!r} skipped: {info['skipped']}.",
+                              UserWarning, stacklevel=2)
+            chosen.append((rec, positives, negatives))
+        if sum(p.size + q.size for _, p, q in chosen) == 0:
+            raise ValueError("No anchor could be drawn from these recordings.")
+        return self._windows(chosen)
+
+    def _windows(self, chosen):
+        """X, y, groups and the anchors' Bunch of the chosen anchors of each recording."""
         n_hist = self.n_history_
         meta = {k: [] for k in ("recording", "surgeon", "expertise", "task", "anchor_index",
                                 "label")}
@@ -444,10 +544,10 @@ class HorizonLabeller(BaseEstimator):
             anchors_["label"] == 1, (anchors_["anchor_index"] + self.n_horizon_) / self.fs_,
             np.nan,
         )
-        self.anchors_ = Bunch(**anchors_)
         y = anchors_["label"].copy()
         groups = anchors_[self.group_by].copy()
-        return SampledArray(X, self.fs_), y, groups  # X carries fs: the steps check it
+        # X carries fs: the steps check it
+        return SampledArray(X, self.fs_), y, groups, Bunch(**anchors_)
 
     def summary_table(self):
         """The per-recording counts of :attr:`summary_` as aligned text.
@@ -463,3 +563,43 @@ class HorizonLabeller(BaseEstimator):
         widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
         fmt = "  ".join(f"{{:<{w}}}" for w in widths)
         return "\n".join([fmt.format(*cols)] + [fmt.format(*r) for r in rows])
+
+
+def movements_of(recordings, movements=None):
+    """Each recording's camera movements, from one source: the labelling's own path.
+
+    Parameters
+    ----------
+    recordings : iterable of Recording
+    movements : None, HorizonLabeller or dict of str to array, default=None
+        None: found as a default :class:`HorizonLabeller` labels them; a labeller (or
+        any object with ``find_movements(recording)``): found as it labels them; a
+        dict: ``[onset, end)`` sample intervals per recording name (e.g. a fitted
+        labeller's ``movements_``), which must name every recording.
+
+    Returns
+    -------
+    movements : dict of str to ndarray of shape (n_movements, 2)
+        ``[onset, end)`` sample intervals per recording name.
+
+    Examples
+    --------
+    >>> from skcam import HorizonLabeller, simulate_recordings
+    >>> from skcam.labelling import movements_of
+    >>> recs = simulate_recordings(n_experts=1, n_novices=0, duration=60.0, random_state=0)
+    >>> found = movements_of(recs)
+    >>> all((found[r.name] == HorizonLabeller().find_movements(r)).all() for r in recs)
+    True
+    """
+    recordings = list(recordings)
+    if movements is None:
+        movements = HorizonLabeller()
+    if hasattr(movements, "find_movements"):
+        return {rec.name: movements.find_movements(rec) for rec in recordings}
+    if not isinstance(movements, dict):
+        raise ValueError(f"movements must be None, a HorizonLabeller or a dict of intervals "
+                         f"per recording name; got {type(movements).__name__}.")
+    missing = [rec.name for rec in recordings if rec.name not in movements]
+    if missing:
+        raise ValueError(f"movements has no intervals for recordings {missing}.")
+    return {rec.name: np.asarray(movements[rec.name]).reshape(-1, 2) for rec in recordings}
