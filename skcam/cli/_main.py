@@ -11,6 +11,23 @@ COMMANDS = {"demo": demo, "study": study, "fit": fit, "predict": predict, "strea
             "info": info}
 
 
+class _Parser(argparse.ArgumentParser):
+    """A command's parser: argparse's, but one with ``intermixed = True`` (``stream``, whose
+    SOURCE is optional) takes its positionals after options too (``MODEL --jsonl -``),
+    which plain parsing of an optional positional refuses as unrecognized."""
+
+    intermixed = False
+
+    def parse_known_args(self, args=None, namespace=None):
+        if not self.intermixed:
+            return super().parse_known_args(args, namespace)
+        self.intermixed = False  # the intermixed parse calls parse_known_args (< 3.13)
+        try:
+            return self.parse_known_intermixed_args(args, namespace)
+        finally:
+            self.intermixed = True
+
+
 def build_parser():
     """The ``skcam`` argument parser (also read by the docs' CLI page)."""
     from .. import __version__
@@ -25,7 +42,7 @@ def build_parser():
     debug = argparse.ArgumentParser(add_help=False)
     debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="show the full traceback of an error")
-    sub = parser.add_subparsers(dest="command", required=True,
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
                                 metavar="{" + ",".join(COMMANDS) + "}")
     for command in COMMANDS.values():
         command.add_parser(sub, [debug])
