@@ -452,3 +452,32 @@ def test_results_table_renders_the_file_or_says_it_is_not_yet_measured(tmp_path,
     with pytest.raises(Exception, match="inside benchmarks/results"):
         publish_doctree(".. results-table:: ../outside.csv\n   :command: x\n",
                         settings_overrides={"halt_level": 3, "report_level": 5})
+
+
+def test_a_figure_kept_from_an_earlier_simulator_says_so_on_its_page(tmp_path, monkeypatch):
+    """A results file kept from simulator v2 (or an earlier labelling) carries
+    ``kept_for_comparison`` in its sidecar, and the docs render it under the table."""
+    import sys
+
+    pytest.importorskip("docutils")
+    from docutils.core import publish_doctree
+    from docutils.parsers.rst import directives
+
+    for sidecar in sorted(RESULTS.glob("*.json")):
+        meta = json.loads(sidecar.read_text())
+        settings = meta.get("settings") if isinstance(meta.get("settings"), dict) else {}
+        if 2 in (settings.get("version"), meta.get("simulator_version")):
+            assert meta.get("kept_for_comparison"), f"{sidecar.name}: a v2 figure unmarked"
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import results
+    from _common import write_results
+
+    monkeypatch.setattr(results, "RESULTS", tmp_path)
+    directives.register_directive("results-table", results.ResultsTable)
+    write_results(tmp_path / "old.csv", [{"model": "m", "balanced accuracy": "0.695"}],
+                  kept_for_comparison="Measured on simulator v2.")
+    text = publish_doctree(".. results-table:: old.csv\n   :command: python x.py\n",
+                           settings_overrides={"report_level": 5}).astext()
+    assert "Kept for comparison: Measured on simulator v2." in text
+    assert "kept_for_comparison" not in text  # not a row of figures

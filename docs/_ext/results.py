@@ -66,6 +66,10 @@ def provenance_nodes(meta):
     if meta.get("notes"):
         text += f" {meta['notes']}."
     para += nodes.Text(text)
+    if meta.get("kept_for_comparison"):  # a figure of an earlier simulator or labelling
+        para += nodes.Text(" ")
+        para += nodes.strong(text="Kept for comparison: ")
+        para += nodes.Text(meta["kept_for_comparison"])
     return para
 
 
@@ -131,7 +135,8 @@ class ResultsTable(CSVTable):
 
 
 #: Keys of a results file that describe the run (shown under the table, not in it).
-PROVENANCE = ("command", "date", "versions", "machine", "source", "columns", "notes", "rows")
+PROVENANCE = ("command", "date", "versions", "machine", "source", "columns", "notes", "rows",
+              "kept_for_comparison", "simulator_version")
 
 
 def _items(meta, prefix=""):
