@@ -14,6 +14,7 @@ EXAMPLES = [
     "plot_leakage.py",
     "plot_baselines.py",
     "plot_model_comparison.py",
+    "plot_event_search.py",
     "plot_online_trace.py",
 ]
 

@@ -6,7 +6,9 @@ same history; :class:`BaseRateCalibrator` makes that probability mean "a movemen
 begins within the horizon" at the stream's base rate; :class:`AlarmPolicy` turns it
 into alarms at a fitted false-alarm rate. :func:`compile_classifier` runs the networks
 without skorch's per-call overhead (torch, ONNX Runtime, int8);
-:func:`make_event_scorer` scores a pipeline at the event level, for grouped CV.
+:func:`make_event_scorer` scores a pipeline at the event level, for grouped CV, and
+:class:`EventScorer` is that score as a scikit-learn scorer (``GridSearchCV``,
+``cross_validate``).
 """
 
 from ._affine import AffinePreprocessing
@@ -15,10 +17,10 @@ from ._compile import BACKENDS, compile_classifier, networks_of
 from ._onnx import export_members_onnx, export_step_onnx, onnx_available
 from ._policy import AlarmPolicy
 from ._runtimes import CompiledClassifier
-from ._scoring import make_event_scorer, recording_traces
+from ._scoring import EventScorer, make_event_scorer, recording_traces
 from ._streaming import StreamingPredictor
 
 __all__ = ["BACKENDS", "AffinePreprocessing", "AlarmPolicy", "BaseRateCalibrator",
-           "CompiledClassifier", "StreamingPredictor", "compile_classifier",
+           "CompiledClassifier", "EventScorer", "StreamingPredictor", "compile_classifier",
            "export_members_onnx", "export_step_onnx", "make_event_scorer", "networks_of",
            "onnx_available", "recording_traces", "trace_targets"]
