@@ -8,8 +8,10 @@ The source is the first of :data:`SOURCES` in ``benchmarks/results/``: the compa
 over three data seeds (21 folds) when it has been run, else the one-seed run. The block
 between ``<!-- results:headline -->`` and ``<!-- /results:headline -->`` in README.md is
 replaced by a Markdown table of four rows of that file — the model
-``make_camera_pipeline("best")`` stands for, the paper's method (``"lstm-ensemble"``: the
-paper's balanced LSTM ensemble at a size a CPU trains in seconds), the reactive rule
+``make_camera_pipeline("best")`` stands for, a small balanced LSTM ensemble
+(``"lstm-ensemble"``: 5 x 32 units, soft vote, with camera-frame geometry channels: the
+paper's method at CPU size, not the paper's network, which is ``"paper"``: 15 members,
+hard vote), the reactive rule
 (``ref:tracking-rule``) and the Bayes ceiling — and a line with the command, machine and
 date recorded beside the file. GitHub renders the README as plain Markdown, so the
 table is written into it rather than included at build time.
@@ -57,7 +59,8 @@ def headline_block(results=RESULTS):
     meta = json.loads(path.with_suffix(".json").read_text())
     best = best_name([n for n in rows if not n.startswith("Bayes ceiling")])
     shown = [(f'`"best"` (currently `{best}`)', best),
-             ("the paper's method, small (`\"lstm-ensemble\"`)", "lstm-ensemble"),
+             ("a small balanced LSTM ensemble (`\"lstm-ensemble\"`: 5 × 32 units, soft vote; "
+              "the paper's method at CPU size)", "lstm-ensemble"),
              ("the reactive dead-zone rule (`TrackingRule`)", "ref:tracking-rule"),
              ("**Bayes ceiling** (the simulator's oracle)", "Bayes ceiling (oracle)"),
              ("**population ceiling** (the surgeon's traits unknown)",

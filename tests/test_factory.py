@@ -136,3 +136,24 @@ def test_another_module_can_register_a_model(monkeypatch):
         register_camera_model("test-dummy", build, default_duration=None, description="x")
     with pytest.raises(ValueError, match="other than 'best'"):
         register_camera_model("best", build, default_duration=None, description="x")
+
+
+def test_the_small_lstm_ensemble_is_described_as_what_it_is():
+    """``"lstm-ensemble"`` (5 x LSTM(32), soft vote, geometry channels) is the paper's method
+    at CPU size, not the paper's network (``"paper"``: 15 members, hard vote): no text of the
+    package, its docs, benchmarks or CLI help calls it "the paper's method" unqualified.
+    (README.md's table block is written by benchmarks/readme_table.py, scanned here.)"""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    files = [p for pattern in ("skcam/**/*.py", "docs/**/*.rst", "benchmarks/*.py",
+                               "examples/**/*.py", "tests/data/cli_help/*.txt")
+             for p in root.glob(pattern)]
+    bare = re.compile(r"paper's\s+method(?!\s+at\s+(CPU\s+size|a\s+size\s+a\s+CPU))")
+    found = [f"{p.relative_to(root)}: ...{m.group(0)}{p.read_text()[m.end():m.end() + 30]!r}"
+             for p in files for m in bare.finditer(p.read_text())]
+    assert not found, found
+    described = camera_model_names()
+    assert "5 x LSTM(32)" in described["lstm-ensemble"] and "soft" in described["lstm-ensemble"]
+    assert "15 x" in described["paper"] and "hard vote" in described["paper"]

@@ -12,8 +12,9 @@ def add_parser(sub, parents):
 
     p = sub.add_parser("demo", help="compare models on the built-in simulated data",
                        parents=parents,
-                       description="Simulate, label, hold out two surgeons, fit the "
-                       "paper's method (lstm-ensemble) and 'best' beside the reactive "
+                       description="Simulate, label, hold out two surgeons, fit a small "
+                       "balanced LSTM ensemble (lstm-ensemble: 5 x 32 units, soft vote; "
+                       "the paper's method at CPU size) and 'best' beside the reactive "
                        "tracking rule and a stratified guess, and print the paper's "
                        "metrics beside the Bayes ceiling.")
     p.add_argument("--seed", type=int, default=0, help="seeds everything (default 0)")
@@ -61,7 +62,9 @@ def demo(seed=0, model=None, n_estimators=None, duration=None, quick=False,
          event_level=False, simulator_version=3, out=sys.stdout):
     """Simulate, label, hold out two surgeons, and compare models beside the ceiling.
 
-    By default the package's LSTM ensemble (the paper's method) and ``"best"`` are fitted
+    By default a small balanced LSTM ensemble (``"lstm-ensemble"``: 5 × 32 units, soft
+    vote, with geometry channels; the paper's method at CPU size, not its 15-member,
+    hard-voting network ``"paper"``) and ``"best"`` are fitted
     on the same training surgeons and scored on the same balanced test windows of the
     same two held-out surgeons, beside the reactive tracking rule, a stratified guess and
     the simulator's Bayes ceiling (the oracle that knows the true probability of a
@@ -143,8 +146,9 @@ def demo(seed=0, model=None, n_estimators=None, duration=None, quick=False,
         which = "" if against == "Bayes ceiling (oracle)" else " population"
         say(f"{label}: {share:.0%} of the gain above chance that the{which} ceiling allows "
             f"(fit {row['fit_seconds']:.0f} s).")
-    say("(paper, real data, test set: accuracy 0.72 +- 0.02, TPR 0.74 +- 0.02, "
-        "TNR 0.70 +- 0.04)")
+    say("(the paper's own network, 15 x LSTM(1100, 300), hard vote (\"paper\"), on its "
+        "real data, test set: accuracy 0.72 +- 0.02, TPR 0.74 +- 0.02, TNR 0.70 +- 0.04; "
+        "other data, other model: a reference, not a comparison)")
     first_label = setup.models[0][0]
     first = comparison.row(first_label)
     say(f"\n{first_label}: confusion matrix on the held-out surgeons' balanced windows")

@@ -7,8 +7,10 @@ from .._factory import BEST_MODEL, camera_model_names, make_camera_pipeline
 from ..datasets import simulate_recordings
 from ..labelling import HorizonLabeller
 
-#: The models ``skcam demo`` compares by default: the package's LSTM ensemble (the
-#: paper's method) and the recommended model, beside the references and the ceiling.
+#: The models ``skcam demo`` compares by default: a small balanced LSTM ensemble
+#: (``"lstm-ensemble"``: 5 x 32 units, soft vote; the paper's method at CPU size, not
+#: the paper's network ``"paper"``) and the recommended model, beside the references and
+#: the ceiling.
 DEMO_MODELS = ("lstm-ensemble", "best")
 
 
@@ -17,8 +19,8 @@ def demo_setup(seed=0, model=None, n_estimators=None, duration=None, quick=False
     """The demo's comparison, ready to run: simulated data, labeller, models and split.
 
     ``skcam demo`` runs :func:`compare_models` on what this returns and prints the
-    table: the models (by default :data:`DEMO_MODELS`: the package's LSTM ensemble,
-    the paper's method, and ``"best"``) fitted on the same training surgeons and scored
+    table: the models (by default :data:`DEMO_MODELS`: a small balanced LSTM ensemble,
+    the paper's method at CPU size, and ``"best"``) fitted on the same training surgeons and scored
     on the same balanced test windows of two held-out surgeons, beside the reactive
     tracking rule, a stratified guess and the simulator's Bayes ceiling (the oracle
     that knows the true probability of a movement starting after each window). Anchors
