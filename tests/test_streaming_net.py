@@ -331,3 +331,20 @@ def test_values_beyond_float32_are_refused_not_nan(fitted, sequences, window):
             fitted.predict_proba(X[:, :fitted.n_features_in_])
         else:
             fitted.predict_sequence_proba(X)
+
+
+def test_step_sequences_are_grouped_by_surgeon(small_recordings):
+    """A grouped split on the chunks' groups holds out all of a surgeon's recordings."""
+    from sklearn.model_selection import GroupKFold
+
+    recs = small_recordings  # two surgeons, two recordings each
+    X, y, groups = make_step_sequences(recs, length=150, burn_in=50)
+    _, _, by_recording = make_step_sequences(recs, length=150, burn_in=50,
+                                             group_by="recording")
+    surgeon_of = {r.name: r.surgeon for r in recs}
+    assert [surgeon_of[name] for name in by_recording] == groups.tolist()
+    for train, test in GroupKFold(n_splits=2).split(X, y, groups):
+        assert not {surgeon_of[n] for n in by_recording[train]} & {
+            surgeon_of[n] for n in by_recording[test]}
+    with pytest.raises(ValueError, match="group_by"):
+        make_step_sequences(recs, length=150, burn_in=50, group_by="task")

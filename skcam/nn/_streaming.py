@@ -269,7 +269,7 @@ class _MixedPrecisionSequenceNet(AutocastMixin, _SequenceNet):
 
 
 def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, stride=None,
-                        movements=None, dtype=np.float32):
+                        movements=None, group_by="surgeon", dtype=np.float32):
     """Continuous training sequences with a target at every step.
 
     Each recording is cut into chunks of ``burn_in + length`` samples (starting every
@@ -293,6 +293,11 @@ def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, str
         Where the movements come from (:func:`skcam.labelling.movements_of`): None, as
         a default labeller finds them; a labeller, as it finds them; or ``[onset, end)``
         sample intervals per recording name (a fitted labeller's ``movements_``).
+    group_by : {"surgeon", "recording"}, default="surgeon"
+        What the returned ``groups`` identify, as
+        :class:`~skcam.labelling.HorizonLabeller`'s ``group_by``: a split grouped by
+        surgeon holds out all of a surgeon's recordings; grouped by recording, a
+        surgeon's other recordings stay in training (an easier, optimistic test).
     dtype : dtype, default=np.float32
 
     Returns
@@ -301,8 +306,8 @@ def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, str
         Raw channels (:meth:`Recording.raw_channels`).
     y : ndarray of shape (n_chunks, burn_in + length)
         Targets 0/1, or -1 where masked.
-    groups : ndarray of shape (n_chunks,)
-        The recording name of each chunk (for grouped splits).
+    groups : ndarray of shape (n_chunks,), dtype object
+        The surgeon (or recording name, ``group_by``) of each chunk, for grouped splits.
 
     Examples
     --------
@@ -312,7 +317,11 @@ def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, str
     >>> X, y, groups = make_step_sequences(recs, length=200, burn_in=50)
     >>> X.shape[1:], y.shape[1], bool((y[:, :50] == -1).all())
     ((250, 12), 250, True)
+    >>> sorted(set(groups))  # surgeons: a grouped split holds out all their recordings
+    ['E1', 'N1']
     """
+    if group_by not in ("surgeon", "recording"):
+        raise ValueError(f"group_by must be 'surgeon' or 'recording'; got {group_by!r}.")
     for name, value in (("length", length), ("burn_in", burn_in)):
         if not isinstance(value, Integral) or value < (1 if name == "length" else 0):
             kind = "positive" if name == "length" else "non-negative"
@@ -335,11 +344,11 @@ def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, str
             y = target[start:start + total].copy()
             y[:burn_in] = MASKED
             ys.append(y)
-            groups.append(rec.name)
+            groups.append(rec.surgeon if group_by == "surgeon" else rec.name)
     if not Xs:
         raise ValueError(f"No recording is long enough for one chunk of burn_in + length = "
                          f"{total} samples.")
-    return np.stack(Xs), np.stack(ys), np.asarray(groups)
+    return np.stack(Xs), np.stack(ys), np.asarray(groups, dtype=object)
 
 
 class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
