@@ -57,7 +57,7 @@ def main(argv=None):
     stream = StreamingPredictor(pipe, hop=5)
     val_trace = stream.predict_recording(val, movements=movements(val))
     calibration = BaseRateCalibrator().fit_traces([val_trace], horizon=1.0)
-    val_trace.proba = calibration.transform(val_trace.proba)
+    val_trace.calibrated = calibration.transform(val_trace.proba)  # what alarms act on
     policy = AlarmPolicy(target_rate=1.0, **RULES).fit([val_trace])
 
     rec = next(r for r in recordings if r.surgeon == held_out and r.task.startswith("sim"))
@@ -69,7 +69,7 @@ def main(argv=None):
     lo, hi = args.window
     shown = (scored.time >= lo) & (scored.time < hi)
     fig, ax = plt.subplots(figsize=(9, 3.0))
-    plot_probability_trace(scored.time[shown], scored.proba[shown],
+    plot_probability_trace(scored.time[shown], scored.calibrated[shown],
                            moves[(moves[:, 0] >= lo) & (moves[:, 0] < hi)],
                            threshold=policy.threshold_,
                            alarms=scored.time[shown][scored.alarm[shown]], ax=ax)

@@ -82,8 +82,9 @@ def test_streaming_predictor_emits_calibrated_probabilities(split_traces, small_
                          LogisticRegression(max_iter=1000)).fit(X, y)
     cal = BaseRateCalibrator().fit_traces(validation, horizon=HORIZON)
     raw = StreamingPredictor(pipe, hop=10).predict_recording(rec).proba
-    calibrated = StreamingPredictor(pipe, hop=10, calibration=cal).predict_recording(rec).proba
-    np.testing.assert_allclose(calibrated, cal.transform(raw))
+    trace = StreamingPredictor(pipe, hop=10, calibration=cal).predict_recording(rec)
+    np.testing.assert_allclose(trace.calibrated, cal.transform(raw))
+    np.testing.assert_array_equal(trace.proba, raw)  # proba: the pipeline's, before it
 
 
 def test_bad_input_is_rejected():

@@ -49,7 +49,7 @@ def test_step_sequences_carry_per_step_targets(small_recordings, sequences):
     ahead = [np.any(y[r, c + 1:c + 52] == -1) for r, c in zip(rows, cols, strict=True)
              if c + 52 <= y.shape[1]]
     assert all(ahead)
-    assert set(groups) <= {r.name for r in small_recordings}
+    assert set(groups) == {r.surgeon for r in small_recordings}  # grouped by surgeon
 
 
 def test_streaming_one_sample_at_a_time_equals_the_sequence(fitted, sequences):
@@ -267,11 +267,13 @@ def test_recurrent_mode_applies_calibration_and_policy(fitted, small_recordings)
                                                calibrator.transform(p), moves)])
     sp = StreamingPredictor(fitted, hop=5, fs=50.0, calibration=calibrator, policy=policy)
     trace = sp.predict_recording(rec, movements=moves)
-    np.testing.assert_allclose(trace.proba, calibrator.transform(p[trace.anchor_index - 1]),
-                               atol=1e-5)
+    np.testing.assert_allclose(trace.calibrated,
+                               calibrator.transform(p[trace.anchor_index - 1]), atol=1e-5)
+    np.testing.assert_allclose(trace.proba, p[trace.anchor_index - 1], atol=1e-5)
     live = [sp.update(c, moving=None) for c in _chunks(raw[:3000])]
     live_alarms = np.concatenate([o.alarm for o in live])
-    offline = policy.alarms(trace.time[:live_alarms.size], trace.proba[:live_alarms.size])
+    offline = policy.alarms(trace.time[:live_alarms.size],
+                            trace.calibrated[:live_alarms.size])
     np.testing.assert_array_equal(trace.time[:live_alarms.size][live_alarms], offline)
 
 
@@ -348,3 +350,41 @@ def test_step_sequences_are_grouped_by_surgeon(small_recordings):
             surgeon_of[n] for n in by_recording[test]}
     with pytest.raises(ValueError, match="group_by"):
         make_step_sequences(recs, length=150, burn_in=50, group_by="task")
+
+
+def test_predict_recording_takes_raw_arrays_and_refuses_another_rate(fitted, sequences,
+                                                                     small_recordings):
+    from skcam.datasets import Recording
+
+    rec = small_recordings[0]
+    assert fitted.fs_ == 50.0  # make_step_sequences' X carries the rate
+    # an array is the recording's raw channels at the training rate
+    np.testing.assert_array_equal(fitted.predict_recording(rec.raw_channels()).proba,
+                                  fitted.predict_recording(rec).proba)
+    fast = Recording(np.repeat(rec.position, 2, axis=0), np.repeat(rec.gripper, 2, axis=0),
+                     np.repeat(rec.camera, 2, axis=0), fs=100.0, name="fast")
+    with pytest.raises(ValueError, match="100 Hz, but the net was trained at 50 Hz"):
+        fitted.predict_recording(fast)
+    with pytest.raises(ValueError, match="100 Hz, but the net was trained at 50 Hz"):
+        fitted.predict_recording(fast.raw_channels(), fs=100.0)
+    with pytest.raises(ValueError, match=r"shape \(n_samples, 12\)"):
+        fitted.predict_recording(rec.raw_channels()[:, :5])
+    with pytest.raises(ValueError, match="fs=100.0 Hz, but recording"):
+        fitted.predict_recording(rec, fs=100.0)
+    # the streaming predictor reads the learnt rate: no fs needed, another refused
+    assert StreamingPredictor(fitted, hop=5).fs_ == 50.0
+    with pytest.raises(ValueError, match="fitted at 50.0 Hz"):
+        StreamingPredictor(fitted, hop=5, fs=100.0)
+    # fitted on arrays that carry no rate: an array needs fs, a Recording gives its own
+    X, y, _ = sequences
+    bare = StreamingLSTMClassifier(**TINY).fit(np.asarray(X[:40]), y[:40])
+    assert bare.fs_ is None
+    with pytest.raises(ValueError, match="pass fs="):
+        bare.predict_recording(rec.raw_channels())
+    np.testing.assert_array_equal(bare.predict_recording(rec.raw_channels(), fs=50.0).proba,
+                                  bare.predict_recording(rec).proba)
+    # the rate survives the fitted state (and a state without it loads, rate unknown)
+    state = fitted.get_fitted_state()
+    assert StreamingLSTMClassifier.from_fitted_state(state).fs_ == 50.0
+    del state["attributes"]["fs_"]
+    assert StreamingLSTMClassifier.from_fitted_state(state).fs_ is None

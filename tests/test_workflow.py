@@ -171,7 +171,7 @@ def test_bundle_streams_what_it_predicts_offline(bundle, recordings):
     for i in range(0, rec.n_samples, 37):  # chunks that straddle the ticks
         out = stream.update(raw[i:i + 37], moving=moving[i:i + 37])
         times.append(out.time)
-        proba.append(out.proba)
+        proba.append(out.calibrated)
         alarms.append(out.alarm)
     np.testing.assert_allclose(np.concatenate(times), offline.time)
     np.testing.assert_allclose(np.concatenate(proba), offline.calibrated, rtol=0, atol=1e-6)
@@ -300,3 +300,37 @@ def test_card_and_file_manifest_record_the_same_versions(bundle, tmp_path):
         info = model_info(path)
     assert info["versions"] == model.card["versions"] == library_versions()
     assert model.card["versions"]["torch"] == importlib.metadata.version("torch")
+
+
+def test_every_predict_recording_returns_one_shape(bundle, recordings):
+    """CameraModel, StreamingPredictor and StreamingLSTMClassifier: the same Bunch keys,
+    every key present whatever the predictor has (skcam.metrics.recording_trace)."""
+    from skcam.metrics import recording_trace
+    from skcam.nn import StreamingLSTMClassifier, make_step_sequences
+    from skcam.online import StreamingPredictor
+
+    model, _ = bundle
+    rec = recordings[0]
+    moves = model.movements(rec)
+    X, y, _ = make_step_sequences(recordings[:2], length=100, burn_in=20)
+    net = StreamingLSTMClassifier(hidden_sizes=(4,), max_epochs=1, n_threads=1,
+                                  random_state=0).fit(X, y)
+    traces = {"CameraModel": model.predict_recording(rec),
+              "StreamingPredictor": StreamingPredictor(model.pipeline, hop=model.hop)
+              .predict_recording(rec, movements=moves),
+              "StreamingLSTMClassifier": net.predict_recording(rec, movements=moves)}
+    keys = set(recording_trace([1], 50.0, [0.5]))
+    assert keys == {"anchor_index", "time", "proba", "calibrated", "alarm", "moving",
+                    "movements"}
+    for name, trace in traces.items():
+        assert set(trace) == keys, name
+        n = trace.time.size
+        assert trace.anchor_index.dtype.kind == "i" and trace.alarm.dtype == bool, name
+        assert trace.proba.shape == trace.calibrated.shape == trace.moving.shape == (n,), name
+        np.testing.assert_allclose(trace.time, trace.anchor_index / rec.fs)
+        np.testing.assert_allclose(trace.movements, moves)
+    # the model's probability before its calibration, the same pipeline either way
+    np.testing.assert_allclose(traces["CameraModel"].proba,
+                               traces["StreamingPredictor"].proba, atol=1e-6)
+    np.testing.assert_allclose(traces["CameraModel"].calibrated,
+                               model.calibration.transform(traces["CameraModel"].proba))

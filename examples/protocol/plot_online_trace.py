@@ -116,14 +116,14 @@ ax.figure.tight_layout()
 # per minute on a recording of the other held-out surgeon, and
 # :class:`~skcam.online.BaseRateCalibrator` maps the ensemble's balanced-prior
 # probability to the stream's base rate. Both go into the predictor, which then emits
-# calibrated probabilities and alarms.
+# calibrated probabilities (``calibrated``, beside the pipeline's ``proba``) and alarms.
 from skcam.online import AlarmPolicy, BaseRateCalibrator
 
 val_rec = next(r for r in recordings if r.surgeon == "N4" and r.task.startswith("simulated"))
 val_moves = HorizonLabeller().fit([val_rec]).movements_[val_rec.name] / val_rec.fs
 val_trace = stream.predict_recording(val_rec, movements=val_moves)
 calibration = BaseRateCalibrator().fit_traces([val_trace], horizon=1.0)
-val_trace.proba = calibration.transform(val_trace.proba)
+val_trace.calibrated = calibration.transform(val_trace.proba)  # what alarms act on
 policy = AlarmPolicy(target_rate=1.0, **rules).fit([val_trace])
 live = StreamingPredictor(pipe, hop=5, backend="torch", calibration=calibration,
                           policy=policy)
@@ -131,15 +131,15 @@ scored = live.predict_recording(rec, movements=movements)
 achieved = policy.score([scored])
 print(f"policy (threshold {policy.threshold_:.3f} on the calibrated probability): "
       f"{achieved.detection_rate:.0%} anticipated, {achieved.false_alarms_per_minute:.1f} "
-      f"false alarms/min on {rec.name}; mean probability {scored.proba.mean():.3f}")
+      f"false alarms/min on {rec.name}; mean probability {scored.calibrated.mean():.3f}")
 
 fig, ax = plt.subplots(figsize=(9, 2.8))
-plot_probability_trace(scored.time[shown], scored.proba[shown],
+plot_probability_trace(scored.time[shown], scored.calibrated[shown],
                        movements[(movements[:, 0] >= 120) & (movements[:, 0] < 240)],
                        threshold=policy.threshold_, alarms=scored.time[shown][scored.alarm[shown]],
                        ax=ax)
 ax.set(ylabel="P(movement within 1 s)", title="Calibrated trace and the policy's alarms")
-ax.set_ylim(-0.02, max(0.3, float(scored.proba[shown].max()) * 1.1))
+ax.set_ylim(-0.02, max(0.3, float(scored.calibrated[shown].max()) * 1.1))
 fig.tight_layout()
 
 # %%

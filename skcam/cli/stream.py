@@ -99,7 +99,7 @@ def _replay(model, rec, speed, alarms, latencies, glitches):
                                else moving[i:i + step])
         if res.proba.size:
             latencies.append((time.perf_counter() - t0) / res.proba.size)
-        for t, p in zip(res.time[res.alarm], res.proba[res.alarm], strict=True):
+        for t, p in zip(res.time[res.alarm], res.calibrated[res.alarm], strict=True):
             lead = ""
             if onsets is not None:
                 ahead = onsets[onsets >= t - 1e-9]

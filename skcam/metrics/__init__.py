@@ -27,6 +27,7 @@ from ._events import (
     random_alarm_recall,
     rate_matched_alarm_recall,
     recall_at,
+    recording_trace,
     trace_event_scores,
 )
 from ._scores import (
@@ -66,6 +67,7 @@ __all__ = [
     "random_alarm_recall",
     "rate_matched_alarm_recall",
     "recall_at",
+    "recording_trace",
     "tnr_scorer",
     "tpr_scorer",
     "upper_hull",

@@ -223,6 +223,74 @@ def movement_mask(times, movements):
     return moving
 
 
+def recording_trace(anchor_index, fs, proba, *, calibrated=None, alarm=None,
+                    movements=None):
+    """The one shape of a recording's probability trace, as every ``predict_recording`` returns.
+
+    :meth:`skcam.online.StreamingPredictor.predict_recording`,
+    :meth:`skcam.nn.StreamingLSTMClassifier.predict_recording` and
+    :meth:`skcam.workflow.CameraModel.predict_recording` all return this Bunch, with
+    every key present whatever the predictor has:
+
+    * ``anchor_index`` (int): samples seen when each prediction is made (one past the
+      last sample it used);
+    * ``time`` (s): ``anchor_index / fs``;
+    * ``proba``: the model's probability of a movement, before any calibration;
+    * ``calibrated``: the probability at the stream's base rate (after a
+      :class:`~skcam.online.BaseRateCalibrator`; a copy of ``proba`` without one): the
+      probability alarms act on, and the one the event-level metrics and
+      :class:`~skcam.online.AlarmPolicy` read (:func:`check_traces`): to calibrate a
+      trace by hand, set ``calibrated``, not ``proba``;
+    * ``alarm`` (bool): the policy's alarms, all False without a policy;
+    * ``moving`` (bool): whether the camera moves at each tick (:func:`movement_mask`),
+      None when the movements are unknown;
+    * ``movements``: ``[onset, end)`` of the camera movements in seconds, or None.
+
+    Parameters
+    ----------
+    anchor_index : array-like of int of shape (n,)
+    fs : float
+        Sampling rate in Hz.
+    proba : array-like of shape (n,)
+    calibrated : array-like of shape (n,) or None, default=None
+        None: a copy of ``proba``.
+    alarm : array-like of bool of shape (n,) or None, default=None
+        None: no alarm.
+    movements : array-like of shape (n_movements, 2) or None, default=None
+        Seconds.
+
+    Returns
+    -------
+    trace : Bunch
+
+    Examples
+    --------
+    >>> from skcam.metrics import recording_trace
+    >>> trace = recording_trace([50, 55, 60], 50.0, [0.1, 0.2, 0.9],
+    ...                         movements=[[1.05, 1.5]])
+    >>> sorted(trace)
+    ['alarm', 'anchor_index', 'calibrated', 'movements', 'moving', 'proba', 'time']
+    >>> trace.time.tolist(), trace.moving.tolist(), trace.alarm.any()
+    ([1.0, 1.1, 1.2], [False, True, True], np.False_)
+    """
+    anchors = np.asarray(anchor_index, dtype=np.int64).reshape(-1)
+    proba = np.asarray(proba, dtype=np.float64).reshape(-1)
+    calibrated = proba.copy() if calibrated is None else \
+        np.asarray(calibrated, dtype=np.float64).reshape(-1)
+    alarm = np.zeros(anchors.shape, dtype=bool) if alarm is None else \
+        np.asarray(alarm, dtype=bool).reshape(-1)
+    if not proba.shape == calibrated.shape == alarm.shape == anchors.shape:
+        raise ValueError(f"anchor_index, proba, calibrated and alarm must have one entry per "
+                         f"tick; got {anchors.size}, {proba.size}, {calibrated.size} and "
+                         f"{alarm.size}.")
+    time = anchors / float(fs)
+    if movements is not None:
+        movements = np.asarray(movements, dtype=np.float64).reshape(-1, 2)
+    return Bunch(anchor_index=anchors, time=time, proba=proba, calibrated=calibrated,
+                 alarm=alarm, moving=None if movements is None else
+                 movement_mask(time, movements), movements=movements)
+
+
 def onset_targets(times, movements, *, horizon=1.0):
     """Per-time targets: "a camera movement begins within the next ``horizon`` s".
 
@@ -509,10 +577,16 @@ def _as_trace(trace):
     """``(times, proba, movements)`` of a trace given as a tuple or a Bunch/dict."""
     if isinstance(trace, dict):
         try:
-            return trace["time"], trace["proba"], trace["movements"]
+            # the probability alarms act on: calibrated, where the trace has it
+            times, proba, movements = (trace["time"], trace.get("calibrated", trace["proba"]),
+                                       trace["movements"])
         except KeyError as exc:
             raise ValueError(f"A trace given as a mapping needs keys 'time', 'proba' and "
                              f"'movements'; missing {exc}.") from exc
+        if movements is None:
+            raise ValueError("A trace has movements=None (its camera movements are unknown); "
+                             "pass movements= to predict_recording to score it.")
+        return times, proba, movements
     try:
         times, proba, movements = trace
     except (TypeError, ValueError) as exc:
@@ -528,8 +602,10 @@ def check_traces(traces):
     ----------
     traces : iterable
         Each a ``(times, proba, movements)`` tuple or a mapping with keys ``time``,
-        ``proba`` and ``movements`` (seconds; as ``StreamingPredictor.predict_recording``
-        returns when given the movements).
+        ``proba`` and ``movements`` (seconds; a :func:`recording_trace`, as every
+        ``predict_recording`` returns when given the movements). A mapping's
+        ``calibrated`` probability is read where it has one (the probability alarms act
+        on; a base-rate calibration is monotone, so the operating curve is the same).
 
     Returns
     -------

@@ -26,11 +26,12 @@ from skorch.utils import TeeGenerator, to_tensor
 from torch import nn
 
 from ..labelling import movements_of
-from ..metrics import onset_targets
+from ..metrics import onset_targets, recording_trace
 from ..utils import (
     MAX_SEED,
     SEQUENCE_INPUT,
     Fitted,
+    SampledArray,
     check_finite_in_dtype,
     torch_threads,
     validate_sequences,
@@ -302,8 +303,9 @@ def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, str
 
     Returns
     -------
-    X : ndarray of shape (n_chunks, burn_in + length, n_channels)
-        Raw channels (:meth:`Recording.raw_channels`).
+    X : SampledArray of shape (n_chunks, burn_in + length, n_channels)
+        Raw channels (:meth:`Recording.raw_channels`), carrying the recordings' rate
+        (one rate for all; mixed rates are refused).
     y : ndarray of shape (n_chunks, burn_in + length)
         Targets 0/1, or -1 where masked.
     groups : ndarray of shape (n_chunks,), dtype object
@@ -332,6 +334,10 @@ def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, str
     total = burn_in + length
     Xs, ys, groups = [], [], []
     recordings = list(recordings)
+    rates = sorted({float(rec.fs) for rec in recordings})
+    if len(rates) > 1:
+        raise ValueError(f"All recordings must share one sampling rate; found {rates} Hz. "
+                         "Resample them to a common rate first.")
     found = movements_of(recordings, movements)
     for rec in recordings:
         seconds = np.asarray(found[rec.name], dtype=np.float64).reshape(-1, 2) / rec.fs
@@ -348,7 +354,8 @@ def make_step_sequences(recordings, *, horizon=1.0, length=500, burn_in=100, str
     if not Xs:
         raise ValueError(f"No recording is long enough for one chunk of burn_in + length = "
                          f"{total} samples.")
-    return np.stack(Xs), np.stack(ys), np.asarray(groups, dtype=object)
+    # X carries the rate: the net records it (fs_) and refuses streams at another
+    return SampledArray(np.stack(Xs), rates[0]), np.stack(ys), np.asarray(groups, dtype=object)
 
 
 class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
@@ -434,6 +441,11 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         window labels (False: each window from a fresh state).
         :class:`~skcam.online.StreamingPredictor` carries its state over the stream
         by default only when True.
+    fs_ : float or None
+        Sampling rate (Hz) of the training data, from the rate ``X`` carries
+        (:class:`~skcam.utils.SampledArray`: :func:`make_step_sequences`'s sequences, a
+        labeller's windows through a ``Windower``); None when ``X`` carried none.
+        :meth:`predict_recording` refuses another rate.
 
     See Also
     --------
@@ -481,6 +493,8 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         "n_iter_": Fitted("int", minimum=0),
         "pos_weight_": Fitted("float", positive=True),
         "sequence_targets_": Fitted("bool"),
+        # absent from states saved before it existed: the rate is then unknown
+        "fs_": Fitted("float", positive=True, none=True, optional=True),
         "net_": Fitted("object", stored=False),
     }
 
@@ -604,7 +618,9 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         if y is None:
             raise ValueError(f"{type(self).__name__} requires y to be passed, but the target y "
                              "is None.")
+        carried = X.fs if isinstance(X, SampledArray) else None
         X = validate_sequences(self, X, reset=True)
+        self.fs_ = None if carried is None else float(carried)
         y_arr = np.asarray(y)
         if y_arr.ndim == 2 and y_arr.shape[1] == 1 and X.shape[1] > 1:
             warnings.warn("A column-vector y was passed when a 1d array was expected; read as "
@@ -697,8 +713,10 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         if not (rs is None or (isinstance(rs, Integral) and not isinstance(rs, bool))):
             raise ValueError(f"Cannot export random_state={rs!r}: only an int or None is "
                              "plain data.")
+        fs = getattr(self, "fs_", None)
         return export_state(self, pos_weight_=float(self.pos_weight_),
-                            sequence_targets_=bool(self.sequence_targets_))
+                            sequence_targets_=bool(self.sequence_targets_),
+                            fs_=None if fs is None else float(fs))
 
     @classmethod
     def from_fitted_state(cls, state):
@@ -759,6 +777,7 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
 
         clf.pos_weight_ = float(pos_weight)
         clf.sequence_targets_ = sequence_targets
+        clf.fs_ = None if attributes.get("fs_") is None else float(attributes["fs_"])
         # fork_rng: initialize() draws random weights; leave the caller's torch RNG alone.
         with torch.random.fork_rng(devices=[]):
             net = clf._build_net(n_channels, sizes, shuffle_seed=0)
@@ -850,31 +869,86 @@ class StreamingLSTMClassifier(ClassifierMixin, BaseEstimator):
         """
         return RecurrentStream(self)
 
-    def predict_recording(self, recording, movements=None):
+    def predict_recording(self, recording, movements=None, *, fs=None):
         """The probability after every sample of a recording (one pass, state carried).
 
         Parameters
         ----------
-        recording : Recording or array-like of shape (n_samples, n_channels)
+        recording : Recording or array-like of shape (n_samples, n_channels_in_)
+            A recording, or its raw channels (:meth:`Recording.raw_channels
+            <skcam.datasets.Recording.raw_channels>`: one row per sample, in that
+            channel order), read from its first sample with a fresh state.
         movements : array-like of shape (n_movements, 2), default=None
             ``[onset, end)`` in seconds, kept in the trace for scoring.
+        fs : float or None, default=None
+            Sampling rate of an array (Hz); None: ``fs_``, the training rate. A
+            Recording carries its own.
 
         Returns
         -------
         trace : Bunch
-            ``anchor_index`` (samples seen: 1, 2, ...), ``time`` (s), ``proba``;
-            ``movements`` when given.
+            :func:`skcam.metrics.recording_trace`, the shape every ``predict_recording``
+            returns: ``anchor_index`` (samples seen: 1, 2, ...), ``time`` (s), ``proba``,
+            ``calibrated`` (a copy: the net has no calibration), ``alarm`` (all False:
+            no policy), ``moving`` and ``movements`` (None when not given).
+
+        Raises
+        ------
+        ValueError
+            When the rate (the recording's, or ``fs``) differs from ``fs_``: the net's
+            state would run at another speed than it learnt (resample first); for an
+            array without a known rate (no ``fs`` and ``fs_`` None); for an array that
+            is not ``(n_samples, n_channels_in_)``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skcam import simulate_recordings
+        >>> from skcam.nn import StreamingLSTMClassifier, make_step_sequences
+        >>> recs = simulate_recordings(n_experts=1, n_novices=0, duration=60.0,
+        ...                            random_state=0)
+        >>> X, y, _ = make_step_sequences(recs, length=200, burn_in=50)
+        >>> net = StreamingLSTMClassifier(hidden_sizes=(4,), max_epochs=1,
+        ...                               random_state=0).fit(X, y)
+        >>> net.fs_
+        50.0
+        >>> trace = net.predict_recording(recs[0])
+        >>> bool(np.array_equal(trace.proba,
+        ...                     net.predict_recording(recs[0].raw_channels()).proba))
+        True
         """
-        raw = recording.raw_channels() if hasattr(recording, "raw_channels") else recording
-        fs = getattr(recording, "fs", None)
-        if fs is None:
-            raise ValueError("predict_recording needs a Recording (for its sampling rate).")
+        check_is_fitted(self)
+        trained = getattr(self, "fs_", None)
+        if hasattr(recording, "raw_channels"):
+            name = getattr(recording, "name", "")
+            rate = float(recording.fs)
+            if fs is not None and float(fs) != rate:
+                raise ValueError(f"fs={fs} Hz, but recording {name!r} is sampled at "
+                                 f"{rate:g} Hz.")
+            raw = recording.raw_channels()
+            what = f"Recording {name!r}"
+        else:
+            rate = trained if fs is None else fs
+            if rate is None:
+                raise ValueError("predict_recording got an array, and the net does not know "
+                                 "its training rate (fs_ is None: fitted on arrays that "
+                                 "carried none); pass fs=... (Hz).")
+            if not isinstance(rate, Real) or not np.isfinite(rate) or rate <= 0:
+                raise ValueError(f"fs must be a positive sampling rate in Hz; got {fs!r}.")
+            rate = float(rate)
+            raw = np.asarray(recording)
+            if raw.ndim != 2 or raw.shape[1] != self.n_channels_in_:
+                raise ValueError(
+                    f"predict_recording takes a Recording or its raw channels, of shape "
+                    f"(n_samples, {self.n_channels_in_}); got shape {raw.shape}.")
+            what = "The samples"
+        if trained is not None and rate != trained:
+            raise ValueError(
+                f"{what} are sampled at {rate:g} Hz, but the net was trained at {trained:g} "
+                f"Hz: its state would run at another speed. Resample to {trained:g} Hz.")
         proba = self.predict_sequence_proba(np.asarray(raw)[np.newaxis])[0]
-        anchors = np.arange(1, proba.size + 1)
-        trace = Bunch(anchor_index=anchors, time=anchors / float(fs), proba=proba)
-        if movements is not None:
-            trace.movements = np.asarray(movements, dtype=np.float64).reshape(-1, 2)
-        return trace
+        return recording_trace(np.arange(1, proba.size + 1), rate, proba,
+                               movements=movements)
 
 
 class RecurrentStream:

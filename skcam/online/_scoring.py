@@ -37,7 +37,7 @@ def recording_traces(predictor, recordings, *, movements=None):
     Returns
     -------
     traces : list of Bunch
-        ``time``, ``proba``, ``movements`` (seconds) per recording.
+        One :func:`skcam.metrics.recording_trace` per recording, with its movements.
 
     Examples
     --------
@@ -50,7 +50,7 @@ def recording_traces(predictor, recordings, *, movements=None):
     >>> rule = make_pipeline(KinematicFilter(), Windower(0.5), TrackingRule()).fit(X, y)
     >>> traces = recording_traces(StreamingPredictor(rule, hop=10), recs)
     >>> sorted(traces[0])
-    ['anchor_index', 'movements', 'proba', 'time']
+    ['alarm', 'anchor_index', 'calibrated', 'movements', 'moving', 'proba', 'time']
     """
     recordings = list(recordings)
     found = movements_of(recordings, movements)

@@ -10,7 +10,7 @@ from sklearn.utils import Bunch
 from sklearn.utils.validation import check_is_fitted
 
 from ..datasets import Recording
-from ..metrics import movement_mask
+from ..metrics import movement_mask, recording_trace
 from ._affine import AffinePreprocessing
 from ._compile import compile_classifier
 
@@ -29,13 +29,15 @@ def _split_pipeline(pipeline):
 
 
 def _training_fs(pipeline):
-    """The sampling rates the pipeline's steps were configured with (their ``fs``)."""
+    """The rates the pipeline's steps were configured with (``fs``) or fitted at (``fs_``)."""
     steps = pipeline.steps if isinstance(pipeline, Pipeline) else [("", pipeline)]
     rates = {}
     for name, est in steps:
         params = est.get_params(deep=False) if hasattr(est, "get_params") else {}
         if isinstance(params.get("fs"), Real):
             rates[name or type(est).__name__] = float(params["fs"])
+        elif isinstance(getattr(est, "fs_", None), Real):  # a net that learnt its rate
+            rates[name or type(est).__name__] = float(est.fs_)
     return rates
 
 
@@ -388,6 +390,10 @@ class StreamingPredictor:
                 f"Expected raw histories of shape (n, {self.n_history_}, {self.n_channels_}); "
                 f"got shape {histories.shape}."
             )
+        return self._calibrate(self._predict_raw(histories))
+
+    def _predict_raw(self, histories):
+        """The pipeline's probability of each checked raw history (no calibration)."""
         out = np.empty(histories.shape[0])
         for start in range(0, histories.shape[0], self.batch_size):
             block = histories[start:start + self.batch_size].astype(self.dtype)
@@ -395,9 +401,12 @@ class StreamingPredictor:
                 block = self._transform(block)
             out[start:start + block.shape[0]] = self.compiled_.predict_proba(block)[
                 :, self._pos_index]
-        if self.calibration is not None and out.size:
-            out = self.calibration.transform(out)
         return out
+
+    def _calibrate(self, proba):
+        if self.calibration is not None and proba.size:
+            return self.calibration.transform(proba)
+        return np.array(proba, dtype=np.float64)
 
     def _check_shape(self, samples):
         x = np.asarray(samples)
@@ -466,7 +475,8 @@ class StreamingPredictor:
             np.empty(0, dtype=int)
 
     def _result(self, anchors, proba):
-        return Bunch(anchor_index=anchors, time=anchors / self.fs_, proba=proba)
+        return Bunch(anchor_index=anchors, time=anchors / self.fs_, proba=proba,
+                     calibrated=self._calibrate(proba))
 
     def update(self, samples, timestamps=None, *, moving=None):
         """Feed the next sample(s); get the probabilities of the anchors they complete.
@@ -493,10 +503,11 @@ class StreamingPredictor:
         -------
         result : Bunch
             ``anchor_index`` (int array: samples seen when each prediction is made, one
-            past the last sample of its history), ``time`` (``anchor_index / fs_``, s)
-            and ``proba`` (probability of ``pos_label``), one entry per anchor the
-            samples complete; empty until the first full history. With a ``policy``,
-            also ``alarm`` (bool per anchor).
+            past the last sample of its history), ``time`` (``anchor_index / fs_``, s),
+            ``proba`` (the pipeline's probability of ``pos_label``) and ``calibrated``
+            (after ``calibration``; a copy of ``proba`` without one), one entry per
+            anchor the samples complete; empty until the first full history. With a
+            ``policy``, also ``alarm`` (bool per anchor, raised on ``calibrated``).
         """
         x = self._check_shape(samples)
         start = self.n_samples_seen_
@@ -507,7 +518,7 @@ class StreamingPredictor:
             # the camera state known at anchor a is that of its last sample, a - 1 (the
             # nearest row when glitch="hold" repaired the chunk)
             rows = np.clip(result.anchor_index - 1 - start, 0, max(x.shape[0] - 1, 0))
-            result.alarm = self.policy.update(result.time, result.proba,
+            result.alarm = self.policy.update(result.time, result.calibrated,
                                               flags[rows] if x.shape[0] else flags[:0])
         return result
 
@@ -586,10 +597,7 @@ class StreamingPredictor:
         """Recurrent mode: the probability after each sample of ``x``, state carried."""
         weights, bias = self._pointwise
         z = (x @ weights + bias).astype(np.float32)
-        proba = self.stream_.update(z).proba
-        if self.calibration is not None and proba.size:
-            proba = self.calibration.transform(proba)
-        return proba
+        return self.stream_.update(z).proba
 
     def _push_recurrent(self, x, last_time):
         """Step the net over checked samples; the state is restored if it fails."""
@@ -622,7 +630,7 @@ class StreamingPredictor:
         if anchors.size:
             windows = sliding_window_view(buffer, self.n_history_, axis=0)
             histories = windows[anchors - self.n_history_ - base].transpose(0, 2, 1)
-            proba = self.predict_histories(histories)
+            proba = self._predict_raw(histories)
             if not np.isfinite(proba).all():  # refuse rather than emit NaN; state unchanged
                 raise ValueError(
                     "The pipeline gives non-finite probabilities for the histories ending at "
@@ -656,9 +664,12 @@ class StreamingPredictor:
         Returns
         -------
         trace : Bunch
-            ``anchor_index``, ``time`` (s) and ``proba`` of every anchor
-            ``n_history_, n_history_ + hop, ...`` of the recording; ``movements`` when
-            given; ``alarm`` (bool per anchor) with a ``policy``.
+            :func:`skcam.metrics.recording_trace`, the shape every ``predict_recording``
+            returns, over every anchor ``n_history_, n_history_ + hop, ...`` (recurrent
+            mode: ``hop, 2 hop, ...``): ``anchor_index``, ``time``, ``proba`` (the
+            pipeline's), ``calibrated`` (after ``calibration``), ``alarm`` (the
+            policy's, on ``calibrated``; all False without one), ``moving`` and
+            ``movements`` (None when not given).
         """
         if isinstance(recording, Recording):
             if recording.fs != self.fs_:
@@ -684,14 +695,12 @@ class StreamingPredictor:
             windows = sliding_window_view(raw, self.n_history_, axis=0)  # a view: no copy
             for start in range(0, anchors.size, self.batch_size):
                 chosen = anchors[start:start + self.batch_size] - self.n_history_
-                proba[start:start + chosen.size] = self.predict_histories(
+                proba[start:start + chosen.size] = self._predict_raw(
                     windows[chosen].transpose(0, 2, 1))
-        trace = self._result(anchors, proba)
-        if movements is not None:
-            trace.movements = np.asarray(movements, dtype=np.float64).reshape(-1, 2)
-        if self.policy is not None:
-            moving = None if movements is None else movement_mask(trace.time, movements)
-            trace.alarm = np.isin(trace.time, self.policy.alarms(trace.time, proba,
-                                                                 moving=moving)) \
-                if proba.size >= 1 else np.zeros(0, dtype=bool)
-        return trace
+        time, calibrated = anchors / self.fs_, self._calibrate(proba)
+        alarm = None
+        if self.policy is not None and proba.size:
+            moving = None if movements is None else movement_mask(time, movements)
+            alarm = np.isin(time, self.policy.alarms(time, calibrated, moving=moving))
+        return recording_trace(anchors, self.fs_, proba, calibrated=calibrated, alarm=alarm,
+                               movements=movements)

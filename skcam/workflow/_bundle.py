@@ -13,7 +13,7 @@ from threadpoolctl import threadpool_limits
 
 from ..datasets import Recording
 from ..labelling import HorizonLabeller
-from ..metrics import movement_mask
+from ..metrics import movement_mask, recording_trace
 from ..online import AlarmPolicy, BaseRateCalibrator, StreamingPredictor
 from ..persistence import load_model, model_info, save_model
 from ..utils import json_plain, library_versions
@@ -65,7 +65,7 @@ class CameraModel(BaseEstimator):
     >>> model = CameraModel(pipe, labeller=labeller.get_params(), hop=10)
     >>> trace = model.predict_recording(recs[0])
     >>> sorted(trace)
-    ['alarm', 'calibrated', 'movements', 'moving', 'proba', 'time']
+    ['alarm', 'anchor_index', 'calibrated', 'movements', 'moving', 'proba', 'time']
     >>> bool(trace.time[0] == 2.0), int(trace.movements.shape[1])
     (True, 2)
     """
@@ -169,9 +169,11 @@ class CameraModel(BaseEstimator):
         Returns
         -------
         trace : Bunch
-            ``time`` (s), ``proba`` (the pipeline's), ``calibrated``, ``alarm`` (bool;
-            all False without a policy), ``moving`` (bool, or None when the movements are
-            unknown) and ``movements`` (seconds, or None).
+            :func:`skcam.metrics.recording_trace`, the shape every ``predict_recording``
+            returns: ``anchor_index``, ``time`` (s), ``proba`` (the pipeline's),
+            ``calibrated`` (after the model's calibration), ``alarm`` (bool; all False
+            without a policy), ``moving`` (bool, or None when the movements are unknown)
+            and ``movements`` (seconds, or None).
         """
         self._check()
         if isinstance(movements, str) and movements == "auto":
@@ -186,10 +188,8 @@ class CameraModel(BaseEstimator):
         if self.policy is not None and proba.size >= 1:
             alarm = np.isin(trace.time, self.policy.alarms(trace.time, calibrated,
                                                            moving=moving))
-        return Bunch(time=np.asarray(trace.time, dtype=np.float64), proba=proba,
-                     calibrated=calibrated, alarm=alarm, moving=moving,
-                     movements=None if movements is None else
-                     np.asarray(movements, dtype=np.float64).reshape(-1, 2))
+        return recording_trace(trace.anchor_index, stream.fs_, proba, calibrated=calibrated,
+                               alarm=alarm, movements=movements)
 
 
 def _data_summary(recordings, labeller, y, groups):
