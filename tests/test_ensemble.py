@@ -4,6 +4,7 @@ import pickle
 
 import numpy as np
 import pytest
+from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.linear_model import LogisticRegression, RidgeClassifier
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import FunctionTransformer
@@ -484,3 +485,48 @@ def test_n_jobs_zero_is_refused_by_parameter_validation(n_jobs):
         ens.fit(X, y)
     for ok in (None, 1, 2, -1, -2):
         BalancedEnsembleClassifier(LogisticRegression(), n_estimators=2, n_jobs=ok).fit(X, y)
+
+
+class _Spy(TransformerMixin, BaseEstimator):
+    """Doubles its input and records the sizes it was fitted on and transformed."""
+
+    def fit(self, X, y=None):
+        self.fitted_on_ = len(X)
+        self.transformed_ = []
+        return self
+
+    def transform(self, X):
+        self.transformed_.append(len(X))
+        return 2.0 * np.asarray(X, dtype=np.float32)
+
+
+def test_shared_validation_reaches_the_last_step_of_a_pipeline_member():
+    """Wrapping the LSTM in a Pipeline keeps the shared set: its last step is given the
+    validation windows as the steps before it transform them."""
+    X, y, groups = _windows_with_groups()
+    bare = BalancedEnsembleClassifier(LSTMClassifier(**TINY_LSTM), n_estimators=2,
+                                      random_state=0).fit(X, y, groups=groups)
+    piped = BalancedEnsembleClassifier(
+        make_pipeline(FunctionTransformer(), LSTMClassifier(**TINY_LSTM)), n_estimators=2,
+        random_state=0).fit(X, y, groups=groups)
+    np.testing.assert_array_equal(piped.validation_samples_, bare.validation_samples_)
+    assert piped.validation_samples_.size == 24
+    for a, b in zip(piped.estimators_samples_, bare.estimators_samples_, strict=True):
+        np.testing.assert_array_equal(a, b)
+    # an identity step: the same members, stopped on the same set
+    np.testing.assert_allclose(piped.predict_proba(X), bare.predict_proba(X), atol=1e-6)
+    for member in piped.estimators_:
+        assert member[-1].net_.history[-1, "batches", -1, "valid_batch_size"] == 24
+    # a real step is fitted on the member's samples only and transforms the validation set
+    spied = BalancedEnsembleClassifier(
+        make_pipeline(_Spy(), LSTMClassifier(**TINY_LSTM)), n_estimators=2,
+        random_state=0).fit(X, y, groups=groups)
+    for member, idx in zip(spied.estimators_, spied.estimators_samples_, strict=True):
+        spy = member[0]
+        assert spy.fitted_on_ == idx.size
+        assert spy.transformed_[:2] == [idx.size, 24]  # training samples, then validation
+    # validation="member": nothing shared, the pipeline fitted as it is
+    own = BalancedEnsembleClassifier(
+        make_pipeline(FunctionTransformer(), LSTMClassifier(**TINY_LSTM)), n_estimators=2,
+        validation="member", random_state=0).fit(X, y, groups=groups)
+    assert own.validation_samples_.size == 0

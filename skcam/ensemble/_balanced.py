@@ -8,6 +8,7 @@ import numpy as np
 from imblearn.under_sampling import RandomUnderSampler
 from joblib import Parallel, delayed, effective_n_jobs
 from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context, clone
+from sklearn.pipeline import Pipeline
 from sklearn.utils import check_random_state, get_tags
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets
@@ -42,8 +43,43 @@ def _set_member_params(estimator, seed, single_thread):
     return estimator
 
 
+def _final_step(estimator):
+    """The estimator whose ``fit`` would take a validation set: a Pipeline's last step."""
+    return estimator.steps[-1][1] if isinstance(estimator, Pipeline) else estimator
+
+
+def _takes_validation(estimator):
+    final = _final_step(estimator)
+    if final is None or isinstance(final, str):  # "passthrough"
+        return False
+    try:
+        return "X_valid" in inspect.signature(final.fit).parameters
+    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+        return False
+
+
+def _fit_pipeline_with_validation(pipeline, X, y, X_valid, y_valid):
+    """``pipeline.fit(X, y)``, its last step given the validation set as its steps see it.
+
+    A Pipeline cannot route ``X_valid`` through its own steps (a fit parameter reaches
+    a step untransformed), so the steps before the last are fitted here on the member's
+    training samples, in place, as ``Pipeline.fit`` fits them, and the validation set
+    is transformed by them before the last step's ``fit`` receives it.
+    """
+    Xt, Xv = X, X_valid
+    for _, step in pipeline.steps[:-1]:
+        if step is None or isinstance(step, str):  # "passthrough"
+            continue
+        Xt = step.fit_transform(Xt, y)
+        Xv = step.transform(Xv)
+    pipeline.steps[-1][1].fit(Xt, y, X_valid=Xv, y_valid=y_valid)
+    return pipeline
+
+
 def _fit_member(estimator, X, y, fit_params):
     try:
+        if isinstance(estimator, Pipeline) and fit_params:
+            return _fit_pipeline_with_validation(estimator, X, y, **fit_params)
         return estimator.fit(X, y, **fit_params)
     except ValueError as exc:
         if X.ndim == 3 and not get_tags(estimator).input_tags.three_d_array:
@@ -123,7 +159,10 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         joblib's verbosity.
     validation : {"shared", "member"}, default="shared"
         For members whose ``fit`` takes a fixed validation set (``X_valid``,
-        ``y_valid``, as :class:`~skcam.nn.LSTMClassifier` for early stopping):
+        ``y_valid``, as :class:`~skcam.nn.LSTMClassifier` for early stopping), or
+        Pipelines whose last step's does (the steps before it are fitted on the
+        member's samples and transform the validation set on its way to the last
+        step, since a Pipeline cannot route it through its steps itself):
         ``"shared"`` draws ONE balanced validation set from the training data
         before the members are drawn and gives it to every member (the paper:
         ``validation_fraction`` of the minority samples of each group passed as
@@ -417,7 +456,8 @@ class BalancedEnsembleClassifier(ClassifierMixin, BaseEstimator):
         sampler_seeds = rng.randint(MAX_SEED, size=self.n_estimators)
         member_seeds = rng.randint(MAX_SEED, size=self.n_estimators)
         valid_rng = np.random.RandomState(rng.randint(MAX_SEED))
-        takes_valid = "X_valid" in inspect.signature(estimator.fit).parameters
+        # a Pipeline member shares it too: its last step gets it through the steps
+        takes_valid = _takes_validation(estimator)
         self.validation_samples_ = (
             self._draw_validation(y_enc, groups, minority, valid_rng)
             if self.validation == "shared" and takes_valid else np.array([], dtype=int)
