@@ -26,7 +26,7 @@ from sklearn.model_selection import GridSearchCV, GroupKFold
 from skcam import HorizonLabeller, make_camera_pipeline, simulate_recordings
 from skcam.online import EventScorer
 
-recordings = simulate_recordings(n_experts=2, n_novices=2, duration=180.0, random_state=0)
+recordings = simulate_recordings(n_experts=2, n_novices=2, duration=150.0, random_state=0)
 labeller = HorizonLabeller(history=2.0, negatives_per_positive=5, random_state=0)
 X, y, groups = labeller.fit_resample(recordings)
 print(f"{len(recordings)} recordings of {len(set(groups))} surgeons: {y.sum()} positives, "
