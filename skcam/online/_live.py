@@ -143,7 +143,7 @@ def run_stream(predictor, source, sinks=(), *, motion=None, stale_after=0.2, max
                 continue
             counts.samples += b - a
             alarms = getattr(out, "alarm", np.zeros(out.proba.size, dtype=bool))
-            for anchor, t, p, alarm in zip(out.anchor_index, out.time, out.proba, alarms,
+            for anchor, t, p, alarm in zip(out.anchor_index, out.time, out.calibrated, alarms,
                                            strict=True):
                 row = a + int(anchor) - 1 - seen
                 old = [arm for arm, s in zip(source.arms, ticks.stale[row], strict=True) if s]
