@@ -1,8 +1,8 @@
 """The figures the built-in simulator is grounded on, measured, beside the published ones.
 
 Run: ``python benchmarks/simulator_grounding.py [--seeds 0 1 2 3 4] [--version 2]``.
-Simulates the default data set (7 surgeons x 2 tasks, 10 min at 50 Hz; simulator v2 by
-default, ``--version 3`` for v3's surgeons with traits) at each seed,
+Simulates the default data set (7 surgeons x 2 tasks, 10 min at 50 Hz; simulator v3's
+surgeons with traits by default, ``--version 2`` for the earlier simulator) at each seed,
 measures it with :func:`skcam.labelling.describe_recordings` and writes one row per
 figure: the mean over the seeds (and the range when there are several), beside
 :data:`skcam.labelling.PUBLISHED_FIGURES` (the paper, JIGSAWS; sources in the simulator's
