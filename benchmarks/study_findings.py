@@ -91,9 +91,10 @@ def main(argv=None):
     parser.add_argument("--results", type=Path, default=RESULTS,
                         help="folder of the results files (default: benchmarks/results)")
     parser.add_argument("--summarise-only", action="store_true")
-    parser.add_argument("--simulator-version", type=int, choices=(2, 3), default=2,
-                        help="simulator version of the study's data (default 2; 3 writes "
-                             "study_<experiment>_v3.csv)")
+    parser.add_argument("--simulator-version", type=int, choices=(2, 3), default=3,
+                        help="simulator version of the study's data (default 3, skcam "
+                             "study's own, writes study_<experiment>_v3.csv; 2: the earlier "
+                             "simulator, study_<experiment>.csv)")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     config = PRESETS[args.preset]

@@ -33,8 +33,10 @@ MOVEMENTS_PER_10_MIN = {
 
 # Per-axis RMS tool-tip velocity during active bouts (m/s). Calibrated (with the bout
 # lengths below) so that the speed of the two working tool tips has a median of ~7 mm/s,
-# experts ~1.45x faster than novices, a 95th percentile of ~35 mm/s and ~40 % idle time
-# (JIGSAWS velocity columns: 7 mm/s, 7.2 vs 4.8, 38 mm/s, 37 %; DESIGN.md section 3).
+# a 95th percentile of ~35 mm/s and ~40 % idle time (DESIGN.md section 3). The 1.42
+# expert/novice ratio here becomes 1.14 in v3's median speeds (idle time dilutes it);
+# the public JIGSAWS copy measures 1.07 pooled, 0.98-1.43 per task
+# (benchmarks/results/jigsaws_grounding.csv), so it is kept.
 _ACTIVE_AXIS_RMS = {"expert": 0.0145, "novice": 0.0102}
 _IDLE_AXIS_RMS = 0.0008  # hand tremor / servo noise while "idle" (< 5 mm/s)
 _MEAN_ACTIVE_BOUT_S = 2.2  # active / idle bout means, exponential
@@ -434,15 +436,23 @@ def simulate_recordings(n_experts=3, n_novices=4, tasks=TASKS, duration=600.0, f
       arms, 50 Hz, ~10-minute tasks; experts make on average 35 / 57 camera movements
       per task, novices 10 / 24 (``movement_rate="paper"``), i.e. ~10^3 negative
       windows per positive.
-    * Instrument motion (JIGSAWS bench-top da Vinci kinematics, 118 trials, velocity
-      columns of both tool tips): speed median ~7 mm/s (experts 7.2, novices 4.8),
-      95th percentile ~38 mm/s, near-idle (< 5 mm/s) ~37 % of the time, half the speed
-      power below ~0.35 Hz and 95 % below ~3 Hz, workspace ~4-6 cm per axis, tool tips
-      4-10 cm apart, gripper angles between -1.3 and 0.55 rad with ~5 open-close cycles
-      a minute. Modelled as alternating active/idle bouts (exponential, 2.2 s / 1.0 s
-      means), band-limited (1.5 Hz) velocity with a lognormal amplitude per bout, tool
-      tips tracking sub-task sites that change about every 40 s. A third arm mostly
-      holds tissue (active in ~15 % of bouts).
+    * Instrument motion (JIGSAWS bench-top da Vinci kinematics, both tool tips):
+      speed median ~5-7 mm/s, 95th percentile ~38 mm/s, near-idle (< 5 mm/s) ~37-50 %
+      of the time, half the speed power below ~0.3 Hz and 95 % below ~3 Hz, workspace
+      ~4-6 cm per axis, tool tips 4-10 cm apart, gripper angles between -1.3 and
+      0.55 rad with ~5 open-close cycles a minute. Experts are barely faster than
+      novices: on the public copy of JIGSAWS (91 readable trials, 8 surgeons; levels from
+      its meta files) the median speed is 5.24 mm/s for experts and 4.89 for novices
+      pooled (ratio 1.07; 0.98-1.43 per task; between surgeons of one level it varies
+      more, 4.4-6.2), measured from positions as :func:`~skcam.labelling.describe_recordings`
+      measures the simulator (``benchmarks/results/jigsaws_grounding.csv``); the
+      7.2 / 4.8 mm/s cited before does not reproduce there. v3's ratio, 1.14 (8.15 /
+      7.13 mm/s), lies inside JIGSAWS's per-task range, so it is kept; v3's overall
+      level is higher than that copy's (median 7.5 vs 5.3 mm/s, idle 0.37 vs 0.49).
+      Modelled as alternating active/idle bouts (exponential; v2 2.2 s / 1.0 s means,
+      v3 1.2 / 0.55 s), band-limited (v2 1.5 Hz, v3 2 Hz) velocity with a lognormal
+      amplitude per bout, tool tips tracking sub-task sites that change about every
+      40 s. A third arm mostly holds tissue (active in ~15 % of bouts).
     * Camera arm (da Vinci practice; Jarc & Curet 2017 on viewpoint changes): the
       camera moves for 0.5-3 s (lognormal around 1.2 s, scaled by the move's size to
       the power 0.75, so larger moves take longer; every move shifts the view by at

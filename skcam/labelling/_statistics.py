@@ -8,7 +8,7 @@ from ._movements import detect_camera_movements
 #: The published figures :func:`describe_recordings` measures (DESIGN.md section 3):
 #: JIGSAWS bench-top da Vinci kinematics for the instruments, the paper for the camera.
 PUBLISHED_FIGURES = {
-    "tip_speed_median_mm_s": "7 (experts 7.2, novices 4.8)",
+    "tip_speed_median_mm_s": "5-7 (public JIGSAWS copy: experts 5.2, novices 4.9)",
     "tip_speed_p95_mm_s": "38",
     "idle_fraction": "0.37 (< 5 mm/s)",
     "speed_power_below_3hz": "0.95",

@@ -14,8 +14,8 @@ class CameraMotion:
 
     The alarm policy raises no alarm while the camera moves (and for its
     ``movement_refractory`` after). Offline, :func:`~skcam.labelling.detect_camera_movements`
-    finds the movements on the whole trajectory (zero-phase smoothing, onsets walked
-    back to where the camera starts); a live stream knows only the past. This is its
+    finds the movements on the whole trajectory (zero-phase smoothing, each onset located
+    by a regression on the displacement around it); a live stream knows only the past. This is its
     causal counterpart with the same settings: the endpoint is smoothed by a causal
     2nd-order Butterworth low-pass at ``smoothing_cutoff`` (its delay, ~1/(2 pi fc)
     ≈ 30 ms at 5 Hz, is the price of not alarming on the endpoint's noise), the speed

@@ -164,7 +164,7 @@ class JsonLinesSink(_Sink):
 
 
 class AlarmPrinter(_Sink):
-    """A human line per alarm: ``ALARM  t=... s  p=...``.
+    """A human line per alarm: ``ALARM  t=<time> s  p=<probability>``.
 
     Parameters
     ----------
