@@ -12,7 +12,15 @@ from sklearn.utils._param_validation import Interval, validate_params
 from .baselines import MiniRocketClassifier, WindowFeatures
 from .ensemble import BalancedEnsembleClassifier
 from .nn import LSTMClassifier, StreamingLSTMClassifier
-from .preprocessing import CameraGeometry, DwellFeatures, KinematicFilter, Windower, ZScore
+from .context import RecordingContext
+from .preprocessing import (
+    CameraGeometry,
+    ContextUnion,
+    DwellFeatures,
+    KinematicFilter,
+    Windower,
+    ZScore,
+)
 
 __all__ = ["BEST_MODEL", "camera_model_grid", "camera_model_names", "make_camera_pipeline",
            "register_camera_model"]
@@ -252,6 +260,41 @@ def _dwell_hgb(*, fs, duration, random_state):
     ]
 
 
+def _context_hgb(*, fs, duration, random_state):
+    # dwell-hgb's features of the window, and the recording's causal context at the anchor
+    rng = check_random_state(random_state)
+    kinematics = Pipeline([
+        ("filter", KinematicFilter(fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+        ("features", _dwell(fs, statistics=True)),
+    ])
+    return [
+        ("context", ContextUnion(kinematics, context=RecordingContext(), output="last")),
+        ("classifier", BalancedEnsembleClassifier(
+            HistGradientBoostingClassifier(max_iter=100, learning_rate=0.05,
+                                           max_leaf_nodes=15, min_samples_leaf=20),
+            n_estimators=5, voting="soft", random_state=_seed(rng))),
+    ]
+
+
+def _context_lstm(*, fs, duration, random_state):
+    # lstm-ensemble's members and channels, the context channels beside them at each step
+    rng = check_random_state(random_state)
+    member = LSTMClassifier(hidden_sizes=(32,), lr=3e-3, max_epochs=30, patience=4,
+                            n_threads=1)
+    kinematics = Pipeline([
+        ("filter", KinematicFilter(fs=fs)),
+        ("geometry", CameraGeometry(output="channels", channel_names="filtered", fs=fs)),
+        ("window", Windower(duration=duration, fs=fs)),
+    ])
+    return [
+        ("context", ContextUnion(kinematics, context=RecordingContext(), output="window")),
+        ("zscore", ZScore()),
+        ("classifier", BalancedEnsembleClassifier(member, n_estimators=5, voting="soft",
+                                                  random_state=_seed(rng))),
+    ]
+
+
 def _streaming_lstm(*, fs, duration, random_state):
     rng = check_random_state(random_state)
     # raw channels in: the net normalises samples and their differences itself
@@ -297,6 +340,16 @@ register_camera_model(
     description="window statistics + geometry summaries + DwellFeatures, 5 x histogram "
                 "gradient boosting balanced ensemble, soft vote, 2-s windows",
     grid={"classifier__estimator__learning_rate": [0.05, 0.1]})
+register_camera_model(
+    "context-hgb", _context_hgb, default_duration=2.0,
+    description="dwell-hgb's window features + the recording's causal context at the anchor "
+                "(RecordingContext: 1-60 s leaky integrals, time since the camera moved; "
+                "label with HorizonLabeller(context=...)), 5 x HGB balanced ensemble",
+    grid={"classifier__estimator__learning_rate": [0.05, 0.1]})
+register_camera_model(
+    "context-lstm", _context_lstm, default_duration=1.0,
+    description="lstm-ensemble with the recording's causal context channels at every step "
+                "(label with HorizonLabeller(context=...)), 5 x LSTM(32), soft vote")
 register_camera_model(
     "streaming-lstm", _streaming_lstm, default_duration=2.0,
     description="streaming-native LSTM(64), one step per sample (skcam.nn."

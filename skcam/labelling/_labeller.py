@@ -7,7 +7,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from sklearn.base import BaseEstimator
 from sklearn.utils import Bunch, check_random_state
-from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from ..datasets import Recording
@@ -135,6 +135,14 @@ class HorizonLabeller(BaseEstimator):
         Dtype of ``X``. torch networks need float32; float64 doubles the memory.
     random_state : int, RandomState instance or None, default=None
         Controls the draw of negatives.
+    context : RecordingContext or None, default=None
+        Causal context of each recording's past beyond the window
+        (:class:`skcam.context.RecordingContext`, or any object with its
+        ``transform(recording)`` and ``get_feature_names_out()``): its channels,
+        computed over the whole recording from its kinematics and camera pose (each
+        sample from the samples up to it), are appended to every window's samples, after
+        the raw channels. The anchors are the same with or without it; models that use
+        it start with :class:`skcam.preprocessing.ContextUnion`.
 
     Attributes
     ----------
@@ -151,7 +159,7 @@ class HorizonLabeller(BaseEstimator):
     fs_ : float
         Sampling rate of the recordings.
     channel_names_ : list of str
-        Names of the channels of ``X``.
+        Names of the channels of ``X``: the raw channels, then the context's.
     ground_truth_ : dict of str to dict
         For recordings that carry the simulator's ground truth
         (``metadata["onset_probability"]``), per recording name: its
@@ -200,12 +208,13 @@ class HorizonLabeller(BaseEstimator):
         "fs": [Interval(Real, 0.0, None, closed="neither"), None],
         "dtype": [StrOptions({"float32", "float64"})],
         "random_state": ["random_state"],
+        "context": [None, HasMethods(["transform", "get_feature_names_out"])],
     }
 
     def __init__(self, horizon=0.0, history=4.0, *, negatives_per_positive=20, guard=0.0,
                  threshold=0.005, hysteresis=0.4, min_movement=0.2, merge_gap=0.3,
                  margin=0.0, movements="detect", group_by="surgeon", fs=None, dtype="float32",
-                 random_state=None):
+                 random_state=None, context=None):
         self.horizon = horizon
         self.history = history
         self.negatives_per_positive = negatives_per_positive
@@ -220,6 +229,7 @@ class HorizonLabeller(BaseEstimator):
         self.fs = fs
         self.dtype = dtype
         self.random_state = random_state
+        self.context = context
 
     # -- validation -------------------------------------------------------------------
     def _check_recordings(self, recordings):
@@ -396,7 +406,7 @@ class HorizonLabeller(BaseEstimator):
         self.fs_ = fs
         self.n_history_ = n_hist
         self.n_horizon_ = n_horizon
-        self.channel_names_ = recordings[0].channel_names
+        self.channel_names_ = recordings[0].channel_names + self._context_names()
         self.movements_, self.summary_, chosen = {}, [], []
         self.ground_truth_ = {
             rec.name: {"onset_probability": rec.metadata["onset_probability"],
@@ -449,8 +459,9 @@ class HorizonLabeller(BaseEstimator):
 
         Returns
         -------
-        X : SampledArray of shape (n_anchors, history * fs, 4 * n_arms)
-            Raw instrument channels (``channel_names_``) of the window ending at each anchor:
+        X : SampledArray of shape (n_anchors, history * fs, 4 * n_arms + n_context)
+            Raw instrument channels (``channel_names_``; then the ``context`` channels,
+            if any) of the window ending at each anchor:
             an ndarray carrying ``X.fs`` (Hz), checked by the steps with an ``fs``
             (:class:`skcam.utils.SampledArray`).
         y : ndarray of shape (n_anchors,), dtype int
@@ -497,9 +508,10 @@ class HorizonLabeller(BaseEstimator):
         if fs != self.fs_:
             raise ValueError(f"The labeller was fitted on recordings at {self.fs_} Hz; these "
                              f"are at {fs} Hz. Resample them first.")
-        if list(recordings[0].channel_names) != list(self.channel_names_):
+        channels = recordings[0].channel_names + self._context_names()
+        if channels != list(self.channel_names_):
             raise ValueError(f"The labeller was fitted on channels {list(self.channel_names_)};"
-                             f" these recordings have {list(recordings[0].channel_names)}.")
+                             f" these recordings (with the context) have {channels}.")
         rng = check_random_state(self.random_state)
         n_guard = int(round(self.guard * fs))
         chosen = []
@@ -514,13 +526,33 @@ class HorizonLabeller(BaseEstimator):
             raise ValueError("No anchor could be drawn from these recordings.")
         return self._windows(chosen)
 
+    def _context_names(self):
+        if self.context is None:
+            return []
+        if not (callable(getattr(self.context, "transform", None))
+                and callable(getattr(self.context, "get_feature_names_out", None))):
+            raise ValueError(f"context must be a RecordingContext (transform(recording), "
+                             f"get_feature_names_out()); got {type(self.context).__name__}.")
+        return [str(n) for n in self.context.get_feature_names_out()]
+
+    def _samples(self, rec):
+        """Each sample's channels: raw, then the causal context of the recording so far."""
+        if self.context is None:
+            return rec.raw_channels()
+        context = np.asarray(self.context.transform(rec))
+        if context.shape != (rec.n_samples, len(self._context_names())):
+            raise ValueError(f"context.transform gave shape {context.shape} for recording "
+                             f"{rec.name!r}; expected one row per sample ({rec.n_samples}) "
+                             "and one column per name of get_feature_names_out().")
+        return np.concatenate([rec.raw_channels(), context], axis=1)
+
     def _windows(self, chosen):
         """X, y, groups and the anchors' Bunch of the chosen anchors of each recording."""
         n_hist = self.n_history_
         meta = {k: [] for k in ("recording", "surgeon", "expertise", "task", "anchor_index",
                                 "label")}
         n_total = sum(p.size + q.size for _, p, q in chosen)
-        n_channels = 4 * chosen[0][0].n_arms
+        n_channels = 4 * chosen[0][0].n_arms + len(self._context_names())
         # Filled in place: peak memory is X itself, not X plus per-recording copies.
         X = np.empty((n_total, n_hist, n_channels), dtype=self.dtype)
         row = 0
@@ -529,7 +561,7 @@ class HorizonLabeller(BaseEstimator):
             if anchors.size == 0:
                 continue
             # A strided view over the recording: only the kept windows are copied.
-            windows = sliding_window_view(rec.raw_channels(), n_hist, axis=0)
+            windows = sliding_window_view(self._samples(rec), n_hist, axis=0)
             X[row:row + anchors.size] = windows[anchors - n_hist].transpose(0, 2, 1)
             row += anchors.size
             labels = np.concatenate([np.ones(positives.size, int), np.zeros(negatives.size, int)])

@@ -11,6 +11,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from ..datasets import Recording
 from ..metrics import movement_mask
+from ..preprocessing import pipeline_context
 from ._affine import AffinePreprocessing
 from ._compile import compile_classifier
 
@@ -33,9 +34,13 @@ def _training_fs(pipeline):
     steps = pipeline.steps if isinstance(pipeline, Pipeline) else [("", pipeline)]
     rates = {}
     for name, est in steps:
-        params = est.get_params(deep=False) if hasattr(est, "get_params") else {}
-        if isinstance(params.get("fs"), Real):
-            rates[name or type(est).__name__] = float(params["fs"])
+        # nested steps too (a ContextUnion's kinematic pipeline): ``fs`` or ``...__fs``
+        params = est.get_params(deep=True) if hasattr(est, "get_params") else {}
+        for key, value in params.items():
+            if (key == "fs" or key.endswith("__fs")) and isinstance(value, Real) \
+                    and not isinstance(value, bool):
+                label = name or type(est).__name__
+                rates[label if key == "fs" else f"{label}__{key[:-4]}"] = float(value)
     return rates
 
 
@@ -115,6 +120,17 @@ class StreamingPredictor:
     policy : fitted AlarmPolicy or None, default=None
         Turns the emitted probabilities into alarms: :meth:`update` and
         :meth:`predict_recording` then also return ``alarm``.
+    context : "auto", RecordingContext or None, default="auto"
+        The recording's causal context (:class:`skcam.context.RecordingContext`) the
+        pipeline was trained with (``HorizonLabeller(context=...)``), computed live from
+        the stream, sample by sample, with the same recursions as the labeller's (so the
+        same numbers). Each sample then holds the raw channels *and the camera pose*
+        (``context.input_names(n_arms)``: the camera arm's x, y, z in m after the raw
+        channels; :meth:`RecordingContext.inputs` lays a recording out so), and the
+        context channels are appended before the pipeline. ``"auto"``: the context of
+        the pipeline's first step (:func:`skcam.preprocessing.pipeline_context`), none
+        when it reads none. A clock jump that restarts the history (``glitch="hold"``)
+        restarts the context too, as a new recording would.
     mode : {"auto", "window", "recurrent"}, default="auto"
         ``"window"``: every anchor's history runs through the pipeline (above).
         ``"recurrent"``: the classifier carries a recurrent state from sample to sample
@@ -136,7 +152,12 @@ class StreamingPredictor:
     n_history_ : int
         Samples per history (the pipeline's ``n_features_in_``: time steps).
     n_channels_ : int
-        Raw channels per sample.
+        Channels per history sample the pipeline takes (raw, then context).
+    n_inputs_ : int
+        Columns of a stream sample: ``n_channels_`` without a context, else the raw
+        channels and the camera pose (3).
+    context_ : RecordingContext or None
+        The context computed live.
     fs_ : float
         Sampling rate in Hz.
     compiled_ : CompiledClassifier or None
@@ -198,7 +219,7 @@ class StreamingPredictor:
 
     def __init__(self, pipeline, *, hop=1, fs=None, backend="auto", preprocessing="auto",
                  n_threads=1, batch_size=256, dtype="float32", pos_label=1, glitch="reject",
-                 max_abs=1e6, calibration=None, policy=None, mode="auto"):
+                 max_abs=1e6, calibration=None, policy=None, mode="auto", context="auto"):
         self.pipeline = pipeline
         self.hop = hop
         self.fs = fs
@@ -213,6 +234,7 @@ class StreamingPredictor:
         self.calibration = calibration
         self.policy = policy
         self.mode = mode
+        self.context = context
         self._setup()
         self.reset()
 
@@ -245,6 +267,7 @@ class StreamingPredictor:
             )
         self.n_history_ = int(first.n_features_in_)
         self.n_channels_ = int(first.n_channels_in_)
+        self._setup_context()
 
         rates = _training_fs(self.pipeline)
         if len(set(rates.values())) > 1:
@@ -283,6 +306,39 @@ class StreamingPredictor:
         self._setup_preprocessing(preprocessing)
         self.compiled_ = compile_classifier(classifier, self.backend, n_threads=self.n_threads,
                                             batch_size=self.batch_size)
+
+    def _setup_context(self):
+        context = pipeline_context(self.pipeline) if isinstance(self.context, str) and \
+            self.context == "auto" else self.context
+        if isinstance(self.context, str) and self.context != "auto":
+            raise ValueError(f"context must be 'auto', a RecordingContext or None; got "
+                             f"{self.context!r}.")
+        self.context_ = context
+        self.n_inputs_ = self.n_channels_
+        if context is None:
+            return
+        if not callable(getattr(context, "stream", None)):
+            raise ValueError(f"context must be a RecordingContext (with stream()); got "
+                             f"{type(context).__name__}.")
+        n_raw = self.n_channels_ - context.n_channels
+        if n_raw < 4 or n_raw % 4:
+            raise ValueError(
+                f"The pipeline takes {self.n_channels_} channels per sample; with the "
+                f"context's {context.n_channels} that leaves {n_raw} raw channels, not 4 per "
+                "arm. Was it trained on windows labelled with this context?")
+        self._n_raw = n_raw
+        self.n_inputs_ = n_raw + 3
+
+    def _new_context(self):
+        """A fresh live context (None without one); needs ``fs_``."""
+        return None if self.context_ is None else self.context_.stream(self.fs_,
+                                                                       self._n_raw // 4)
+
+    def _with_context(self, x, stream):
+        """Stream samples (raw + camera) -> history samples (raw + context); None: as is."""
+        if stream is None:
+            return x
+        return np.concatenate([x[:, :self._n_raw], stream.update(x)], axis=1)
 
     def _resolve_mode(self, steps, classifier):
         """"window" or "recurrent"; in recurrent mode, the per-sample map before the net."""
@@ -353,6 +409,7 @@ class StreamingPredictor:
         self : StreamingPredictor
         """
         self._tail = np.empty((0, self.n_channels_))
+        self._context_stream = self._new_context()
         self.n_samples_seen_ = 0
         self._origin = 0  # stream index where the current contiguous history began
         self._last_time = None
@@ -406,11 +463,13 @@ class StreamingPredictor:
         x = x.astype(np.float64)
         if x.ndim == 1:
             x = x[np.newaxis]
-        if x.ndim != 2 or x.shape[1] != self.n_channels_:
+        if x.ndim != 2 or x.shape[1] != self.n_inputs_:
+            layout = ("as Recording.raw_channels()" if self.context_ is None else
+                      "the raw channels then the camera pose, as RecordingContext.inputs()")
             raise ValueError(
-                f"Expected samples of {self.n_channels_} channels (one sample of shape "
-                f"({self.n_channels_},) or a chunk of shape (n, {self.n_channels_}), channels "
-                f"as Recording.raw_channels()); got shape {np.shape(samples)}."
+                f"Expected samples of {self.n_inputs_} channels (one sample of shape "
+                f"({self.n_inputs_},) or a chunk of shape (n, {self.n_inputs_}), channels "
+                f"{layout}); got shape {np.shape(samples)}."
             )
         return x
 
@@ -478,8 +537,9 @@ class StreamingPredictor:
 
         Parameters
         ----------
-        samples : array-like of shape (n_channels_,) or (n, n_channels_)
-            One raw sample, or a chunk of consecutive samples.
+        samples : array-like of shape (n_inputs_,) or (n, n_inputs_)
+            One raw sample, or a chunk of consecutive samples (with a ``context``: raw
+            channels then the camera pose, :meth:`RecordingContext.inputs`).
         timestamps : array-like of shape (n,), default=None
             Time of each sample in s (any origin). When given, repeated samples, gaps
             and clock jumps are detected from them (a step more than half a sampling
@@ -569,7 +629,7 @@ class StreamingPredictor:
         return self._result(anchors, np.concatenate([r.proba for r in results]))
 
     def _push_rows(self, rows, last_time, counts):
-        x = np.array(rows, dtype=np.float64).reshape(-1, self.n_channels_)
+        x = np.array(rows, dtype=np.float64).reshape(-1, self.n_inputs_)
         result = self._push(x, last_time)
         for name, n in counts.items():
             self.glitches_[name] += n
@@ -579,6 +639,7 @@ class StreamingPredictor:
         """A clock jump: the next history starts at the next sample."""
         self._tail = np.empty((0, self.n_channels_))
         self._origin = self.n_samples_seen_
+        self._context_stream = self._new_context()
         if self.stream_ is not None:
             self.stream_.reset()
 
@@ -591,7 +652,7 @@ class StreamingPredictor:
             proba = self.calibration.transform(proba)
         return proba
 
-    def _push_recurrent(self, x, last_time):
+    def _push_recurrent(self, x, rows, last_time):
         """Step the net over checked samples; the state is restored if it fails."""
         start = self.n_samples_seen_
         stop = start + x.shape[0]
@@ -599,7 +660,7 @@ class StreamingPredictor:
         proba = np.empty(0)
         if x.shape[0]:
             saved = self.stream_.get_state()
-            proba = self._steps(x)[anchors - start - 1]
+            proba = self._steps(rows)[anchors - start - 1]
             if not np.isfinite(proba).all():
                 self.stream_.set_state(saved)
                 raise ValueError(
@@ -611,13 +672,26 @@ class StreamingPredictor:
         return self._result(anchors, proba)
 
     def _push(self, x, last_time):
-        """Append checked samples; predict the anchors they complete. State changes last."""
-        if self.mode_ == "recurrent":
-            return self._push_recurrent(x, last_time)
+        """Append checked samples; predict the anchors they complete. State changes last
+        (the live context's too: restored when the chunk fails)."""
+        live = self._context_stream
+        saved = None if live is None or not x.shape[0] else live.get_state()
+        try:
+            rows = self._with_context(x, live) if x.shape[0] else np.empty(
+                (0, self.n_channels_))
+            if self.mode_ == "recurrent":
+                return self._push_recurrent(x, rows, last_time)
+            return self._push_window(x, rows, last_time)
+        except Exception:
+            if saved is not None:
+                live.set_state(saved)
+            raise
+
+    def _push_window(self, x, rows, last_time):
         start = self.n_samples_seen_
         stop = start + x.shape[0]
         anchors = self._anchors(start + 1, stop, self._origin)
-        buffer = np.concatenate([self._tail, x]) if self._tail.shape[0] else x
+        buffer = np.concatenate([self._tail, rows]) if self._tail.shape[0] else rows
         base = start - self._tail.shape[0]  # stream index of buffer[0]
         if anchors.size:
             windows = sliding_window_view(buffer, self.n_history_, axis=0)
@@ -646,8 +720,9 @@ class StreamingPredictor:
 
         Parameters
         ----------
-        recording : Recording or array-like of shape (n_samples, n_channels_)
-            A recording sampled at ``fs_``, or its raw channels.
+        recording : Recording or array-like of shape (n_samples, n_inputs_)
+            A recording sampled at ``fs_``, or its stream samples (raw channels; with a
+            context, then the camera pose).
         movements : array-like of shape (n_movements, 2), default=None
             ``[onset, end)`` of its camera movements in seconds
             (``labeller.movements_[name] / fs``): kept in the trace, so that it can be
@@ -666,10 +741,12 @@ class StreamingPredictor:
                     f"Recording {recording.name!r} is sampled at {recording.fs} Hz, but the "
                     f"pipeline was fitted at {self.fs_} Hz. Resample it first."
                 )
-            raw = recording.raw_channels()
+            raw = recording.raw_channels() if self.context_ is None else \
+                self.context_.inputs(recording)
         else:
             raw = recording
         raw = self._check_samples(raw, 0)
+        raw = self._with_context(raw, self._new_context()) if raw.shape[0] else raw
         anchors = self._anchors(1, raw.shape[0])
         proba = np.empty(anchors.size)
         if self.mode_ == "recurrent":
