@@ -24,6 +24,11 @@ can reach) both ceilings are rows, "share of the ceiling" is read against the
 population ceiling and "share of the oracle" against the oracle; on version 2 data
 (the default) the table is the oracle's alone, as before.
 
+Models that read the recording's causal context (``context-hgb``, ``context-lstm``: their
+first step is a ``ContextUnion``) get the same anchors labelled with that context
+(``HorizonLabeller(context=...)``: the context only adds channels, it chooses no anchor);
+the others get the raw channels of the same windows.
+
 Reference rows: logistic regression on the camera-frame geometry summaries alone
 (``CameraGeometry(output="summary")``), and ``TrackingRule`` (the dead-zone rule).
 
@@ -51,7 +56,12 @@ from skcam import make_camera_pipeline  # noqa: E402
 from skcam.baselines import TrackingRule  # noqa: E402
 from skcam.datasets import simulate_recordings  # noqa: E402
 from skcam.labelling import HorizonLabeller, bayes_ceiling, oracle_scores  # noqa: E402
-from skcam.preprocessing import CameraGeometry, KinematicFilter, Windower  # noqa: E402
+from skcam.preprocessing import (  # noqa: E402
+    CameraGeometry,
+    KinematicFilter,
+    Windower,
+    pipeline_context,
+)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import add_out_argument, fmt, msd, write_results  # noqa: E402
@@ -145,6 +155,12 @@ def main():
     torch.set_num_threads(1)
 
     results = {name: [] for name in args.models}
+    # the context a model reads: one for all that read one (the anchors are the same)
+    reads = {name: pipeline_context(build(name, args.duration, 0)) for name in args.models}
+    contexts = [c for c in reads.values() if c is not None]
+    context = contexts[0] if contexts else None
+    if any(c.get_params() != context.get_params() for c in contexts):
+        raise SystemExit("The models read different contexts; compare them in separate runs.")
     ceilings, population_ceilings = [], []
     data = []
     for seed in args.seeds:
@@ -152,8 +168,9 @@ def main():
         recs = simulate_recordings(duration=args.sim_duration, coupling=args.coupling,
                                    random_state=seed, **version)
         labeller = HorizonLabeller(history=args.history, movements="metadata",
-                                   random_state=seed)
+                                   random_state=seed, context=context)
         X, y, groups = labeller.fit_resample(recs)
+        n_raw = X.shape[2] - (0 if context is None else context.n_channels)
         oracle = oracle_scores(labeller)
         population = (oracle_scores(labeller, ceiling="population") if all(
             "population_onset_probability" in r.metadata for r in recs) else None)
@@ -169,7 +186,9 @@ def main():
                                                          base_rate=y.mean()))
         for name in args.models:
             t0 = time.perf_counter()
-            results[name].append(evaluate(name, X, y, groups, splits, args.duration, seed))
+            X_model = X if reads[name] is not None else X[:, :, :n_raw]
+            results[name].append(evaluate(name, X_model, y, groups, splits, args.duration,
+                                          seed))
             r = results[name][-1]
             print(f"  {name:22s} bal.acc {r[:, 0].mean():.3f} +- {r[:, 0].std(ddof=1):.3f}  "
                   f"AUC {r[:, 1].mean():.3f}  ({time.perf_counter() - t0:.0f} s)", flush=True)

@@ -10,9 +10,9 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, validate_params
 
 from .baselines import MiniRocketClassifier, WindowFeatures
+from .context import RecordingContext
 from .ensemble import BalancedEnsembleClassifier
 from .nn import LSTMClassifier, StreamingLSTMClassifier
-from .context import RecordingContext
 from .preprocessing import (
     CameraGeometry,
     ContextUnion,
@@ -378,8 +378,10 @@ def make_camera_pipeline(model="best", *, fs=50.0, duration=None, random_state=N
         ``"best"`` (the recommended model: :data:`BEST_MODEL`), ``"lstm-ensemble"``,
         ``"paper"``, ``"minirocket"`` (needs ``skcam[baselines]``),
         ``"features-logreg"``, ``"features-hgb"``, ``"geometry-logreg"``,
-        ``"dwell-logreg"``, ``"dwell-hgb"``, ``"streaming-lstm"``, or a name added
-        with :func:`register_camera_model`.
+        ``"dwell-logreg"``, ``"dwell-hgb"``, ``"context-hgb"``, ``"context-lstm"``
+        (these two read the recording's causal context: label with
+        ``HorizonLabeller(context=skcam.preprocessing.pipeline_context(pipe))``),
+        ``"streaming-lstm"``, or a name added with :func:`register_camera_model`.
         :func:`camera_model_names` describes them.
     fs : float, default=50.0
         Sampling rate of the histories, Hz.

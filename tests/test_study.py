@@ -316,8 +316,11 @@ def test_model_comparison_selects_every_factory_model_by_preset():
     quick = models.models(PRESETS["quick"])
     # "best" is an alias (counted once, under its own name); the paper's ensemble is too
     # slow for the quick preset; the tracking rule is a reference row.
-    assert quick == [n for n in camera_model_names() if n not in ("best", "paper")] + [
-        "tracking"]
+    # The models reading the recording context are compared by compare_models.py.
+    assert quick == [n for n in camera_model_names() if n not in (
+        "best", "paper", "context-hgb", "context-lstm")] + ["tracking"]
+    with pytest.raises(ValueError, match="labels without the recording context"):
+        models.models(TINY.replace(options={"models": {"models": ["context-hgb"]}}))
     assert "paper" in models.models(PRESETS["paper"])
     cells = [c for c in study_cells(PRESETS["quick"]) if c["experiment"] == "models"]
     assert len(cells) == len(quick) * 2 * len(PRESETS["quick"].seeds)  # + coupling 0

@@ -13,8 +13,9 @@ import pkgutil
 from pathlib import Path
 
 #: Data-flow order of the subpackages (DESIGN.md section 6); others follow alphabetically.
-ORDER = ("datasets", "io", "labelling", "preprocessing", "nn", "ensemble", "baselines",
-         "model_selection", "metrics", "study", "online", "persistence", "workflow", "utils")
+ORDER = ("datasets", "io", "context", "labelling", "preprocessing", "nn", "ensemble",
+         "baselines", "model_selection", "metrics", "study", "online", "persistence", "workflow",
+         "utils")
 
 
 def public_subpackages(package="skcam"):

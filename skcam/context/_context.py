@@ -129,6 +129,10 @@ class RecordingContext(BaseEstimator):
         Cut-off (Hz) of the causal low-pass on the camera position.
     saturation : float, default=300.0
         Largest value of the time channels, seconds.
+    restart : {"never", "camera"}, default="never"
+        ``"camera"``: every leaky integral restarts, in steady state at that sample's
+        value, where the causal detector sees a camera movement end: the integrals then
+        summarise the current view only (a re-centred view starts afresh).
     terms : tuple, default=()
         Extra context terms, each adding channels after the built-in ones: an object
         with ``names`` (list of str), ``start()`` (its initial state) and
@@ -175,7 +179,7 @@ class RecordingContext(BaseEstimator):
     def __init__(self, time_constants=(1.0, 3.0, 10.0, 30.0, 60.0), quantities=QUANTITIES,
                  working_arms=("psm1", "psm2"), field_of_view=(70.0, 55.0), idle_speed=0.005,
                  idle_smoothing=0.2, camera_threshold=0.005, camera_hysteresis=0.4,
-                 camera_cutoff=5.0, saturation=300.0, terms=()):
+                 camera_cutoff=5.0, saturation=300.0, restart="never", terms=()):
         self.time_constants = time_constants
         self.quantities = quantities
         self.working_arms = working_arms
@@ -186,6 +190,7 @@ class RecordingContext(BaseEstimator):
         self.camera_hysteresis = camera_hysteresis
         self.camera_cutoff = camera_cutoff
         self.saturation = saturation
+        self.restart = restart
         self.terms = terms
 
     # -- configuration -------------------------------------------------------------------
@@ -206,6 +211,8 @@ class RecordingContext(BaseEstimator):
         if len(angles) != 2 or not all(isinstance(a, Real) and 0 < a < 180 for a in angles):
             raise ValueError(f"field_of_view must be an angle or (horizontal, vertical) angles "
                              f"in (0, 180) degrees; got {fov!r}.")
+        if self.restart not in ("never", "camera"):
+            raise ValueError(f"restart must be 'never' or 'camera'; got {self.restart!r}.")
         terms = tuple(self.terms)
         for term in terms:
             if not (hasattr(term, "names") and callable(getattr(term, "start", None))
@@ -222,7 +229,8 @@ class RecordingContext(BaseEstimator):
             camera_threshold=_positive("camera_threshold", self.camera_threshold),
             camera_hysteresis=_positive("camera_hysteresis", self.camera_hysteresis, 1.0),
             camera_cutoff=_positive("camera_cutoff", self.camera_cutoff),
-            saturation=_positive("saturation", self.saturation), terms=terms)
+            saturation=_positive("saturation", self.saturation), restart=self.restart,
+            terms=terms)
 
     def get_feature_names_out(self, input_features=None):
         """Names of the context channels, in output order (they depend on the parameters only).
@@ -487,12 +495,21 @@ class ContextStream:
         if state["ema"] is None:  # steady state at the first sample's value
             state["ema"] = [None] * len(s.time_constants)
             first = drives[0]
+        # restart="camera": each integral restarts (steady state) where a movement ended
+        restarts = np.flatnonzero(stopped) if s.restart == "camera" else np.empty(0, int)
+        bounds = np.unique(np.r_[0, restarts, n])
         columns = []
         for j, tau in enumerate(s.time_constants):
             a = 1.0 - np.exp(-1.0 / (fs * tau))
             zi = state["ema"][j]
             zi = ((1.0 - a) * first)[None] if zi is None else zi
-            y, state["ema"][j] = signal.lfilter([a], [1.0, -(1.0 - a)], drives, axis=0, zi=zi)
+            y = np.empty_like(drives)
+            for b0, b1 in zip(bounds[:-1], bounds[1:], strict=True):
+                if b0 in restarts:
+                    zi = ((1.0 - a) * drives[b0])[None]
+                y[b0:b1], zi = signal.lfilter([a], [1.0, -(1.0 - a)], drives[b0:b1], axis=0,
+                                              zi=zi)
+            state["ema"][j] = zi
             columns.append(y)
         # channel order: quantity by quantity, each over the time constants
         integrals = np.stack(columns, axis=2).reshape(n, -1)

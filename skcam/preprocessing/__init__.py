@@ -20,5 +20,5 @@ from ._kinematic_filter import FEATURES, KinematicFilter
 from ._windower import Windower
 from ._zscore import ZScore
 
-__all__ = ["FEATURES", "SUMMARIES", "CameraGeometry", "ContextUnion", "DwellFeatures", "KinematicFilter",
-           "Windower", "ZScore", "pipeline_context"]
+__all__ = ["FEATURES", "SUMMARIES", "CameraGeometry", "ContextUnion", "DwellFeatures",
+           "KinematicFilter", "Windower", "ZScore", "pipeline_context"]

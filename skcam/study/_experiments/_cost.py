@@ -60,6 +60,9 @@ MODEL_SECONDS = {
     "dwell-logreg": (0.055, 0.26),
     "dwell-hgb": (0.38, 1.62),
     "streaming-lstm": (0.05, 8.4),
+    # guesses, not measured: the study does not run them (they read the recording context)
+    "context-hgb": (0.4, 1.7),
+    "context-lstm": (0.9, 2.0),
     "tracking": (0.03, 0.155),
     # the study's own: dummy and tracking as in the baselines (a per-window filter, the
     # fold's ceiling), the ensemble as in the protocol and leak (filtered per window or

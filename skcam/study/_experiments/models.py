@@ -4,7 +4,8 @@ import json
 
 import numpy as np
 
-from ..._factory import camera_model_names
+from ..._factory import camera_model_names, make_camera_pipeline
+from ...preprocessing import pipeline_context
 from .._figures import label, plot_comparison
 from .._registry import Experiment
 from .._report import POPULATION_NOTE, ceiling_note, msd
@@ -41,12 +42,20 @@ class Models(Experiment):
         """The compared model names, in ``camera_model_names()`` order, then references."""
         p = self.params(config)
         names = factory_models()
+        # the study labels its data without the recording context (issue 30: not yet), so
+        # the models that read one are compared by benchmarks/compare_models.py
+        context = [n for n in names if n != "best"
+                   and pipeline_context(make_camera_pipeline(n)) is not None]
         chosen = list(p["models"]) if p["models"] is not None else [
-            n for n in names if n != "best" and n not in p["slow"]]
+            n for n in names if n != "best" and n not in p["slow"] and n not in context]
         unknown = [m for m in chosen if m not in names]
         if unknown:
             raise ValueError(f"Unknown models {unknown} for the model comparison; choose "
                              f"from {names}.")
+        if set(chosen) & set(context):
+            raise ValueError(f"The study labels without the recording context; "
+                             f"{sorted(set(chosen) & set(context))} read one: compare them "
+                             "with benchmarks/compare_models.py.")
         return chosen + [r for r in p["references"] if r not in chosen]
 
     def cells(self, config):
