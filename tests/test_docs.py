@@ -225,6 +225,12 @@ def test_quickstart_page_prints_the_results_it_shows():
     for key in ("accuracy", "TPR", "TNR"):
         assert f"{key} ±{tol[key]:.2f}" in text, key
     assert f"±{tol['count']} windows" in text
+    # ...and the measured range over training seeds, as the results file holds it
+    summary = json.loads(SPREAD.read_text())["summary"]
+    for key in ("accuracy", "TPR", "TNR"):
+        s = summary[key]
+        assert f"{key} {s['min']:.3f}-{s['max']:.3f} (sd {s['sd']:.3f})" in text.replace(
+            " spread ", " "), key
 
 
 def test_trained_figure_checker_allows_the_tolerance_and_nothing_else():

@@ -94,8 +94,8 @@ class HorizonLabeller(BaseEstimator):
         duration it compared (0.5-4 s) is cropped from the same anchors. ``skcam fit``
         trains one model instead and labels with 2 s, the longest window of the
         factory's models (:func:`~skcam.make_camera_pipeline`): a longer history only
-        drops positives whose history touches an earlier movement (313 of 392 kept
-        with 2 s, 263 with 4 s on the built-in data:
+        drops positives whose history touches an earlier movement (358 of 416 kept
+        with 2 s, 302 with 4 s on the built-in data:
         ``benchmarks/results/anchor_counts.csv``).
     negatives_per_positive : int or "all", default=20
         Negatives drawn per positive of each recording. The default leaves enough for a
