@@ -166,7 +166,7 @@ def resolve_device(device):
     ------
     ValueError
         For a string that is no torch device, and for a CUDA device where CUDA is not
-        available (a CPU-only build of torch, or no visible device) or that is not there.
+        available (a CPU-only build of torch, or no visible device).
 
     Examples
     --------
@@ -191,9 +191,6 @@ def resolve_device(device):
             raise ValueError(f"device={device!r}: CUDA is not available ({build}; torch "
                              f"{torch.__version__}). Pass device='cpu', or 'auto' to use "
                              "CUDA where there is one.")
-        if parsed.index is not None and parsed.index >= torch.cuda.device_count():
-            raise ValueError(f"device={device!r}: there are {torch.cuda.device_count()} "
-                             "CUDA devices (indices from 0).")
     return str(device)
 
 

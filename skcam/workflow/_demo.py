@@ -74,7 +74,8 @@ def demo_setup(seed=0, model=None, n_estimators=None, duration=None, quick=False
     (8, ['geometry-logreg'])
     >>> comparison = compare_models(setup.recordings, setup.models, **setup.options)
     >>> [row["model"] for row in comparison.rows]
-    ['geometry-logreg', 'reactive tracking rule', 'stratified guess', 'Bayes ceiling (oracle)']
+    ['geometry-logreg', 'reactive tracking rule', 'stratified guess', 'Bayes ceiling (oracle)',
+     'Bayes ceiling (population)']
     """
     names = DEMO_MODELS if model is None else (model,)
     for name in names:
