@@ -34,7 +34,7 @@ print(f"{len(recordings)} recordings of {len(set(groups))} surgeons: {y.sum()} p
 
 # %%
 # The search: window duration and regularisation, chosen by recall at 1 FA/min
-# ---------------------------------------------------------------------------
+# ----------------------------------------------------------------------------
 # ``refit="event"`` refits the candidate with the best event-level score; the
 # window-level balanced accuracy is computed on the same folds, for comparison.
 pipe = make_camera_pipeline("features-logreg", random_state=0)
