@@ -18,7 +18,9 @@ two-phase regression of the displacement):
   minimum-jerk starts.
 
 Lateness is the detected onset minus the true one, in samples at 50 Hz (positive:
-late, so a positive window's last samples would lie inside the movement). Each true
+late, so a positive window's last samples would lie inside the movement); for the end,
+the detected end minus the true one (negative: early, so a window after the movement
+could start inside its tail, where the instruments are still held). Each true
 onset is matched with the nearest detected one within 25 samples. Writes ``--out``
 (default ``benchmarks/results/onset_lateness.csv``) and its JSON sidecar.
 """
@@ -47,7 +49,7 @@ def constant_acceleration_cameras(seed, n_recordings=8, duration=300.0, fs=50.0)
     out = []
     for _ in range(n_recordings):
         n = int(duration * fs)
-        pos, onsets, t, here = [], [], 0, np.zeros(3)
+        pos, onsets, ends, t, here = [], [], [], 0, np.zeros(3)
         while True:
             rest = int(rng.uniform(3.0, 12.0) * fs)
             ramp = int(rng.uniform(0.2, 0.6) * fs)
@@ -67,9 +69,10 @@ def constant_acceleration_cameras(seed, n_recordings=8, duration=300.0, fs=50.0)
             onsets.append(t)
             pos.append(path)
             t += path.shape[0]
+            ends.append(t)
             here = path[-1]
         camera = np.concatenate(pos) + rng.normal(0.0, CAMERA_JITTER_M, (n, 3))
-        out.append((camera, np.asarray(onsets), fs))
+        out.append((camera, np.asarray(onsets), fs, np.asarray(ends)))
     return out
 
 
@@ -83,22 +86,25 @@ def cameras(kind, seed):
     else:
         recs = simulate_recordings(random_state=seed,
                                    camera_start="abrupt" if kind == "v3 abrupt" else "smooth")
-    return [(r.camera, np.asarray(r.metadata["true_onsets"]), r.fs) for r in recs]
+    return [(r.camera, np.asarray(r.metadata["true_onsets"]), r.fs,
+             np.asarray(r.metadata["true_ends"])) for r in recs]
 
 
 def lateness(data, onset):
-    """Lateness (samples) of every matched true onset, and the count of missed ones."""
-    late, missed = [], 0
-    for camera, true, fs in data:
-        found = detect_camera_movements(camera, fs, onset=onset)[:, 0]
-        for t in true:
-            d = found - t
-            near = d[np.abs(d) <= 25]
-            if near.size:
-                late.append(int(near[np.argmin(np.abs(near))]))
+    """Lateness (samples) of every matched true onset, the count of missed ones, and the
+    matched movements' end lateness (negative: the end found early)."""
+    late, ends, missed = [], [], 0
+    for camera, true, fs, true_ends in data:
+        found = detect_camera_movements(camera, fs, onset=onset)
+        for t, e in zip(true, true_ends, strict=True):
+            d = found[:, 0] - t
+            j = int(np.argmin(np.abs(d))) if d.size else -1
+            if j >= 0 and abs(d[j]) <= 25:
+                late.append(int(d[j]))
+                ends.append(int(found[j, 1] - e))
             else:
                 missed += 1
-    return np.asarray(late), missed
+    return np.asarray(late), missed, np.asarray(ends)
 
 
 def main(argv=None):
@@ -110,7 +116,7 @@ def main(argv=None):
     for kind in ("v3 smooth", "v3 abrupt", "overlay", "constant acceleration"):
         data = [rec for seed in args.seeds for rec in cameras(kind, seed)]
         for onset in ("speed", "located"):
-            late, missed = lateness(data, onset)
+            late, missed, ends = lateness(data, onset)
             p5, med, p95 = np.percentile(late, [5, 50, 95])
             rows.append({
                 "start": kind, "detector onset": onset,
@@ -119,6 +125,8 @@ def main(argv=None):
                 "latest": int(late.max()), "earliest": int(late.min()),
                 "late (> 0)": float(np.mean(late > 0)), "within 1 sample": float(
                     np.mean(np.abs(late) <= 1)),
+                "end: earliest": int(ends.min()), "end found early (< 0)": float(
+                    np.mean(ends < 0)),
             })
             print("  ".join(f"{k}={v}" for k, v in rows[-1].items()), flush=True)
     write_results(args.out, rows, notes=(

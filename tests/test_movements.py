@@ -158,3 +158,21 @@ def test_constant_velocity_ramps_are_found_at_their_first_moving_sample():
 def test_onset_option_is_validated():
     with pytest.raises(ValueError, match="onset"):
         detect_camera_movements(_camera_with_ramps([(100, 150)]), FS, onset="late")
+
+
+def test_located_ends_are_not_early(smooth_and_abrupt):
+    # A window after a movement must not start in its tail, where the instruments are
+    # still held. Measured (benchmarks/onset_lateness.py, 3 seeds): on minimum-jerk
+    # movements 0.4 % of ends found 1 sample early, none earlier; abrupt ones exact. The
+    # speed profile's ends were early for 22 % (up to 6 samples).
+    for recs, share in zip(smooth_and_abrupt, (0.02, 0.0), strict=True):
+        early = []
+        for rec in recs:
+            found = detect_camera_movements(rec.camera, rec.fs)
+            for t, e in zip(rec.metadata["true_onsets"], rec.metadata["true_ends"],
+                            strict=True):
+                j = int(np.argmin(np.abs(found[:, 0] - t)))
+                if abs(found[j, 0] - t) <= 25:
+                    early.append(e - found[j, 1])
+        early = np.asarray(early)
+        assert early.size > 100 and early.max() <= 1 and np.mean(early > 0) <= share

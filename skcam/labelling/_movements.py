@@ -107,11 +107,15 @@ def detect_camera_movements(camera, fs, *, threshold=0.005, hysteresis=0.4, min_
     search over every candidate onset (Lerman 1980, Applied Statistics 29:77-84), and
     the onset is the earliest candidate inside the 99 % profile-likelihood interval of
     the change point (Hinkley 1970, Biometrika 57:1-17): where the data cannot tell two
-    onsets apart, the earlier. Measured against true onsets
+    onsets apart, the earlier. Each end is located the same way in reversed time (the
+    latest end the data allow, one past the last displaced sample, so that a window
+    after a movement does not start in its tail, where the instruments are still held).
+    Measured against true onsets
     (``benchmarks/onset_lateness.py``; lateness in samples at 50 Hz, the table on the
     simulator results page), the located onset is exact on abrupt starts and within one
     sample of minimum-jerk ones, where the speed profile's minimum was up to 0.14 s
-    late or early.
+    late or early; its ends were found early for 22-30 % of movements (up to 8 samples),
+    the located ones for under 0.5 % (1 sample).
 
     Parameters
     ----------
@@ -204,8 +208,17 @@ def detect_camera_movements(camera, fs, *, threshold=0.005, hysteresis=0.4, min_
     long_enough = (ends - starts) >= min_duration * fs
     starts, ends = starts[long_enough], ends[long_enough]
     if onset == "located":
+        n, rough = speed.size, starts.copy()
+        reverse = raw[::-1]
         for i in range(starts.size):
-            starts[i] = _locate_onset(raw, starts[i], ends[i], ends[i - 1] if i else 0, fs)
+            starts[i] = _locate_onset(raw, rough[i], ends[i], ends[i - 1] if i else 0, fs)
+            # The end is a start in reversed time: where the camera comes to rest, found
+            # as late as the data allow (a window after it must not start in its tail).
+            # The sample at which the camera arrives still belongs to the movement (it is
+            # the first at the resting pose): one past the last displaced sample.
+            rest_to = rough[i + 1] if i + 1 < rough.size else n
+            last = n - _locate_onset(reverse, n - ends[i], n - starts[i], n - rest_to, fs)
+            ends[i] = min(last + 1, n)
     pad = int(round(margin * fs))
     if pad:
         starts, ends = np.maximum(starts - pad, 0), np.minimum(ends + pad, speed.size)
