@@ -244,8 +244,8 @@ def test_predict_and_stream_agree(fitted, folder, capsys, monkeypatch):
     summary = pd.read_csv(out / "summary.csv")
     assert list(summary.recording)[-1] == "all" and len(summary) == 7
     assert summary.movements.iloc[-1] == summary.movements.iloc[:-1].sum() > 0
-    # the busiest recording, so that the comparison has alarms to compare
-    busiest = summary.iloc[:-1].sort_values("movements").recording.iloc[-1].replace("/", "_")
+    # the recording with the most alarms, so that the comparison has alarms to compare
+    busiest = summary.iloc[:-1].sort_values("alarms").recording.iloc[-1].replace("/", "_")
     table = pd.read_csv(out / f"{busiest}.csv")
     assert list(table.columns) == ["time", "probability", "calibrated_probability", "alarm",
                                    "camera_moving"]

@@ -22,7 +22,8 @@ RATE = 2.0  # false alarms/min: high enough that these short recordings score ab
 
 @pytest.fixture(scope="module")
 def data():
-    recs = simulate_recordings(n_experts=2, n_novices=1, duration=150.0, random_state=0)
+    # 240 s: enough held-out movements per fold for a recall above 0 at this rate
+    recs = simulate_recordings(n_experts=2, n_novices=1, duration=240.0, random_state=0)
     labeller = HorizonLabeller(history=2.0, negatives_per_positive=3, random_state=0)
     X, y, groups = labeller.fit_resample(recs)
     return recs, labeller, X, y, groups

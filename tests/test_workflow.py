@@ -157,8 +157,8 @@ def test_ceiling_row_needs_and_uses_the_ground_truth(recordings):
 
 def test_bundle_streams_what_it_predicts_offline(bundle, recordings):
     model, _ = bundle
-    # the busiest recording, so that the comparison has alarms to compare
-    rec = max(recordings, key=lambda r: len(r.metadata["true_onsets"]))
+    # the recording with the most alarms, so that the comparison has alarms to compare
+    rec = max(recordings, key=lambda r: int(model.predict_recording(r).alarm.sum()))
     offline = model.predict_recording(rec)
     assert offline.alarm.any() and offline.moving.any()
     stream = model.streaming_predictor()
