@@ -115,7 +115,7 @@ class HorizonLabeller(BaseEstimator):
         locates each onset (:func:`detect_camera_movements`, ``onset="located"``), so no
         pad is needed: measured against true onsets (``benchmarks/onset_lateness.py``,
         three seeds), the 95th percentile of its lateness is 0 samples on minimum-jerk,
-        abrupt and overlaid starts, and at most 0.6 % of onsets are found 1-2 samples
+        abrupt and overlaid starts, and at most 0.6 % of onsets are found 1-3 samples
         late; a pad would turn horizon 0 (the movement begins right after the window,
         the paper's task) into a later horizon for every exactly-found onset. Widen for
         a camera whose starts the detector finds later (measure them first).
