@@ -262,37 +262,17 @@ def _dwell_hgb(*, fs, duration, random_state):
 
 def _context_hgb(*, fs, duration, random_state):
     # dwell-hgb's features of the window, and the recording's causal context at the anchor
-    rng = check_random_state(random_state)
-    kinematics = Pipeline([
-        ("filter", KinematicFilter(fs=fs)),
-        ("window", Windower(duration=duration, fs=fs)),
-        ("features", _dwell(fs, statistics=True)),
-    ])
-    return [
-        ("context", ContextUnion(kinematics, context=RecordingContext(), output="last")),
-        ("classifier", BalancedEnsembleClassifier(
-            HistGradientBoostingClassifier(max_iter=100, learning_rate=0.05,
-                                           max_leaf_nodes=15, min_samples_leaf=20),
-            n_estimators=5, voting="soft", random_state=_seed(rng))),
-    ]
+    *kinematics, classifier = _dwell_hgb(fs=fs, duration=duration, random_state=random_state)
+    return [("context", ContextUnion(Pipeline(kinematics), context=RecordingContext(),
+                                     output="last")), classifier]
 
 
 def _context_lstm(*, fs, duration, random_state):
     # lstm-ensemble's members and channels, the context channels beside them at each step
-    rng = check_random_state(random_state)
-    member = LSTMClassifier(hidden_sizes=(32,), lr=3e-3, max_epochs=30, patience=4,
-                            n_threads=1)
-    kinematics = Pipeline([
-        ("filter", KinematicFilter(fs=fs)),
-        ("geometry", CameraGeometry(output="channels", channel_names="filtered", fs=fs)),
-        ("window", Windower(duration=duration, fs=fs)),
-    ])
-    return [
-        ("context", ContextUnion(kinematics, context=RecordingContext(), output="window")),
-        ("zscore", ZScore()),
-        ("classifier", BalancedEnsembleClassifier(member, n_estimators=5, voting="soft",
-                                                  random_state=_seed(rng))),
-    ]
+    *kinematics, zscore, classifier = _lstm_ensemble(fs=fs, duration=duration,
+                                                     random_state=random_state)
+    return [("context", ContextUnion(Pipeline(kinematics), context=RecordingContext(),
+                                     output="window")), zscore, classifier]
 
 
 def _streaming_lstm(*, fs, duration, random_state):

@@ -203,16 +203,21 @@ def model_key(args):
     return key
 
 
+def model_file(args):
+    """The model file ``args.model`` names (it must exist) and the key to check it with."""
+    path = Path(args.model)
+    if not path.is_file():
+        raise ValueError(f"No model file at {args.model!r}.")
+    return path, model_key(args)
+
+
 def load_model(args):
     """The model file and its key; a signed file loaded without its key is said so."""
     import sys
 
     from ..workflow import load_camera_model
 
-    path = Path(args.model)
-    if not path.is_file():
-        raise ValueError(f"No model file at {args.model!r}.")
-    key = model_key(args)
+    path, key = model_file(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         model = load_camera_model(path, key=key)

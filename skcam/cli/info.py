@@ -2,9 +2,8 @@
 
 import json
 import warnings
-from pathlib import Path
 
-from ._common import KEY_ENV, add_key, model_key
+from ._common import KEY_ENV, add_key, model_file
 
 
 def add_parser(sub, parents):
@@ -28,10 +27,7 @@ def run(args, argv):
     from ..utils import library_versions
     from ..workflow import ModelComparison, camera_model_card
 
-    path = Path(args.model)
-    if not path.is_file():
-        raise ValueError(f"No model file at {args.model!r}.")
-    key = model_key(args)
+    path, key = model_file(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         info, card = camera_model_card(path, key=key)
